@@ -31,3 +31,4 @@ pub mod rig;
 pub mod sim;
 pub mod soak;
 pub mod transport;
+pub mod view;

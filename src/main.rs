@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
-use flywheel_hil::app::net::{ControllerArgs, RtArgs, ZenohArgs};
+use flywheel_hil::app::net::{ControllerArgs, RtArgs, ViewArgs, ZenohArgs};
 use flywheel_hil::app::{self, RigSource};
 use flywheel_hil::rig::LoopMode;
 
@@ -133,6 +133,8 @@ enum Command {
         #[arg(long, default_value = "out/demo")]
         out: PathBuf,
         #[command(flatten)]
+        view: ViewArgs,
+        #[command(flatten)]
         zenoh: ZenohArgs,
         #[command(flatten)]
         rt: RtArgs,
@@ -162,6 +164,8 @@ enum Command {
         /// Write the final state's bits (hex, one line) here, for reproducibility checks.
         #[arg(long)]
         state_out: Option<PathBuf>,
+        #[command(flatten)]
+        view: ViewArgs,
         #[command(flatten)]
         zenoh: ZenohArgs,
         #[command(flatten)]
@@ -252,8 +256,8 @@ fn run() -> anyhow::Result<()> {
         Command::Rig { duration, fail_at, faults, rate_hz, seed, out, cfg } => {
             app::rig_job(&cfg.source(), duration, fail_at, &faults, rate_hz, seed, &out)
         }
-        Command::Demo { duration, fail_at, out, zenoh, rt, cfg } => {
-            app::net::demo_job(&cfg.source(), &zenoh, duration, fail_at, &out, &rt)
+        Command::Demo { duration, fail_at, out, view, zenoh, rt, cfg } => {
+            app::net::demo_job(&cfg.source(), &zenoh, duration, fail_at, &out, &rt, &view)
         }
         Command::Serve {
             rig_id,
@@ -263,6 +267,7 @@ fn run() -> anyhow::Result<()> {
             fail_at,
             faults,
             state_out,
+            view,
             zenoh,
             rt,
             cfg,
@@ -276,6 +281,7 @@ fn run() -> anyhow::Result<()> {
                 faults: &faults,
                 state_out: state_out.as_deref(),
                 rt: &rt,
+                view: &view,
             };
             app::net::serve_job(&cfg.source(), &zenoh, a)
         }

@@ -1,8 +1,11 @@
 //! Recording a rig's streams to MCAP, and converting a recording to CSV.
 //!
-//! Every message of `flywheel/v1/<rig>/**` is written as it arrived, on a channel named by its key
-//! expression, with the contract's FileDescriptorSet embedded as a `protobuf` schema (the
-//! encoding Foxglove and PlotJuggler read). The subscriber queues samples to a writer thread, so
+//! Every message of `flywheel/v1/<rig>/**` is written as it arrived, on the display topic of its
+//! stream (`/flywheel/<key tail>`, the rig id in the channel's metadata and in a `rig` metadata
+//! record), with the contract's FileDescriptorSet embedded as a `protobuf` schema (the encoding
+//! Foxglove and PlotJuggler read). The display helpers of [`crate::view::display`] (orbit views
+//! and the event log) are written beside them at the display rate, so the layout in
+//! `tools/foxglove/` shows a recording as it shows the live bridge. The subscriber queues samples to a writer thread, so
 //! file I/O never runs on zenoh's threads; log time is the arrival wall time, publish time the
 //! sender's header time where the message has one.
 
@@ -23,17 +26,13 @@ use crate::transport::{keys::RigKeys, pb, FILE_DESCRIPTOR_SET};
 
 /// The protobuf message carried under each key (the part after `flywheel/v1/<rig>/`).
 pub fn message_type(key_tail: &str) -> Option<&'static str> {
-    Some(match key_tail {
-        "sample/fast" => "flywheel.v1.FastSample",
-        "sample/thermocouple" => "flywheel.v1.ThermocoupleSample",
-        "truth" => "flywheel.v1.GroundTruth",
-        "status" => "flywheel.v1.RigStatus",
-        "event" => "flywheel.v1.RigEvent",
-        "command" => "flywheel.v1.Command",
-        "alarm" => "flywheel.v1.Alarm",
-        _ => return None,
-    })
+    crate::view::display::STREAMS.iter().find(|&&(k, _, _)| k == key_tail).map(|&(_, ty, _)| ty)
 }
+
+/// Rate of the display helpers written into a recording [per simulated second].
+pub const DISPLAY_RATE_HZ: f64 = 200.0;
+/// Ground-truth samples of orbit trail in each recorded orbit view.
+pub const TRAIL_SAMPLES: usize = 100;
 
 /// What a recording holds.
 #[derive(Debug, Clone, Default, Serialize)]
@@ -123,20 +122,29 @@ impl Files {
 
     fn write(
         &mut self,
-        key: &str,
-        ty: &str,
+        topic: &str,
+        schema: (&str, &[u8]),
+        rig_id: &str,
         header: mcap::records::MessageHeader,
         data: &[u8],
     ) -> Result<()> {
-        let id = match self.channels.get(key) {
+        let id = match self.channels.get(topic) {
             Some(&id) => id,
             None => {
-                // Each file carries its own schemas and channels, so every part opens alone.
-                let schema = self.writer.add_schema(ty, "protobuf", FILE_DESCRIPTOR_SET)?;
-                let id = self.writer.add_channel(schema, key, "protobuf", &BTreeMap::new())?;
-                self.channels.insert(key.to_string(), id);
+                // Each file carries its own schemas, channels and rig record, so every part opens
+                // alone.
+                if self.channels.is_empty() {
+                    let rig = BTreeMap::from([("rig_id".to_string(), rig_id.to_string())]);
+                    self.writer
+                        .write_metadata(&mcap::records::Metadata { name: "rig".into(), metadata: rig })?;
+                }
+                let (name, fds) = schema;
+                let sid = self.writer.add_schema(name, "protobuf", fds)?;
+                let meta = BTreeMap::from([("rig_id".to_string(), rig_id.to_string())]);
+                let id = self.writer.add_channel(sid, topic, "protobuf", &meta)?;
+                self.channels.insert(topic.to_string(), id);
                 // The schema goes into the data section and again into the summary.
-                self.bytes += 2 * FILE_DESCRIPTOR_SET.len() as u64;
+                self.bytes += 2 * fds.len() as u64;
                 id
             }
         };
@@ -175,27 +183,72 @@ impl Recorder {
             .map_err(|e| anyhow::anyhow!("subscribing to {}: {e}", keys.all_samples()))?;
         let stop = Arc::new(AtomicBool::new(false));
         let stop2 = stop.clone();
+        let (session, describe_key, rig) = (session.clone(), keys.describe(), rig_id.to_string());
         let thread = std::thread::Builder::new().name("recorder".into()).spawn(move || {
+            use crate::view::display::{self, Display, Output, ORBIT_TOPICS};
+            let log_schema = <foxglove::messages::Log as foxglove::Encode>::get_schema()
+                .context("foxglove.Log has a schema")?;
+            let mut display = Display::new(DISPLAY_RATE_HZ, TRAIL_SAMPLES);
+            let mut last_describe: Option<std::time::Instant> = None;
             let mut sequence = 0u32;
+            let mut derived: Vec<(&'static str, bool, Vec<u8>)> = Vec::new();
             let mut write = |s: zenoh::sample::Sample, stats: &mut RecordingStats| -> Result<()> {
-                let key = s.key_expr().as_str().to_string();
-                let Some(ty) = key.strip_prefix(&prefix).and_then(message_type) else {
+                let key = s.key_expr().as_str();
+                let tail = key.strip_prefix(&prefix).unwrap_or(key);
+                let Some(ty) = message_type(tail) else {
                     stats.skipped += 1;
                     return Ok(());
                 };
+                // The orbit views need the catcher clearances: asked of the rig (at most once a
+                // second) until it answers; the recorder may start before the rig.
+                if display.clearance_um().is_none()
+                    && last_describe.is_none_or(|t| t.elapsed().as_secs_f64() > 1.0)
+                {
+                    last_describe = Some(std::time::Instant::now());
+                    if let Ok(d) =
+                        crate::view::bridge::describe(&session, &describe_key, Duration::from_millis(200))
+                    {
+                        if let Err(e) = display.describe(&d) {
+                            tracing::warn!("recorder: {e}; no orbit views");
+                        }
+                    }
+                }
                 files.rotate_if_due(stats)?;
                 let data = s.payload().to_bytes();
                 let now = wall_ns();
                 let publish = header_wall_ns(ty, &data).unwrap_or(now);
-                sequence = sequence.wrapping_add(1);
-                let header = mcap::records::MessageHeader {
-                    channel_id: 0,
-                    sequence,
-                    log_time: now,
-                    publish_time: publish,
+                let header = |sequence: &mut u32| {
+                    *sequence = sequence.wrapping_add(1);
+                    mcap::records::MessageHeader {
+                        channel_id: 0,
+                        sequence: *sequence,
+                        log_time: now,
+                        publish_time: publish,
+                    }
                 };
-                files.write(&key, ty, header, &data)?;
-                *stats.messages.entry(key).or_default() += 1;
+                let topic = display::stream_topic(tail);
+                files.write(&topic, (ty, FILE_DESCRIPTOR_SET), &rig, header(&mut sequence), &data)?;
+                *stats.messages.entry(topic).or_default() += 1;
+                derived.clear();
+                // A message the display cannot use is still recorded as it came.
+                let _ = display.push(tail, &data, |out| match out {
+                    Output::Stream { .. } => {}
+                    Output::Orbit { plane, view } => {
+                        derived.push((ORBIT_TOPICS[plane], true, view.encode_to_vec()))
+                    }
+                    Output::Event(log) => {
+                        derived.push((display::EVENT_LOG_TOPIC, false, log.encode_to_vec()))
+                    }
+                });
+                for (topic, orbit, bytes) in derived.drain(..) {
+                    let schema = if orbit {
+                        ("flywheel.v1.OrbitView", FILE_DESCRIPTOR_SET)
+                    } else {
+                        (log_schema.name.as_str(), log_schema.data.as_ref())
+                    };
+                    files.write(topic, schema, &rig, header(&mut sequence), &bytes)?;
+                    *stats.messages.entry(topic.to_string()).or_default() += 1;
+                }
                 Ok(())
             };
             loop {
@@ -294,6 +347,8 @@ fn row(ty: &str, data: &[u8]) -> Result<Row> {
             r.list("node_temperature_c", &m.node_temperature_c);
             r.list("coil_current_a", &m.coil_current_a);
             r.push("active_fault_ids", format!("{:?}", m.active_fault_ids).replace(',', ";"));
+            r.list("catcher_orbit_um", &m.catcher_orbit_um);
+            r.push("whirl_top_rev_per_min", m.whirl_top_rev_per_min);
         }
         "flywheel.v1.ThermocoupleSample" => {
             let m = pb::ThermocoupleSample::decode(data)?;
@@ -328,6 +383,15 @@ fn row(ty: &str, data: &[u8]) -> Result<Row> {
             r.push("answers_tick", m.answers_tick);
             r.list("control_current_a", &m.control_current_a);
         }
+        "flywheel.v1.Alarm" => {
+            let m = pb::Alarm::decode(data)?;
+            r.push("detector_id", m.detector_id);
+            r.push("tick", m.tick);
+            r.push("epoch", m.epoch);
+            r.push("fault_class", m.fault_class);
+            r.push("location", m.location);
+            r.push("confidence", m.confidence);
+        }
         other => bail!("no CSV layout for message type {other}"),
     }
     Ok(r)
@@ -342,12 +406,15 @@ pub fn mcap_to_csv(mcap_path: &Path, out_dir: &Path) -> Result<Vec<(PathBuf, u64
     for m in mcap::MessageStream::new(&bytes).context("not an MCAP file")? {
         let m = m.with_context(|| format!("reading {}", mcap_path.display()))?;
         let Some(schema) = m.channel.schema.as_ref() else { continue };
+        // The display helpers are derived from the streams beside them: nothing new for a CSV.
+        if m.channel.topic.starts_with("/flywheel/display/") {
+            continue;
+        }
         let r = row(&schema.name, &m.data)
             .with_context(|| format!("decoding a message on {}", m.channel.topic))?;
         let topic = m.channel.topic.clone();
         if !writers.contains_key(&topic) {
-            let tail =
-                topic.splitn(3, '/').nth(2).and_then(|t| t.split_once('/')).map_or(topic.as_str(), |x| x.1);
+            let tail = topic.strip_prefix("/flywheel/").unwrap_or(topic.trim_start_matches('/'));
             let path = out_dir.join(format!("{}.csv", tail.replace('/', "_")));
             let mut w =
                 csv::Writer::from_path(&path).with_context(|| format!("creating {}", path.display()))?;

@@ -299,6 +299,6 @@ fn a_split_recording_moves_on_by_size_and_every_part_opens_alone() {
         let out = flywheel_hil::record::mcap_to_csv(f, &dir.path().join(format!("csv{i}"))).unwrap();
         fast_rows += out.iter().filter(|(p, _)| p.ends_with("sample_fast.csv")).map(|(_, n)| n).sum::<u64>();
     }
-    assert_eq!(fast_rows, stats.messages["flywheel/v1/rec-rig/sample/fast"], "no message lost between parts");
+    assert_eq!(fast_rows, stats.messages["/flywheel/sample/fast"], "no message lost between parts");
     assert!(fast_rows >= 2000, "every lockstep tick recorded: {fast_rows}");
 }

@@ -105,6 +105,7 @@ pub struct ServeArgs<'a> {
     pub faults: &'a [String],
     pub state_out: Option<&'a Path>,
     pub rt: &'a RtArgs,
+    pub view: &'a ViewArgs,
 }
 
 fn positive(name: &str, v: f64) -> Result<f64> {
@@ -145,7 +146,9 @@ pub fn serve_job(src: &RigSource, z: &ZenohArgs, a: ServeArgs<'_>) -> Result<()>
     let mut o = options(a.rig_id, mode, cfg.tick_rate_hz, a.duration_s, a.fail_at_s, a.faults, a.rt)?;
     o.command_wait = Duration::from_secs_f64(positive("--command-timeout", a.command_timeout_s)?);
     let session = z.open()?;
-    let out = service::start(params, cfg, &session, o)?.join()?;
+    let handle = service::start(params, cfg, &session, o)?;
+    let _view = a.view.start(&session, a.rig_id)?;
+    let out = handle.join()?;
     if let Some(p) = a.state_out {
         let hex: String = out.rig.integrator.y.iter().map(|v| format!("{:016x}", v.to_bits())).collect();
         std::fs::write(p, hex + "\n").with_context(|| format!("writing {}", p.display()))?;
@@ -254,8 +257,10 @@ pub fn demo_job(
     fail_at_s: f64,
     out: &Path,
     rt: &RtArgs,
+    view: &ViewArgs,
 ) -> Result<()> {
     positive("--duration", duration_s)?;
+    view.options("demo")?;
     if !(fail_at_s.is_finite() && fail_at_s >= 0.0 && fail_at_s < duration_s) {
         bail!("--fail-at {fail_at_s}: must be a time within the run (0 ≤ t < --duration {duration_s})");
     }
@@ -269,6 +274,7 @@ pub fn demo_job(
     let rec_session = z_peer.open()?;
     let recording = out.join("recording.mcap");
     let recorder = crate::record::Recorder::start(&rec_session, rig_id, &recording)?;
+    let _view = view.start(&rec_session, rig_id)?;
 
     let mut o =
         options(rig_id, LoopMode::Realtime, cfg.tick_rate_hz, Some(duration_s), Some(fail_at_s), &[], rt)?;
@@ -499,5 +505,114 @@ pub fn status_job(z: &ZenohArgs, rig_id: &str, count: Option<u64>, timeout_s: f6
         );
         seen += 1;
     }
+    Ok(())
+}
+
+/// The live Foxglove view, for `demo`, `serve` and the `foxglove-bridge` tool.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct ViewArgs {
+    /// Serve the rig to Foxglove over WebSocket on ADDR (127.0.0.1:8765 when given bare).
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+    pub foxglove: Option<String>,
+    /// Let the Foxglove view inject faults and control the rig (refused without it).
+    #[arg(long)]
+    pub allow_inject: bool,
+    /// Rate of the fast display streams and orbit views [per simulated second].
+    #[arg(long, default_value_t = 200.0)]
+    pub display_hz: f64,
+    /// Ground-truth samples of orbit trail in each orbit view.
+    #[arg(long, default_value_t = 100)]
+    pub trail: usize,
+}
+
+impl ViewArgs {
+    /// The bridge's options for `rig_id`, when a view was asked for.
+    pub fn options(&self, rig_id: &str) -> Result<Option<crate::view::bridge::BridgeOptions>> {
+        let Some(addr) = &self.foxglove else { return Ok(None) };
+        let (host, port) = parse_addr(addr)?;
+        let o = crate::view::bridge::BridgeOptions {
+            rig_id: rig_id.into(),
+            host,
+            port,
+            display_rate_hz: self.display_hz,
+            trail_samples: self.trail,
+            allow_inject: self.allow_inject,
+            ..Default::default()
+        };
+        o.check()?;
+        Ok(Some(o))
+    }
+
+    /// Starts the bridge on `session` when a view was asked for, printing where to connect.
+    pub fn start(
+        &self,
+        session: &zenoh::Session,
+        rig_id: &str,
+    ) -> Result<Option<crate::view::bridge::Bridge>> {
+        let Some(o) = self.options(rig_id)? else { return Ok(None) };
+        let b = crate::view::bridge::Bridge::start(session, o.clone())?;
+        eprintln!(
+            "foxglove: ws://{}:{} (Foxglove → Open connection → Foxglove WebSocket; layout tools/foxglove/flywheel-hil.json); fault injection {}",
+            o.host,
+            b.port(),
+            if o.allow_inject { "allowed" } else { "refused (--allow-inject)" }
+        );
+        Ok(Some(b))
+    }
+}
+
+/// `HOST:PORT`, checked.
+fn parse_addr(addr: &str) -> Result<(String, u16)> {
+    let (host, port) = addr
+        .rsplit_once(':')
+        .ok_or_else(|| anyhow::anyhow!("--foxglove {addr}: expected HOST:PORT, e.g. 127.0.0.1:8765"))?;
+    let port: u16 =
+        port.parse().map_err(|_| anyhow::anyhow!("--foxglove {addr}: port `{port}` is not 0–65535"))?;
+    if host.is_empty() {
+        bail!("--foxglove {addr}: no host");
+    }
+    Ok((host.trim_matches(|c| c == '[' || c == ']').to_string(), port))
+}
+
+/// The `foxglove-bridge` tool's body: serves `rig_id` to Foxglove for `duration_s` (or until
+/// killed), printing the bridge's report every `report_s` seconds.
+pub fn bridge_job(
+    z: &ZenohArgs,
+    rig_id: &str,
+    view: &ViewArgs,
+    duration_s: Option<f64>,
+    report_s: f64,
+) -> Result<()> {
+    let mut view = view.clone();
+    view.foxglove.get_or_insert_with(|| "127.0.0.1:8765".into());
+    let session = z.open()?;
+    let bridge = view.start(&session, rig_id)?.expect("an address is set");
+    let every = Duration::from_secs_f64(positive("--report-every", report_s)?);
+    let end = duration_s
+        .map(|d| positive("--duration", d).map(|d| Instant::now() + Duration::from_secs_f64(d)))
+        .transpose()?;
+    loop {
+        let next = Instant::now() + every;
+        let until = end.map_or(next, |e| e.min(next));
+        std::thread::sleep(until.saturating_duration_since(Instant::now()));
+        let r = bridge.report();
+        eprintln!(
+            "bridge: {} viewers, {} fast samples in, {} out; orbit views {}; publish→log p50 {:.0} µs p99 {:.0} µs; rejected {}; requests {} forwarded, {} refused{}",
+            r.viewers,
+            r.received.get("sample/fast").copied().unwrap_or(0),
+            r.published.get("/flywheel/sample/fast").copied().unwrap_or(0),
+            r.published.get("/flywheel/display/orbit_top").copied().unwrap_or(0),
+            r.publish_to_log_p50_us,
+            r.publish_to_log_p99_us,
+            r.rejected,
+            r.requests_forwarded,
+            r.requests_refused,
+            if r.described { "" } else { "; waiting for the rig's description" },
+        );
+        if end.is_some_and(|e| Instant::now() >= e) {
+            break;
+        }
+    }
+    out!("{}", serde_json::to_string_pretty(&bridge.stop())?);
     Ok(())
 }

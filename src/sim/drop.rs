@@ -33,6 +33,8 @@ pub struct Sample {
     /// Instantaneous whirl rate of the rotor centre at the bottom catcher plane,
     /// (x ẏ − y ẋ)/r² [rev/min].
     pub whirl_bottom_rev_per_min: f64,
+    /// The same at the top catcher plane [rev/min].
+    pub whirl_top_rev_per_min: f64,
     pub rub_power_w: f64,
     pub drag_power_w: f64,
     pub eccentricity_top: f64,
@@ -51,10 +53,16 @@ pub fn sample_at(model: &mut FlywheelModel, t: f64, y: &[f64; N], modes: &Modes)
     model.eval(t, y, modes, &mut dy);
     let d = *model.diagnostics();
     let rpm = 60.0 / std::f64::consts::TAU;
+    let whirl_at = |c: usize| {
+        let (p, v) = (d.catcher[c].rotor_position_m, d.catcher[c].rotor_velocity_m_s);
+        let r2 = p[0] * p[0] + p[1] * p[1];
+        if r2 > 0.0 {
+            (p[0] * v[1] - p[1] * v[0]) / r2 * rpm
+        } else {
+            0.0
+        }
+    };
     let p = d.catcher[1].rotor_position_m;
-    let pv = d.catcher[1].rotor_velocity_m_s;
-    let r2 = p[0] * p[0] + p[1] * p[1];
-    let whirl = if r2 > 0.0 { (p[0] * pv[1] - p[1] * pv[0]) / r2 * rpm } else { 0.0 };
     Sample {
         t_s: t,
         rotor_speed_rev_per_min: d.rotor_speed_rad_s * rpm,
@@ -70,7 +78,8 @@ pub fn sample_at(model: &mut FlywheelModel, t: f64, y: &[f64; N], modes: &Modes)
         friction_force_top_n: d.catcher[0].friction_force_n,
         friction_force_bottom_n: d.catcher[1].friction_force_n,
         axial_force_n: d.axial.force_n,
-        whirl_bottom_rev_per_min: whirl,
+        whirl_bottom_rev_per_min: whirl_at(1),
+        whirl_top_rev_per_min: whirl_at(0),
         rub_power_w: d.catcher[0].rub_power_w + d.catcher[1].rub_power_w,
         drag_power_w: d.catcher[0].drag_power_w + d.catcher[1].drag_power_w,
         eccentricity_top: d.catcher[0].eccentricity_ratio,

@@ -73,6 +73,8 @@ pub fn ground_truth(
         node_temperature_c: s.temperatures_c.iter().flatten().copied().collect(),
         coil_current_a: g.coil_current_a.iter().flatten().copied().collect(),
         active_fault_ids,
+        catcher_orbit_um: vec![s.x_top_um, s.y_top_um, s.x_bottom_um, s.y_bottom_um],
+        whirl_top_rev_per_min: s.whirl_top_rev_per_min,
     }
 }
 

@@ -1060,6 +1060,8 @@ pub fn describe(rig_id: &str, params: &RigParams, cfg: &RigConfig) -> pb::RigDes
         config_toml,
         signals,
         file_descriptor_set: super::FILE_DESCRIPTOR_SET.to_vec(),
+        // One catcher geometry serves both bearings (Table 3).
+        catcher_clearance_um: vec![params.catcher.radial_clearance_m * 1e6; 2],
     }
 }
 

@@ -1,0 +1,585 @@
+//! The Foxglove bridge: a rig on zenoh, served over the Foxglove WebSocket protocol.
+//!
+//! Zenoh has no Foxglove connection of its own. The bridge subscribes to every stream of one rig
+//! (local or remote, any rig id) and serves the display topics of [`super::display`] with the
+//! Foxglove SDK, each channel carrying the contract's protobuf messages with the
+//! FileDescriptorSet as its schema, so Foxglove decodes them with no extra files.
+//!
+//! Nothing in the bridge can slow the rig: it only subscribes. Nothing a viewer does can slow the
+//! bridge's subscriber either:
+//! - the subscriber hands samples to the bridge's own thread through a ring that drops the oldest
+//!   when full (it never blocks zenoh's threads);
+//! - that thread decimates, builds the display messages and logs them to the SDK's channels,
+//!   which queue per client and drop data for a client that does not keep up.
+//!
+//! Fault injection and rig control are Foxglove services (`/flywheel/fault`, `/flywheel/control`),
+//! forwarded to the rig's queryables like the fault injector does. They take JSON (what a person
+//! types in Foxglove's service-call panel) or protobuf (`FaultRequest`, `RigControl`), and answer
+//! in the request's encoding. Requests that change the rig are refused unless the bridge was
+//! started with `allow_inject`; listing faults and querying the rig's state are always allowed.
+
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{mpsc, Arc, Mutex};
+use std::time::Duration;
+
+use anyhow::{anyhow, Context as _, Result};
+use foxglove::remote_common::service::{Handler, Request, Responder, Service, ServiceSchema};
+use foxglove::websocket::Capability;
+use foxglove::{ChannelBuilder, Context, RawChannel, Schema, WebSocketServer, WebSocketServerHandle};
+use prost::Message;
+use serde::Serialize;
+use serde_json::{json, Value};
+use zenoh::Wait;
+
+use super::display::{self, Display, Output};
+use crate::transport::{keys::RigKeys, pb, FILE_DESCRIPTOR_SET};
+
+/// The names of the bridge's services.
+pub const FAULT_SERVICE: &str = "/flywheel/fault";
+pub const CONTROL_SERVICE: &str = "/flywheel/control";
+
+/// How the bridge runs.
+#[derive(Debug, Clone)]
+pub struct BridgeOptions {
+    pub rig_id: String,
+    /// Address the WebSocket server listens on (port 0: any free port).
+    pub host: String,
+    pub port: u16,
+    /// Rate of the fast display streams and the orbit views, per simulated second.
+    pub display_rate_hz: f64,
+    /// Ground-truth samples of orbit trail in each orbit view.
+    pub trail_samples: usize,
+    /// Forward requests that change the rig (fault injection, reset, pause, …).
+    pub allow_inject: bool,
+    /// How long a forwarded request waits for the rig's reply.
+    pub request_timeout: Duration,
+    /// Messages queued per viewer before its oldest are dropped.
+    pub backlog: usize,
+}
+
+impl Default for BridgeOptions {
+    fn default() -> Self {
+        Self {
+            rig_id: "rig-1".into(),
+            host: "127.0.0.1".into(),
+            port: 8765,
+            display_rate_hz: 200.0,
+            trail_samples: 100,
+            allow_inject: false,
+            request_timeout: Duration::from_secs(5),
+            backlog: 1024,
+        }
+    }
+}
+
+impl BridgeOptions {
+    /// Checks the options, naming what is wrong.
+    pub fn check(&self) -> Result<()> {
+        RigKeys::new(&self.rig_id)?;
+        if !(self.display_rate_hz.is_finite()
+            && self.display_rate_hz > 0.0
+            && self.display_rate_hz <= 50_000.0)
+        {
+            anyhow::bail!("display rate {} Hz: must be in (0, 50000]", self.display_rate_hz);
+        }
+        if self.trail_samples == 0 || self.trail_samples > 10_000 {
+            anyhow::bail!("orbit trail of {} samples: must be 1 to 10000", self.trail_samples);
+        }
+        if self.backlog == 0 {
+            anyhow::bail!("viewer backlog must hold at least one message");
+        }
+        Ok(())
+    }
+}
+
+/// What the bridge has done, for its report and the benchmark.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct BridgeReport {
+    /// Samples taken from zenoh, per rig key tail.
+    pub received: BTreeMap<String, u64>,
+    /// Messages logged per display topic.
+    pub published: BTreeMap<String, u64>,
+    /// Messages that could not be displayed (undecodable, wrong shape, unknown key).
+    pub rejected: u64,
+    /// Whether the rig's description (clearances, tick rate) has arrived.
+    pub described: bool,
+    /// Rig publish (the header's wall time) to the bridge handing a fast sample to the SDK [µs].
+    pub publish_to_log_p50_us: f64,
+    pub publish_to_log_p99_us: f64,
+    /// Service calls forwarded to the rig, and refused (injection off, bad request, busy).
+    pub requests_forwarded: u64,
+    pub requests_refused: u64,
+    /// Viewers connected now.
+    pub viewers: usize,
+}
+
+struct Shared {
+    report: Mutex<BridgeReport>,
+    latency: Mutex<hdrhistogram::Histogram<u64>>,
+    forwarded: AtomicU64,
+    refused: AtomicU64,
+}
+
+/// A running bridge; dropping it stops the server.
+pub struct Bridge {
+    server: Option<WebSocketServerHandle>,
+    stop: Arc<AtomicBool>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+    shared: Arc<Shared>,
+    // Kept alive for as long as the bridge runs.
+    _requests: mpsc::SyncSender<Call>,
+    context: Arc<Context>,
+}
+
+/// A service call waiting for the rig.
+struct Call {
+    service: &'static str,
+    encoding: String,
+    payload: Vec<u8>,
+    responder: Responder,
+}
+
+impl Bridge {
+    /// Starts serving `o.rig_id` from `session` on `o.host:o.port`.
+    pub fn start(session: &zenoh::Session, o: BridgeOptions) -> Result<Self> {
+        o.check()?;
+        let keys = RigKeys::new(&o.rig_id)?;
+        let context = Context::new();
+        let meta = BTreeMap::from([("rig_id".to_string(), o.rig_id.clone())]);
+        let proto = |ty: &str| Schema::new(ty, "protobuf", FILE_DESCRIPTOR_SET.to_vec());
+        let build = |topic: &str, ty: &str| -> Result<Arc<RawChannel>> {
+            ChannelBuilder::new(topic)
+                .message_encoding("protobuf")
+                .schema(proto(ty))
+                .metadata(meta.clone())
+                .context(&context)
+                .build_raw()
+                .map_err(|e| anyhow!("channel {topic}: {e}"))
+        };
+        let streams: Vec<Arc<RawChannel>> = display::STREAMS
+            .iter()
+            .map(|&(k, ty, _)| build(&display::stream_topic(k), ty))
+            .collect::<Result<_>>()?;
+        let orbits: Vec<Arc<RawChannel>> =
+            display::ORBIT_TOPICS.iter().map(|t| build(t, "flywheel.v1.OrbitView")).collect::<Result<_>>()?;
+        let events = ChannelBuilder::new(display::EVENT_LOG_TOPIC)
+            .metadata(meta.clone())
+            .context(&context)
+            .build::<foxglove::messages::Log>();
+
+        let (tx, rx) = mpsc::sync_channel::<Call>(16);
+        let shared = Arc::new(Shared {
+            report: Mutex::new(BridgeReport::default()),
+            latency: Mutex::new(hdrhistogram::Histogram::new_with_bounds(1, 60_000_000, 3)?),
+            forwarded: AtomicU64::new(0),
+            refused: AtomicU64::new(0),
+        });
+        let services = [FAULT_SERVICE, CONTROL_SERVICE].map(|name| {
+            Service::builder(name, ServiceSchema::new(name)).handler(Forward {
+                service: name,
+                queue: tx.clone(),
+                shared: shared.clone(),
+            })
+        });
+        let info = std::collections::HashMap::from([
+            ("rig_id".to_string(), o.rig_id.clone()),
+            ("display_rate_hz".to_string(), o.display_rate_hz.to_string()),
+            ("fault_injection".to_string(), if o.allow_inject { "allowed" } else { "refused" }.to_string()),
+            (
+                "fault_request_json".to_string(),
+                r#"{"inject": "mb:all:power_loss", "at_s": 0.3} | {"clear": 3} | {"clear_all": true} | {"list": true}"#
+                    .to_string(),
+            ),
+            (
+                "control_request_json".to_string(),
+                r#"{"reset": true} | {"pause": true} | {"resume": true} | {"set_speed_rev_per_min": 30000} | {"query": true}"#
+                    .to_string(),
+            ),
+        ]);
+        let server = WebSocketServer::new()
+            .name(format!("flywheel-hil bridge for rig {}", o.rig_id))
+            .bind(o.host.clone(), o.port)
+            .context(&context)
+            .capabilities([Capability::Services])
+            .supported_encodings(["json", "protobuf"])
+            .services(services)
+            .server_info(info)
+            .message_backlog_size(o.backlog)
+            .start_blocking()
+            .map_err(|e| anyhow!("starting the Foxglove server on {}:{}: {e}", o.host, o.port))?;
+
+        let stop = Arc::new(AtomicBool::new(false));
+        let sub = session
+            .declare_subscriber(keys.all_samples())
+            .with(zenoh::handlers::RingChannel::new(1 << 16))
+            .wait()
+            .map_err(|e| anyhow!("subscribing to {}: {e}", keys.all_samples()))?;
+        let prefix = format!("{}/", keys.all_samples().trim_end_matches("/**"));
+        let mut threads = Vec::new();
+
+        // The rig's description: asked for until it answers (the bridge may start first).
+        let (desc_tx, desc_rx) = mpsc::channel::<pb::RigDescription>();
+        {
+            let (session, key, stop) = (session.clone(), keys.describe(), stop.clone());
+            threads.push(std::thread::Builder::new().name("bridge-describe".into()).spawn(move || {
+                while !stop.load(Ordering::Relaxed) {
+                    if let Ok(d) = describe(&session, &key, Duration::from_millis(500)) {
+                        let _ = desc_tx.send(d);
+                        return;
+                    }
+                    std::thread::sleep(Duration::from_millis(200));
+                }
+            })?);
+        }
+
+        {
+            let (stop, shared, o) = (stop.clone(), shared.clone(), o.clone());
+            threads.push(std::thread::Builder::new().name("bridge".into()).spawn(move || {
+                let mut d = Display::new(o.display_rate_hz, o.trail_samples);
+                let mut received: Vec<u64> = vec![0; display::STREAMS.len()];
+                let mut published: Vec<u64> = vec![0; display::STREAMS.len() + 3];
+                let mut since_report = std::time::Instant::now();
+                loop {
+                    if d.clearance_um().is_none() {
+                        if let Ok(desc) = desc_rx.try_recv() {
+                            if let Err(e) = d.describe(&desc) {
+                                tracing::warn!("rig {}: {e}; no orbit views", o.rig_id);
+                            }
+                        }
+                    }
+                    let sample = match sub.recv_timeout(Duration::from_millis(50)) {
+                        Ok(Some(s)) => Some(s),
+                        Ok(None) => None,
+                        Err(_) => break,
+                    };
+                    if let Some(s) = sample {
+                        let key = s.key_expr().as_str();
+                        let tail = key.strip_prefix(&prefix).unwrap_or(key);
+                        if let Some(i) = display::STREAMS.iter().position(|&(k, _, _)| k == tail) {
+                            received[i] += 1;
+                        }
+                        let bytes = s.payload().to_bytes();
+                        let is_fast = tail == "sample/fast";
+                        let r = d.push(tail, &bytes, |out| match out {
+                            Output::Stream { index, bytes } => {
+                                if is_fast {
+                                    record_latency(&shared, bytes);
+                                }
+                                streams[index].log(bytes);
+                                published[index] += 1;
+                            }
+                            Output::Orbit { plane, view } => {
+                                orbits[plane].log(&view.encode_to_vec());
+                                published[display::STREAMS.len() + plane] += 1;
+                            }
+                            Output::Event(log) => {
+                                events.log(log);
+                                published[display::STREAMS.len() + 2] += 1;
+                            }
+                        });
+                        if let Err(e) = r {
+                            // Monitoring data from elsewhere: counted, at most one line a second.
+                            if since_report.elapsed() > Duration::from_secs(1) {
+                                tracing::warn!("bridge for rig {}: {e}", o.rig_id);
+                            }
+                        }
+                    }
+                    if since_report.elapsed() > Duration::from_millis(200) || stop.load(Ordering::Relaxed) {
+                        since_report = std::time::Instant::now();
+                        let mut r = shared.report.lock().expect("bridge report");
+                        let topics = display::all_topics();
+                        for (i, &(k, _, _)) in display::STREAMS.iter().enumerate() {
+                            r.received.insert(k.to_string(), received[i]);
+                        }
+                        for (i, (t, _)) in topics.iter().enumerate() {
+                            r.published.insert(t.clone(), published[i]);
+                        }
+                        r.rejected = d.rejected;
+                        r.described = d.clearance_um().is_some();
+                        if stop.load(Ordering::Relaxed) {
+                            break;
+                        }
+                    }
+                }
+            })?);
+        }
+
+        // Forwarded service calls wait for the rig on their own thread, never on the SDK's.
+        {
+            let (session, keys, timeout) = (session.clone(), keys.clone(), o.request_timeout);
+            let allow = o.allow_inject;
+            let shared = shared.clone();
+            threads.push(std::thread::Builder::new().name("bridge-requests".into()).spawn(move || {
+                while let Ok(call) = rx.recv() {
+                    let (reply, ok) = serve_call(&session, &keys, &call, allow, timeout);
+                    let counter = if ok { &shared.forwarded } else { &shared.refused };
+                    counter.fetch_add(1, Ordering::Relaxed);
+                    let mut responder = call.responder;
+                    responder.set_encoding(call.encoding.clone());
+                    match reply {
+                        Ok(bytes) => responder.respond_ok(bytes),
+                        Err(msg) => responder.respond_err(msg),
+                    }
+                }
+            })?);
+        }
+        Ok(Self { server: Some(server), stop, threads, shared, _requests: tx, context })
+    }
+
+    /// The port the server listens on.
+    pub fn port(&self) -> u16 {
+        self.server.as_ref().map_or(0, |s| s.port())
+    }
+
+    /// What the bridge has done so far.
+    pub fn report(&self) -> BridgeReport {
+        let mut r = self.shared.report.lock().expect("bridge report").clone();
+        let h = self.shared.latency.lock().expect("bridge latency");
+        if h.len() > 0 {
+            r.publish_to_log_p50_us = h.value_at_quantile(0.5) as f64;
+            r.publish_to_log_p99_us = h.value_at_quantile(0.99) as f64;
+        }
+        r.requests_forwarded = self.shared.forwarded.load(Ordering::Relaxed);
+        r.requests_refused = self.shared.refused.load(Ordering::Relaxed);
+        r.viewers = self.server.as_ref().map_or(0, |s| s.client_count());
+        r
+    }
+
+    /// Stops the server and the bridge's threads; returns the final report.
+    pub fn stop(mut self) -> BridgeReport {
+        self.shutdown();
+        self.report()
+    }
+
+    fn shutdown(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(s) = self.server.take() {
+            // Detached, not waited for: a viewer that never reads would hold a wait forever.
+            s.stop().detach_all();
+        }
+        // The request thread ends with the last sender (this struct's and the services').
+        let threads = std::mem::take(&mut self.threads);
+        for t in threads {
+            if t.thread().name() != Some("bridge-requests") {
+                let _ = t.join();
+            }
+        }
+        let _ = &self.context;
+    }
+}
+
+impl Drop for Bridge {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+fn record_latency(shared: &Shared, bytes: &[u8]) {
+    let Ok(m) = pb::FastSample::decode(bytes) else { return };
+    let Some(h) = m.header else { return };
+    let now =
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64);
+    let us = ((now - h.wall_time_unix_ns) / 1000).max(1) as u64;
+    if let Ok(mut l) = shared.latency.lock() {
+        let _ = l.record(us.min(60_000_000));
+    }
+}
+
+/// The rig's description, asked once.
+pub fn describe(session: &zenoh::Session, key: &str, timeout: Duration) -> Result<pb::RigDescription> {
+    let replies = session.get(key).timeout(timeout).wait().map_err(|e| anyhow!("query {key}: {e}"))?;
+    let reply = replies.recv().map_err(|_| anyhow!("no rig answered {key}"))?;
+    let sample = reply.result().map_err(|_| anyhow!("{key}: error reply"))?;
+    pb::RigDescription::decode(sample.payload().to_bytes().as_ref())
+        .context("the description does not decode")
+}
+
+/// Queues a service call for the request thread, refusing at once when it is busy.
+struct Forward {
+    service: &'static str,
+    queue: mpsc::SyncSender<Call>,
+    shared: Arc<Shared>,
+}
+
+impl Handler for Forward {
+    fn call(&self, request: Request, responder: Responder) {
+        let call = Call {
+            service: self.service,
+            encoding: request.encoding().to_string(),
+            payload: request.payload().to_vec(),
+            responder,
+        };
+        if let Err(mpsc::TrySendError::Full(c) | mpsc::TrySendError::Disconnected(c)) =
+            self.queue.try_send(call)
+        {
+            self.shared.refused.fetch_add(1, Ordering::Relaxed);
+            c.responder.respond_err("the bridge is busy with 16 requests; try again".into());
+        }
+    }
+}
+
+/// Serves one call: decodes it, refuses what changes the rig unless allowed, forwards it and
+/// encodes the rig's reply. The flag says whether it reached the rig.
+fn serve_call(
+    session: &zenoh::Session,
+    keys: &RigKeys,
+    call: &Call,
+    allow_inject: bool,
+    timeout: Duration,
+) -> (Result<Vec<u8>, String>, bool) {
+    let json = match call.encoding.as_str() {
+        "json" => true,
+        "protobuf" => false,
+        e => return (Err(format!("encoding `{e}`: send json or protobuf")), false),
+    };
+    let refused = |what: &str| {
+        Err(format!(
+            "refused: {what} from the view is off; restart the bridge with --allow-inject to allow it"
+        ))
+    };
+    let (key, payload, changes_rig) = if call.service == FAULT_SERVICE {
+        let req = match if json {
+            fault_from_json(&call.payload)
+        } else {
+            decode::<pb::FaultRequest>(&call.payload)
+        } {
+            Ok(r) => r,
+            Err(e) => return (Err(e), false),
+        };
+        let changes = !matches!(req.action, Some(pb::fault_request::Action::List(_)));
+        (keys.fault(), req.encode_to_vec(), changes)
+    } else {
+        let req = match if json {
+            control_from_json(&call.payload)
+        } else {
+            decode::<pb::RigControl>(&call.payload)
+        } {
+            Ok(r) => r,
+            Err(e) => return (Err(e), false),
+        };
+        let changes = !matches!(req.action, Some(pb::rig_control::Action::Query(_)));
+        (keys.control(), req.encode_to_vec(), changes)
+    };
+    if changes_rig && !allow_inject {
+        let what = if call.service == FAULT_SERVICE { "fault injection" } else { "rig control" };
+        return (refused(what), false);
+    }
+    let reply = match ask(session, &key, payload, timeout) {
+        Ok(b) => b,
+        Err(e) => return (Err(e), false),
+    };
+    let out = if !json {
+        Ok(reply)
+    } else if call.service == FAULT_SERVICE {
+        decode::<pb::FaultReply>(&reply).map(|r| fault_reply_json(&r).to_string().into_bytes())
+    } else {
+        decode::<pb::ControlReply>(&reply).map(|r| control_reply_json(&r).to_string().into_bytes())
+    };
+    (out, true)
+}
+
+fn decode<M: Message + Default>(bytes: &[u8]) -> Result<M, String> {
+    M::decode(bytes).map_err(|e| format!("the request does not decode: {e}"))
+}
+
+fn ask(session: &zenoh::Session, key: &str, payload: Vec<u8>, timeout: Duration) -> Result<Vec<u8>, String> {
+    let replies =
+        session.get(key).payload(payload).timeout(timeout).wait().map_err(|e| format!("query {key}: {e}"))?;
+    let reply = replies
+        .recv()
+        .map_err(|_| format!("the rig did not answer on {key} within {:.1} s", timeout.as_secs_f64()))?;
+    match reply.result() {
+        Ok(s) => Ok(s.payload().to_bytes().into_owned()),
+        Err(e) => Err(format!("{key}: error reply ({} bytes)", e.payload().len())),
+    }
+}
+
+fn json_object(bytes: &[u8]) -> Result<serde_json::Map<String, Value>, String> {
+    match serde_json::from_slice::<Value>(bytes) {
+        Ok(Value::Object(m)) if m.len() >= 1 => Ok(m),
+        Ok(_) => Err("the request must be a JSON object with one action".into()),
+        Err(e) => Err(format!("the request is not JSON: {e}")),
+    }
+}
+
+/// `{"inject": SPEC, "at_s": T?} | {"clear": ID} | {"clear_all": true} | {"list": true}`.
+pub fn fault_from_json(bytes: &[u8]) -> Result<pb::FaultRequest, String> {
+    use pb::fault_request::{Action, Inject};
+    let m = json_object(bytes)?;
+    let known = ["inject", "at_s", "clear", "clear_all", "list"];
+    if let Some(k) = m.keys().find(|k| !known.contains(&k.as_str())) {
+        return Err(format!("unknown field `{k}` (expected one of {known:?})"));
+    }
+    let action = if let Some(v) = m.get("inject") {
+        let spec = v.as_str().ok_or("`inject` must be a fault spec string, e.g. \"mb:all:power_loss\"")?;
+        crate::rig::faults::parse_fault(spec).map_err(|e| e.to_string())?;
+        let at_s = match m.get("at_s") {
+            None | Some(Value::Null) => None,
+            Some(t) => Some(
+                t.as_f64().filter(|t| t.is_finite()).ok_or("`at_s` must be a finite number of seconds")?,
+            ),
+        };
+        Action::Inject(Inject { spec: spec.to_string(), at_s })
+    } else if let Some(v) = m.get("clear") {
+        let id = v.as_u64().and_then(|i| u32::try_from(i).ok()).ok_or("`clear` must be a fault id")?;
+        Action::Clear(id)
+    } else if m.get("clear_all").is_some() {
+        Action::ClearAll(true)
+    } else if m.get("list").is_some() {
+        Action::List(true)
+    } else {
+        return Err("no action: give one of inject, clear, clear_all, list".into());
+    };
+    Ok(pb::FaultRequest { action: Some(action) })
+}
+
+/// `{"reset": true} | {"pause": true} | {"resume": true} | {"set_speed_rev_per_min": X} |
+/// {"query": true}`.
+pub fn control_from_json(bytes: &[u8]) -> Result<pb::RigControl, String> {
+    use pb::rig_control::Action;
+    let m = json_object(bytes)?;
+    if m.len() != 1 {
+        return Err("give exactly one of reset, pause, resume, set_speed_rev_per_min, query".into());
+    }
+    let (k, v) = m.iter().next().expect("one entry");
+    let action = match k.as_str() {
+        "reset" => Action::Reset(true),
+        "pause" => Action::Pause(true),
+        "resume" => Action::Resume(true),
+        "query" => Action::Query(true),
+        "set_speed_rev_per_min" => Action::SetSpeedRevPerMin(
+            v.as_f64().filter(|s| s.is_finite()).ok_or("`set_speed_rev_per_min` must be a finite number")?,
+        ),
+        other => {
+            return Err(format!(
+                "unknown action `{other}` (expected reset, pause, resume, set_speed_rev_per_min or query)"
+            ))
+        }
+    };
+    Ok(pb::RigControl { action: Some(action) })
+}
+
+fn fault_reply_json(r: &pb::FaultReply) -> Value {
+    let faults: Vec<Value> = r
+        .faults
+        .iter()
+        .map(|f| {
+            let fault =
+                serde_json::from_str::<Value>(&f.fault_json).unwrap_or(Value::String(f.fault_json.clone()));
+            json!({ "id": f.id, "state": f.state, "at_s": f.at_s, "fault": fault })
+        })
+        .collect();
+    json!({ "acknowledged_id": r.acknowledged_id, "error": r.error, "faults": faults })
+}
+
+fn control_reply_json(r: &pb::ControlReply) -> Value {
+    json!({
+        "error": r.error,
+        "paused": r.paused,
+        "set_speed_rev_per_min": r.set_speed_rev_per_min,
+        "tick": r.tick,
+        "epoch": r.epoch,
+        "state_digest": format!("{:016x}", r.state_digest),
+    })
+}

@@ -1,0 +1,5 @@
+//! Watching a rig: the display topics shared by the live Foxglove bridge and the recorder, and
+//! the bridge itself.
+
+pub mod bridge;
+pub mod display;

@@ -1,0 +1,30 @@
+//! `foxglove-bridge`: serves a rig on zenoh to Foxglove over its WebSocket protocol.
+//!
+//! `foxglove-bridge --connect tcp/127.0.0.1:7447 --rig-id rig-1 [--foxglove 127.0.0.1:8765]
+//! [--display-hz 200] [--allow-inject]`, then in Foxglove: Open connection → Foxglove WebSocket →
+//! `ws://127.0.0.1:8765`, and import the layout `tools/foxglove/flywheel-hil.json`.
+
+use clap::Parser;
+use flywheel_hil::app::net::{bridge_job, ViewArgs, ZenohArgs};
+
+#[derive(Parser)]
+#[command(name = "foxglove-bridge", about = "Serve a rig on zenoh to Foxglove (WebSocket)")]
+struct Args {
+    #[arg(long, default_value = "rig-1")]
+    rig_id: String,
+    /// Stop after this many seconds of wall time (runs until killed without it).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Print the bridge's counters this often [s].
+    #[arg(long, default_value_t = 5.0)]
+    report_every: f64,
+    #[command(flatten)]
+    view: ViewArgs,
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+}
+
+fn main() -> std::process::ExitCode {
+    let a = Args::parse();
+    flywheel_hil::app::exit(bridge_job(&a.zenoh, &a.rig_id, &a.view, a.duration, a.report_every))
+}
