@@ -1,0 +1,503 @@
+//! The Foxglove bridge, seen from a viewer: a WebSocket client on loopback (the `foxglove.sdk.v1`
+//! subprotocol) against a bridge serving a lockstep rig driven by the reference controller, all
+//! on zenoh sessions in this process with multicast scouting off. Every wait is bounded; nothing
+//! asserts wall-clock timing.
+
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::net::TcpStream;
+use std::time::{Duration, Instant};
+
+use flywheel_hil::config;
+use flywheel_hil::rig::controller::ReferenceController;
+use flywheel_hil::rig::LoopMode;
+use flywheel_hil::transport::service::{self, ServiceHandle, ServiceOptions};
+use flywheel_hil::transport::{node, pb};
+use flywheel_hil::view::bridge::{Bridge, BridgeOptions, CONTROL_SERVICE, FAULT_SERVICE};
+use flywheel_hil::view::display;
+use foxglove::ws_protocol::client::{ServiceCallRequest, Subscribe, Subscription};
+use foxglove::ws_protocol::server::ServerMessage;
+use foxglove::ws_protocol::{BinaryMessage, JsonMessage};
+use prost::Message as _;
+use tungstenite::client::IntoClientRequest;
+use tungstenite::Message;
+
+struct Net {
+    rig: zenoh::Session,
+    peer: zenoh::Session,
+}
+
+fn net() -> Net {
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let rig = node::open(node::loopback_config(&[ep.clone()], &[]).unwrap()).unwrap();
+    let peer = node::open(node::loopback_config(&[], &[ep]).unwrap()).unwrap();
+    Net { rig, peer }
+}
+
+/// A lockstep rig of `ticks` ticks with the reference controller on the peer session.
+fn rig(n: &Net, id: &str, ticks: Option<u64>) -> (ServiceHandle, node::ControllerGuard) {
+    let (p, cfg) = config::load_rig(None, &[]).unwrap();
+    let p = config::with_case(&p, "I-3", &[]).unwrap();
+    let ctl = node::serve_controller(
+        &n.peer,
+        id,
+        "ref",
+        ReferenceController::new(cfg.controller.clone(), cfg.tick_rate_hz),
+    )
+    .unwrap();
+    let mut o = ServiceOptions::new(id, LoopMode::Lockstep, cfg.tick_rate_hz);
+    o.ticks = ticks;
+    o.command_wait = Duration::from_secs(2);
+    o.startup_wait = Duration::from_secs(10);
+    (service::start(p, cfg, &n.rig, o).unwrap(), ctl)
+}
+
+fn bridge(n: &Net, id: &str, f: impl FnOnce(&mut BridgeOptions)) -> Bridge {
+    let mut o = BridgeOptions { rig_id: id.into(), port: 0, ..Default::default() };
+    f(&mut o);
+    Bridge::start(&n.peer, o).unwrap()
+}
+
+#[derive(Clone)]
+struct Channel {
+    id: u64,
+    topic: String,
+    encoding: String,
+    schema_name: String,
+    schema: Vec<u8>,
+    /// The message type, from the advertised schema (not from the crate's generated types).
+    desc: prost_reflect::MessageDescriptor,
+}
+
+/// What a viewer sees after connecting.
+struct Viewer {
+    ws: tungstenite::WebSocket<TcpStream>,
+    info: HashMap<String, String>,
+    channels: Vec<Channel>,
+    services: HashMap<String, u32>,
+    subscriptions: HashMap<u32, String>,
+    next_call: u32,
+}
+
+/// A message to the viewer.
+enum Got {
+    Data { topic: String, data: Vec<u8> },
+    Reply { call_id: u32, result: Result<(String, Vec<u8>), String> },
+    Other,
+}
+
+impl Viewer {
+    /// Connects with the Foxglove subprotocol and reads until the server info, the channels and
+    /// the services have been advertised (bounded).
+    fn connect(port: u16) -> Self {
+        let stream = TcpStream::connect(("127.0.0.1", port)).unwrap();
+        stream.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+        let mut req = format!("ws://127.0.0.1:{port}").into_client_request().unwrap();
+        req.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+        let (ws, resp) = tungstenite::client(req, stream).expect("WebSocket handshake");
+        assert_eq!(
+            resp.headers().get("Sec-WebSocket-Protocol").and_then(|v| v.to_str().ok()),
+            Some("foxglove.sdk.v1"),
+            "the server speaks the Foxglove subprotocol"
+        );
+        let mut v = Viewer {
+            ws,
+            info: HashMap::new(),
+            channels: Vec::new(),
+            services: HashMap::new(),
+            subscriptions: HashMap::new(),
+            next_call: 1,
+        };
+        let mut have_info = false;
+        let start = Instant::now();
+        while !(have_info && v.channels.len() == display::all_topics().len() && v.services.len() == 2) {
+            assert!(start.elapsed() < Duration::from_secs(20), "advertisements within 20 s");
+            let Some(msg) = v.read() else { continue };
+            let Message::Text(text) = msg else { continue };
+            match ServerMessage::parse_json(text.as_str()).expect("a protocol message") {
+                ServerMessage::ServerInfo(i) => {
+                    v.info = i.metadata;
+                    have_info = true;
+                }
+                ServerMessage::Advertise(a) => {
+                    for c in a.channels {
+                        let schema = c.decode_schema().expect("schema decodes");
+                        let pool = prost_reflect::DescriptorPool::decode(schema.as_slice())
+                            .unwrap_or_else(|e| panic!("{}: not a FileDescriptorSet: {e}", c.topic));
+                        let desc = pool
+                            .get_message_by_name(&c.schema_name)
+                            .unwrap_or_else(|| panic!("{}: the schema lacks {}", c.topic, c.schema_name));
+                        v.channels.push(Channel {
+                            id: c.id,
+                            topic: c.topic.to_string(),
+                            encoding: c.encoding.to_string(),
+                            schema_name: c.schema_name.to_string(),
+                            schema,
+                            desc,
+                        });
+                    }
+                }
+                ServerMessage::AdvertiseServices(s) => {
+                    for s in s.services {
+                        v.services.insert(s.name.to_string(), s.id);
+                    }
+                }
+                _ => {}
+            }
+        }
+        v
+    }
+
+    fn read(&mut self) -> Option<Message> {
+        match self.ws.read() {
+            Ok(m) => Some(m),
+            Err(tungstenite::Error::Io(e))
+                if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) =>
+            {
+                None
+            }
+            Err(e) => panic!("viewer connection: {e}"),
+        }
+    }
+
+    fn channel(&self, topic: &str) -> &Channel {
+        self.channels.iter().find(|c| c.topic == topic).unwrap_or_else(|| panic!("{topic} advertised"))
+    }
+
+    fn subscribe(&mut self, topics: &[&str]) {
+        let mut subs = Vec::new();
+        for t in topics {
+            let sid = self.subscriptions.len() as u32 + 1;
+            subs.push(Subscription::new(sid, self.channel(t).id));
+            self.subscriptions.insert(sid, t.to_string());
+        }
+        self.ws.send(Message::text(Subscribe::new(subs).to_string())).unwrap();
+    }
+
+    fn next(&mut self) -> Option<Got> {
+        Some(match self.read()? {
+            Message::Binary(b) => match ServerMessage::parse_binary(&b).expect("a binary protocol message") {
+                ServerMessage::MessageData(m) => {
+                    Got::Data { topic: self.subscriptions[&m.subscription_id].clone(), data: m.data.to_vec() }
+                }
+                ServerMessage::ServiceCallResponse(r) => Got::Reply {
+                    call_id: r.call_id,
+                    result: Ok((r.encoding.to_string(), r.payload.to_vec())),
+                },
+                _ => Got::Other,
+            },
+            Message::Text(t) => match ServerMessage::parse_json(t.as_str()).expect("a protocol message") {
+                ServerMessage::ServiceCallFailure(f) => {
+                    Got::Reply { call_id: f.call_id, result: Err(f.message) }
+                }
+                _ => Got::Other,
+            },
+            _ => Got::Other,
+        })
+    }
+
+    /// Calls a service and waits for its answer (bounded).
+    fn call(&mut self, service: &str, encoding: &str, payload: &[u8]) -> Result<(String, Vec<u8>), String> {
+        let call_id = self.next_call;
+        self.next_call += 1;
+        let req = ServiceCallRequest {
+            service_id: self.services[service],
+            call_id,
+            encoding: encoding.into(),
+            payload: payload.to_vec().into(),
+        };
+        self.ws.send(Message::binary(req.to_bytes())).unwrap();
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(20) {
+            if let Some(Got::Reply { call_id: c, result }) = self.next() {
+                if c == call_id {
+                    return result;
+                }
+            }
+        }
+        panic!("no answer to the {service} call within 20 s");
+    }
+}
+
+/// Decodes a message with the schema its channel was advertised with, not with the crate's
+/// generated types: what Foxglove does.
+fn decode_with_schema(ch: &Channel, data: &[u8]) -> prost_reflect::DynamicMessage {
+    prost_reflect::DynamicMessage::decode(ch.desc.clone(), data).expect("the message decodes with its schema")
+}
+
+#[test]
+fn a_viewer_sees_the_channels_with_their_schemas_and_decodes_live_probes() {
+    let n = net();
+    let b = bridge(&n, "fg-rig", |_| {});
+    let mut v = Viewer::connect(b.port());
+    assert_eq!(v.info.get("rig_id").map(String::as_str), Some("fg-rig"));
+    assert_eq!(v.info.get("fault_injection").map(String::as_str), Some("refused"));
+
+    let advertised: BTreeMap<String, String> =
+        v.channels.iter().map(|c| (c.topic.clone(), c.schema_name.clone())).collect();
+    let expected: BTreeMap<String, String> =
+        display::all_topics().into_iter().map(|(t, s)| (t, s.to_string())).collect();
+    assert_eq!(advertised, expected, "every display topic, each with its message type");
+    for c in &v.channels {
+        assert_eq!(c.encoding, "protobuf", "{}", c.topic);
+        assert_eq!(c.desc.full_name(), c.schema_name, "{}", c.topic);
+        assert!(!c.schema.is_empty());
+    }
+
+    v.subscribe(&["/flywheel/sample/fast", "/flywheel/display/orbit_bottom"]);
+    let (_h, _c) = rig(&n, "fg-rig", None);
+    let (mut fast, mut orbits) = (0, 0);
+    let start = Instant::now();
+    while (fast < 20 || orbits < 5) && start.elapsed() < Duration::from_secs(60) {
+        let Some(Got::Data { topic, data }) = v.next() else { continue };
+        let msg = decode_with_schema(v.channel(&topic), &data);
+        if topic == "/flywheel/sample/fast" {
+            let probes = msg.get_field_by_name("probe_v").unwrap();
+            let probes = probes.as_list().unwrap();
+            assert_eq!(probes.len(), 5, "five probes");
+            // Levitated: a radial probe reads within its linear range, not saturated at the rail.
+            assert!(probes.iter().all(|p| p.as_f64().unwrap().abs() < 12.0));
+            let header = msg.get_field_by_name("header").unwrap();
+            let rig_id = header.as_message().unwrap().get_field_by_name("rig_id").unwrap();
+            assert_eq!(rig_id.as_str(), Some("fg-rig"));
+            fast += 1;
+        } else {
+            let ratio = msg.get_field_by_name("eccentricity_ratio").unwrap().as_f64().unwrap();
+            let clearance = msg.get_field_by_name("clearance_um").unwrap().as_f64().unwrap();
+            assert!(ratio < 0.5, "levitated near the centre: e = {ratio}");
+            assert!((clearance - 254.0).abs() < 30.0, "catcher clearance {clearance} µm");
+            let x = msg.get_field_by_name("plot_x_um").unwrap();
+            assert_eq!(
+                msg.get_field_by_name("circle_points").unwrap().as_u32(),
+                Some(display::CIRCLE_POINTS as u32)
+            );
+            assert!(x.as_list().unwrap().len() > display::CIRCLE_POINTS, "circle and trail");
+            orbits += 1;
+        }
+    }
+    assert!(fast >= 20 && orbits >= 5, "live probe and orbit messages: {fast}, {orbits}");
+}
+
+/// Ticks of the fast-sample messages a viewer receives until the rig has run `ticks` ticks.
+fn fast_ticks(v: &mut Viewer, ch: &Channel, last_tick: u64) -> Vec<u64> {
+    let mut ticks = Vec::new();
+    let start = Instant::now();
+    while ticks.last().is_none_or(|&t| t + 200 < last_tick) && start.elapsed() < Duration::from_secs(120) {
+        if let Some(Got::Data { topic, data }) = v.next() {
+            if topic == ch.topic {
+                let m = decode_with_schema(ch, &data);
+                let h = m.get_field_by_name("header").unwrap();
+                ticks.push(h.as_message().unwrap().get_field_by_name("tick").unwrap().as_u64().unwrap());
+            }
+        }
+    }
+    ticks
+}
+
+/// The bridge's report once it has taken `ticks` fast samples (it refreshes every 200 ms), or
+/// after 20 s.
+fn settled(b: &Bridge, ticks: u64) -> flywheel_hil::view::bridge::BridgeReport {
+    let start = Instant::now();
+    loop {
+        let r = b.report();
+        if r.received.get("sample/fast").copied().unwrap_or(0) >= ticks
+            || start.elapsed() > Duration::from_secs(20)
+        {
+            return r;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn the_display_rate_holds_in_simulated_time() {
+    let n = net();
+    let b = bridge(&n, "fg-rate", |o| o.display_rate_hz = 200.0);
+    let mut v = Viewer::connect(b.port());
+    v.subscribe(&["/flywheel/sample/fast"]);
+    let ch = v.channel("/flywheel/sample/fast").clone();
+    // 10 kHz ticks shown at 200 Hz: one message in every 50 ticks, the first of each 5 ms.
+    let (h, _c) = rig(&n, "fg-rate", Some(8000));
+    let ticks = fast_ticks(&mut v, &ch, 8000);
+    h.join().unwrap();
+    let r = settled(&b, 8000);
+    assert!(ticks.len() > 100, "{} messages", ticks.len());
+    // Ticks count from 1, so the first cell holds ticks 1–49; every later one 50.
+    let gaps: BTreeSet<u64> = ticks.windows(2).skip(1).map(|w| w[1] - w[0]).collect();
+    assert_eq!(gaps, BTreeSet::from([50]), "every gap is 50 ticks: {:?}", &ticks[..10]);
+    assert_eq!(r.received["sample/fast"], 8000, "the bridge saw every tick");
+    let shown = r.published["/flywheel/sample/fast"];
+    assert!((159..=161).contains(&shown), "0.8 s at 200 Hz: {shown}");
+}
+
+#[test]
+fn a_viewer_that_never_reads_does_not_stall_the_bridge_or_the_other_viewer() {
+    let n = net();
+    // No decimation: every tick's sample goes out, megabytes a second, so the stalled viewer's
+    // socket and queue fill within the run.
+    let b = bridge(&n, "fg-stall", |o| {
+        o.display_rate_hz = 10_000.0;
+        o.backlog = 4096;
+    });
+    let mut stalled = Viewer::connect(b.port());
+    let topics: Vec<String> = display::all_topics().into_iter().map(|(t, _)| t).collect();
+    let topics: Vec<&str> = topics.iter().map(String::as_str).collect();
+    stalled.subscribe(&topics);
+    let mut reader = Viewer::connect(b.port());
+    reader.subscribe(&topics);
+    let ch = reader.channel("/flywheel/sample/fast").clone();
+    let total = 20_000;
+    let (h, _c) = rig(&n, "fg-stall", Some(total));
+    let ticks = fast_ticks(&mut reader, &ch, total);
+    h.join().unwrap();
+    let r = settled(&b, total);
+    assert_eq!(r.received["sample/fast"], total, "the bridge's subscriber kept up");
+    assert_eq!(r.published["/flywheel/sample/fast"], total, "every sample logged");
+    assert!(
+        ticks.len() as u64 >= total * 95 / 100,
+        "the reading viewer got {} of {total} samples while the other stalled",
+        ticks.len()
+    );
+    assert!(*ticks.last().unwrap() + 200 >= total, "…up to the end of the run");
+    // The stalled viewer now reads what is left for it: its queue dropped what it could not hold.
+    let mut got = 0u64;
+    let start = Instant::now();
+    let mut quiet = 0;
+    while quiet < 10 && start.elapsed() < Duration::from_secs(60) {
+        match stalled.next() {
+            Some(Got::Data { topic, .. }) if topic == ch.topic => {
+                got += 1;
+                quiet = 0
+            }
+            Some(_) => quiet = 0,
+            None => quiet += 1,
+        }
+    }
+    eprintln!("stall: reader {} of {total}, stalled {got}", ticks.len());
+    assert!(got < total * 9 / 10, "the stalled viewer lost samples ({got} of {total}), nobody waited for it");
+}
+
+#[test]
+fn fault_injection_through_the_bridge_needs_allow_inject_and_returns_the_rigs_acknowledgement() {
+    let n = net();
+    let refusing = bridge(&n, "fg-inject", |_| {});
+    let allowing = bridge(&n, "fg-inject", |o| o.allow_inject = true);
+    let mut no = Viewer::connect(refusing.port());
+    let mut yes = Viewer::connect(allowing.port());
+    assert_eq!(yes.info.get("fault_injection").map(String::as_str), Some("allowed"));
+    let (_h, _c) = rig(&n, "fg-inject", None);
+
+    let inject = br#"{"inject": "mb:top:trip", "at_s": 1000.0}"#;
+    let e = no.call(FAULT_SERVICE, "json", inject).unwrap_err();
+    assert!(e.contains("refused") && e.contains("--allow-inject"), "{e}");
+    let e = no.call(CONTROL_SERVICE, "json", br#"{"pause": true}"#).unwrap_err();
+    assert!(e.contains("--allow-inject"), "{e}");
+
+    let (enc, body) = yes.call(FAULT_SERVICE, "json", inject).unwrap();
+    assert_eq!(enc, "json");
+    let reply: serde_json::Value = serde_json::from_slice(&body).unwrap();
+    let id = reply["acknowledged_id"].as_u64().unwrap();
+    assert!(id > 0, "{reply}");
+    assert_eq!(reply["error"], "");
+
+    // Listing is read-only, so the refusing bridge may: the fault is on the rig.
+    let (_, body) = no.call(FAULT_SERVICE, "json", br#"{"list": true}"#).unwrap();
+    let list: serde_json::Value = serde_json::from_slice(&body).unwrap();
+    let ids: Vec<u64> =
+        list["faults"].as_array().unwrap().iter().map(|f| f["id"].as_u64().unwrap()).collect();
+    assert!(ids.contains(&id), "{list}");
+
+    // Protobuf in, protobuf out.
+    let req = pb::FaultRequest { action: Some(pb::fault_request::Action::Clear(id as u32)) };
+    let (enc, body) = yes.call(FAULT_SERVICE, "protobuf", &req.encode_to_vec()).unwrap();
+    assert_eq!(enc, "protobuf");
+    let reply = pb::FaultReply::decode(body.as_slice()).unwrap();
+    assert!(reply.error.is_empty(), "{}", reply.error);
+    assert!(reply.faults.iter().all(|f| f.id != id as u32 || f.state == "cleared"), "{:?}", reply.faults);
+
+    // Rig control reaches the rig too.
+    let (_, body) = yes.call(CONTROL_SERVICE, "json", br#"{"pause": true}"#).unwrap();
+    let c: serde_json::Value = serde_json::from_slice(&body).unwrap();
+    assert_eq!(c["paused"], true, "{c}");
+    let (_, body) = no.call(CONTROL_SERVICE, "json", br#"{"query": true}"#).unwrap();
+    let c: serde_json::Value = serde_json::from_slice(&body).unwrap();
+    assert_eq!(c["paused"], true, "the query sees the pause: {c}");
+
+    // Bad requests are named, and nothing reaches the rig.
+    for (body, what) in [
+        (&br#"{"inject": "mb:nowhere:trip"}"#[..], "mb"),
+        (br#"{"explode": true}"#, "explode"),
+        (b"not json", "JSON"),
+    ] {
+        let e = yes.call(FAULT_SERVICE, "json", body).unwrap_err();
+        assert!(e.contains(what), "{e}");
+    }
+    let e = yes.call(FAULT_SERVICE, "cbor", b"x").unwrap_err();
+    assert!(e.to_lowercase().contains("encoding"), "{e}");
+    let r = allowing.report();
+    assert_eq!(r.requests_forwarded, 3, "{r:?}");
+}
+
+/// Topics a layout names: each panel's topic settings and every message path's topic
+/// (`/topic.field…`); service names go to `services`.
+fn layout_topics(v: &serde_json::Value, out: &mut BTreeSet<String>, services: &mut BTreeSet<String>) {
+    match v {
+        serde_json::Value::String(s) if s.starts_with('/') => {
+            let topic = s.split(['.', '{', '[']).next().unwrap();
+            out.insert(topic.to_string());
+        }
+        serde_json::Value::Array(a) => a.iter().for_each(|x| layout_topics(x, out, services)),
+        serde_json::Value::Object(m) => {
+            for (k, x) in m {
+                match (k.as_str(), x) {
+                    ("serviceName", serde_json::Value::String(s)) => {
+                        services.insert(s.clone());
+                    }
+                    _ => layout_topics(x, out, services),
+                }
+            }
+        }
+        _ => {}
+    }
+}
+
+#[test]
+fn the_layout_parses_and_names_only_advertised_topics() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tools/foxglove/flywheel-hil.json");
+    let layout: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let panels = layout["configById"].as_object().expect("configById");
+    assert!(panels.len() >= 6, "{} panels", panels.len());
+    let (mut named, mut services) = (BTreeSet::new(), BTreeSet::new());
+    layout_topics(&layout["configById"], &mut named, &mut services);
+    let offered = BTreeSet::from([FAULT_SERVICE.to_string(), CONTROL_SERVICE.to_string()]);
+    assert!(
+        services.is_subset(&offered),
+        "the layout calls services the bridge does not offer: {services:?}"
+    );
+    let advertised: BTreeSet<String> = display::all_topics().into_iter().map(|(t, _)| t).collect();
+    let unknown: Vec<&String> = named.difference(&advertised).collect();
+    assert!(unknown.is_empty(), "the layout names topics the bridge does not advertise: {unknown:?}");
+    for t in ["/flywheel/display/orbit_top", "/flywheel/display/orbit_bottom", "/flywheel/display/events"] {
+        assert!(named.contains(t), "the layout shows {t}");
+    }
+    // Every panel in the tree has a config, and every config a panel.
+    let mut ids = BTreeSet::new();
+    fn leaves(v: &serde_json::Value, ids: &mut BTreeSet<String>) {
+        match v {
+            serde_json::Value::String(s) => {
+                ids.insert(s.clone());
+            }
+            serde_json::Value::Object(m) => {
+                for k in ["first", "second"] {
+                    if let Some(x) = m.get(k) {
+                        leaves(x, ids);
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    leaves(&layout["layout"], &mut ids);
+    let configs: BTreeSet<String> = panels.keys().cloned().collect();
+    assert_eq!(ids, configs, "the layout tree and the panel configs agree");
+}
