@@ -4,7 +4,6 @@
 //! asserts wall-clock timing.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
-use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
 use flywheel_hil::config;
@@ -14,12 +13,8 @@ use flywheel_hil::transport::service::{self, ServiceHandle, ServiceOptions};
 use flywheel_hil::transport::{node, pb};
 use flywheel_hil::view::bridge::{Bridge, BridgeOptions, CONTROL_SERVICE, FAULT_SERVICE};
 use flywheel_hil::view::display;
-use foxglove::ws_protocol::client::{ServiceCallRequest, Subscribe, Subscription};
-use foxglove::ws_protocol::server::ServerMessage;
-use foxglove::ws_protocol::{BinaryMessage, JsonMessage};
+use flywheel_hil::view::viewer::{self, Got};
 use prost::Message as _;
-use tungstenite::client::IntoClientRequest;
-use tungstenite::Message;
 
 struct Net {
     rig: zenoh::Session,
@@ -58,171 +53,51 @@ fn bridge(n: &Net, id: &str, f: impl FnOnce(&mut BridgeOptions)) -> Bridge {
     Bridge::start(&n.peer, o).unwrap()
 }
 
-#[derive(Clone)]
-struct Channel {
-    id: u64,
-    topic: String,
-    encoding: String,
-    schema_name: String,
-    schema: Vec<u8>,
-    /// The message type, from the advertised schema (not from the crate's generated types).
-    desc: prost_reflect::MessageDescriptor,
-}
-
-/// What a viewer sees after connecting.
+/// A viewer of the bridge, with each channel's message type built from its advertised schema
+/// (not from the crate's generated types): what Foxglove does.
 struct Viewer {
-    ws: tungstenite::WebSocket<TcpStream>,
-    info: HashMap<String, String>,
-    channels: Vec<Channel>,
-    services: HashMap<String, u32>,
-    subscriptions: HashMap<u32, String>,
-    next_call: u32,
-}
-
-/// A message to the viewer.
-enum Got {
-    Data { topic: String, data: Vec<u8> },
-    Reply { call_id: u32, result: Result<(String, Vec<u8>), String> },
-    Other,
+    v: viewer::Viewer,
+    desc: HashMap<String, prost_reflect::MessageDescriptor>,
 }
 
 impl Viewer {
-    /// Connects with the Foxglove subprotocol and reads until the server info, the channels and
-    /// the services have been advertised (bounded).
     fn connect(port: u16) -> Self {
-        let stream = TcpStream::connect(("127.0.0.1", port)).unwrap();
-        stream.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
-        let mut req = format!("ws://127.0.0.1:{port}").into_client_request().unwrap();
-        req.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
-        let (ws, resp) = tungstenite::client(req, stream).expect("WebSocket handshake");
-        assert_eq!(
-            resp.headers().get("Sec-WebSocket-Protocol").and_then(|v| v.to_str().ok()),
-            Some("foxglove.sdk.v1"),
-            "the server speaks the Foxglove subprotocol"
-        );
-        let mut v = Viewer {
-            ws,
-            info: HashMap::new(),
-            channels: Vec::new(),
-            services: HashMap::new(),
-            subscriptions: HashMap::new(),
-            next_call: 1,
-        };
-        let mut have_info = false;
-        let start = Instant::now();
-        while !(have_info && v.channels.len() == display::all_topics().len() && v.services.len() == 2) {
-            assert!(start.elapsed() < Duration::from_secs(20), "advertisements within 20 s");
-            let Some(msg) = v.read() else { continue };
-            let Message::Text(text) = msg else { continue };
-            match ServerMessage::parse_json(text.as_str()).expect("a protocol message") {
-                ServerMessage::ServerInfo(i) => {
-                    v.info = i.metadata;
-                    have_info = true;
-                }
-                ServerMessage::Advertise(a) => {
-                    for c in a.channels {
-                        let schema = c.decode_schema().expect("schema decodes");
-                        let pool = prost_reflect::DescriptorPool::decode(schema.as_slice())
-                            .unwrap_or_else(|e| panic!("{}: not a FileDescriptorSet: {e}", c.topic));
-                        let desc = pool
-                            .get_message_by_name(&c.schema_name)
-                            .unwrap_or_else(|| panic!("{}: the schema lacks {}", c.topic, c.schema_name));
-                        v.channels.push(Channel {
-                            id: c.id,
-                            topic: c.topic.to_string(),
-                            encoding: c.encoding.to_string(),
-                            schema_name: c.schema_name.to_string(),
-                            schema,
-                            desc,
-                        });
-                    }
-                }
-                ServerMessage::AdvertiseServices(s) => {
-                    for s in s.services {
-                        v.services.insert(s.name.to_string(), s.id);
-                    }
-                }
-                _ => {}
-            }
+        let v = viewer::Viewer::connect(
+            "127.0.0.1",
+            port,
+            display::all_topics().len(),
+            2,
+            Duration::from_secs(20),
+        )
+        .unwrap();
+        let mut desc = HashMap::new();
+        for c in &v.channels {
+            let pool = prost_reflect::DescriptorPool::decode(c.schema.as_slice())
+                .unwrap_or_else(|e| panic!("{}: not a FileDescriptorSet: {e}", c.topic));
+            let d = pool
+                .get_message_by_name(&c.schema_name)
+                .unwrap_or_else(|| panic!("{}: the schema lacks {}", c.topic, c.schema_name));
+            desc.insert(c.topic.clone(), d);
         }
-        v
-    }
-
-    fn read(&mut self) -> Option<Message> {
-        match self.ws.read() {
-            Ok(m) => Some(m),
-            Err(tungstenite::Error::Io(e))
-                if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) =>
-            {
-                None
-            }
-            Err(e) => panic!("viewer connection: {e}"),
-        }
-    }
-
-    fn channel(&self, topic: &str) -> &Channel {
-        self.channels.iter().find(|c| c.topic == topic).unwrap_or_else(|| panic!("{topic} advertised"))
+        Viewer { v, desc }
     }
 
     fn subscribe(&mut self, topics: &[&str]) {
-        let mut subs = Vec::new();
-        for t in topics {
-            let sid = self.subscriptions.len() as u32 + 1;
-            subs.push(Subscription::new(sid, self.channel(t).id));
-            self.subscriptions.insert(sid, t.to_string());
-        }
-        self.ws.send(Message::text(Subscribe::new(subs).to_string())).unwrap();
+        self.v.subscribe(topics).unwrap();
     }
 
     fn next(&mut self) -> Option<Got> {
-        Some(match self.read()? {
-            Message::Binary(b) => match ServerMessage::parse_binary(&b).expect("a binary protocol message") {
-                ServerMessage::MessageData(m) => {
-                    Got::Data { topic: self.subscriptions[&m.subscription_id].clone(), data: m.data.to_vec() }
-                }
-                ServerMessage::ServiceCallResponse(r) => Got::Reply {
-                    call_id: r.call_id,
-                    result: Ok((r.encoding.to_string(), r.payload.to_vec())),
-                },
-                _ => Got::Other,
-            },
-            Message::Text(t) => match ServerMessage::parse_json(t.as_str()).expect("a protocol message") {
-                ServerMessage::ServiceCallFailure(f) => {
-                    Got::Reply { call_id: f.call_id, result: Err(f.message) }
-                }
-                _ => Got::Other,
-            },
-            _ => Got::Other,
-        })
+        self.v.next().unwrap()
     }
 
-    /// Calls a service and waits for its answer (bounded).
     fn call(&mut self, service: &str, encoding: &str, payload: &[u8]) -> Result<(String, Vec<u8>), String> {
-        let call_id = self.next_call;
-        self.next_call += 1;
-        let req = ServiceCallRequest {
-            service_id: self.services[service],
-            call_id,
-            encoding: encoding.into(),
-            payload: payload.to_vec().into(),
-        };
-        self.ws.send(Message::binary(req.to_bytes())).unwrap();
-        let start = Instant::now();
-        while start.elapsed() < Duration::from_secs(20) {
-            if let Some(Got::Reply { call_id: c, result }) = self.next() {
-                if c == call_id {
-                    return result;
-                }
-            }
-        }
-        panic!("no answer to the {service} call within 20 s");
+        self.v.call(service, encoding, payload, Duration::from_secs(20)).unwrap()
     }
-}
 
-/// Decodes a message with the schema its channel was advertised with, not with the crate's
-/// generated types: what Foxglove does.
-fn decode_with_schema(ch: &Channel, data: &[u8]) -> prost_reflect::DynamicMessage {
-    prost_reflect::DynamicMessage::decode(ch.desc.clone(), data).expect("the message decodes with its schema")
+    fn decode(&self, topic: &str, data: &[u8]) -> prost_reflect::DynamicMessage {
+        prost_reflect::DynamicMessage::decode(self.desc[topic].clone(), data)
+            .expect("the message decodes with its schema")
+    }
 }
 
 #[test]
@@ -230,18 +105,17 @@ fn a_viewer_sees_the_channels_with_their_schemas_and_decodes_live_probes() {
     let n = net();
     let b = bridge(&n, "fg-rig", |_| {});
     let mut v = Viewer::connect(b.port());
-    assert_eq!(v.info.get("rig_id").map(String::as_str), Some("fg-rig"));
-    assert_eq!(v.info.get("fault_injection").map(String::as_str), Some("refused"));
+    assert_eq!(v.v.info.get("rig_id").map(String::as_str), Some("fg-rig"));
+    assert_eq!(v.v.info.get("fault_injection").map(String::as_str), Some("refused"));
 
     let advertised: BTreeMap<String, String> =
-        v.channels.iter().map(|c| (c.topic.clone(), c.schema_name.clone())).collect();
+        v.v.channels.iter().map(|c| (c.topic.clone(), c.schema_name.clone())).collect();
     let expected: BTreeMap<String, String> =
         display::all_topics().into_iter().map(|(t, s)| (t, s.to_string())).collect();
     assert_eq!(advertised, expected, "every display topic, each with its message type");
-    for c in &v.channels {
+    for c in &v.v.channels {
         assert_eq!(c.encoding, "protobuf", "{}", c.topic);
-        assert_eq!(c.desc.full_name(), c.schema_name, "{}", c.topic);
-        assert!(!c.schema.is_empty());
+        assert_eq!(v.desc[&c.topic].full_name(), c.schema_name, "{}", c.topic);
     }
 
     v.subscribe(&["/flywheel/sample/fast", "/flywheel/display/orbit_bottom"]);
@@ -250,7 +124,7 @@ fn a_viewer_sees_the_channels_with_their_schemas_and_decodes_live_probes() {
     let start = Instant::now();
     while (fast < 20 || orbits < 5) && start.elapsed() < Duration::from_secs(60) {
         let Some(Got::Data { topic, data }) = v.next() else { continue };
-        let msg = decode_with_schema(v.channel(&topic), &data);
+        let msg = v.decode(&topic, &data);
         if topic == "/flywheel/sample/fast" {
             let probes = msg.get_field_by_name("probe_v").unwrap();
             let probes = probes.as_list().unwrap();
@@ -278,14 +152,16 @@ fn a_viewer_sees_the_channels_with_their_schemas_and_decodes_live_probes() {
     assert!(fast >= 20 && orbits >= 5, "live probe and orbit messages: {fast}, {orbits}");
 }
 
+const FAST: &str = "/flywheel/sample/fast";
+
 /// Ticks of the fast-sample messages a viewer receives until the rig has run `ticks` ticks.
-fn fast_ticks(v: &mut Viewer, ch: &Channel, last_tick: u64) -> Vec<u64> {
+fn fast_ticks(v: &mut Viewer, last_tick: u64) -> Vec<u64> {
     let mut ticks = Vec::new();
     let start = Instant::now();
     while ticks.last().is_none_or(|&t| t + 200 < last_tick) && start.elapsed() < Duration::from_secs(120) {
         if let Some(Got::Data { topic, data }) = v.next() {
-            if topic == ch.topic {
-                let m = decode_with_schema(ch, &data);
+            if topic == FAST {
+                let m = v.decode(&topic, &data);
                 let h = m.get_field_by_name("header").unwrap();
                 ticks.push(h.as_message().unwrap().get_field_by_name("tick").unwrap().as_u64().unwrap());
             }
@@ -315,10 +191,9 @@ fn the_display_rate_holds_in_simulated_time() {
     let b = bridge(&n, "fg-rate", |o| o.display_rate_hz = 200.0);
     let mut v = Viewer::connect(b.port());
     v.subscribe(&["/flywheel/sample/fast"]);
-    let ch = v.channel("/flywheel/sample/fast").clone();
     // 10 kHz ticks shown at 200 Hz: one message in every 50 ticks, the first of each 5 ms.
     let (h, _c) = rig(&n, "fg-rate", Some(8000));
-    let ticks = fast_ticks(&mut v, &ch, 8000);
+    let ticks = fast_ticks(&mut v, 8000);
     h.join().unwrap();
     let r = settled(&b, 8000);
     assert!(ticks.len() > 100, "{} messages", ticks.len());
@@ -345,10 +220,9 @@ fn a_viewer_that_never_reads_does_not_stall_the_bridge_or_the_other_viewer() {
     stalled.subscribe(&topics);
     let mut reader = Viewer::connect(b.port());
     reader.subscribe(&topics);
-    let ch = reader.channel("/flywheel/sample/fast").clone();
     let total = 20_000;
     let (h, _c) = rig(&n, "fg-stall", Some(total));
-    let ticks = fast_ticks(&mut reader, &ch, total);
+    let ticks = fast_ticks(&mut reader, total);
     h.join().unwrap();
     let r = settled(&b, total);
     assert_eq!(r.received["sample/fast"], total, "the bridge's subscriber kept up");
@@ -365,7 +239,7 @@ fn a_viewer_that_never_reads_does_not_stall_the_bridge_or_the_other_viewer() {
     let mut quiet = 0;
     while quiet < 10 && start.elapsed() < Duration::from_secs(60) {
         match stalled.next() {
-            Some(Got::Data { topic, .. }) if topic == ch.topic => {
+            Some(Got::Data { topic, .. }) if topic == FAST => {
                 got += 1;
                 quiet = 0
             }
@@ -384,7 +258,7 @@ fn fault_injection_through_the_bridge_needs_allow_inject_and_returns_the_rigs_ac
     let allowing = bridge(&n, "fg-inject", |o| o.allow_inject = true);
     let mut no = Viewer::connect(refusing.port());
     let mut yes = Viewer::connect(allowing.port());
-    assert_eq!(yes.info.get("fault_injection").map(String::as_str), Some("allowed"));
+    assert_eq!(yes.v.info.get("fault_injection").map(String::as_str), Some("allowed"));
     let (_h, _c) = rig(&n, "fg-inject", None);
 
     let inject = br#"{"inject": "mb:top:trip", "at_s": 1000.0}"#;

@@ -3,3 +3,4 @@
 
 pub mod bridge;
 pub mod display;
+pub mod viewer;
