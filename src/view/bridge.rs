@@ -7,10 +7,12 @@
 //!
 //! Nothing in the bridge can slow the rig: it only subscribes. Nothing a viewer does can slow the
 //! bridge's subscriber either:
-//! - the subscriber hands samples to the bridge's own thread through a ring that drops the oldest
-//!   when full (it never blocks zenoh's threads);
-//! - that thread decimates, builds the display messages and logs them to the SDK's channels,
-//!   which queue per client and drop data for a client that does not keep up.
+//! - the subscriber's callback drops the fast samples the display will not show and queues the
+//!   rest for the bridge's thread, never waiting (a full queue drops, and counts);
+//! - that thread builds the display messages and logs them to the SDK's channels, which queue per
+//!   viewer and drop data for a viewer that does not keep up;
+//! - the rig's description and the service calls, which wait for the rig, have threads of their
+//!   own.
 //!
 //! Fault injection and rig control are Foxglove services (`/flywheel/fault`, `/flywheel/control`),
 //! forwarded to the rig's queryables like the fault injector does. They take JSON (what a person
@@ -32,7 +34,7 @@ use serde::Serialize;
 use serde_json::{json, Value};
 use zenoh::Wait;
 
-use super::display::{self, Display, Output};
+use super::display::{self, Decimator, Display, Output};
 use crate::transport::{keys::RigKeys, pb, FILE_DESCRIPTOR_SET};
 
 /// The names of the bridge's services.
@@ -102,6 +104,8 @@ pub struct BridgeReport {
     pub published: BTreeMap<String, u64>,
     /// Messages that could not be displayed (undecodable, wrong shape, unknown key).
     pub rejected: u64,
+    /// Samples dropped because the bridge's own thread was behind (its queue holds 8192).
+    pub dropped: u64,
     /// Whether the rig's description (clearances, tick rate) has arrived.
     pub described: bool,
     /// Rig publish (the header's wall time) to the bridge handing a fast sample to the SDK [µs].
@@ -115,7 +119,13 @@ pub struct BridgeReport {
 }
 
 struct Shared {
-    report: Mutex<BridgeReport>,
+    /// Samples taken per stream ([`display::STREAMS`] order), on keys of no stream, and dropped
+    /// because the bridge's thread was behind.
+    received: Vec<AtomicU64>,
+    unknown: AtomicU64,
+    dropped: AtomicU64,
+    /// The rig's tick period [s] as f64 bits, 0 until its description arrives.
+    tick_period_bits: AtomicU64,
     latency: Mutex<hdrhistogram::Histogram<u64>>,
     forwarded: AtomicU64,
     refused: AtomicU64,
@@ -127,7 +137,9 @@ pub struct Bridge {
     stop: Arc<AtomicBool>,
     threads: Vec<std::thread::JoinHandle<()>>,
     shared: Arc<Shared>,
+    pipe: Arc<Mutex<Pipeline>>,
     // Kept alive for as long as the bridge runs.
+    sub: Option<zenoh::pubsub::Subscriber<()>>,
     _requests: mpsc::SyncSender<Call>,
     context: Arc<Context>,
 }
@@ -170,7 +182,10 @@ impl Bridge {
 
         let (tx, rx) = mpsc::sync_channel::<Call>(16);
         let shared = Arc::new(Shared {
-            report: Mutex::new(BridgeReport::default()),
+            received: display::STREAMS.iter().map(|_| AtomicU64::new(0)).collect(),
+            unknown: AtomicU64::new(0),
+            dropped: AtomicU64::new(0),
+            tick_period_bits: AtomicU64::new(0),
             latency: Mutex::new(hdrhistogram::Histogram::new_with_bounds(1, 60_000_000, 3)?),
             forwarded: AtomicU64::new(0),
             refused: AtomicU64::new(0),
@@ -210,22 +225,75 @@ impl Bridge {
             .map_err(|e| anyhow!("starting the Foxglove server on {}:{}: {e}", o.host, o.port))?;
 
         let stop = Arc::new(AtomicBool::new(false));
-        let sub = session
-            .declare_subscriber(keys.all_samples())
-            .with(zenoh::handlers::RingChannel::new(1 << 16))
-            .wait()
-            .map_err(|e| anyhow!("subscribing to {}: {e}", keys.all_samples()))?;
         let prefix = format!("{}/", keys.all_samples().trim_end_matches("/**"));
+        let pipe = Arc::new(Mutex::new(Pipeline {
+            display: Display::new(o.display_rate_hz, o.trail_samples),
+            published: vec![0; display::STREAMS.len() + 3],
+            streams,
+            orbits,
+            events,
+            last_warning: None,
+        }));
+        // zenoh runs every subscriber's callback of this process on its shared receive threads,
+        // where the rig's own commands arrive when the bridge shares its process: the callback
+        // only drops the fast samples the display will not show (a header decode) and queues the
+        // rest for the bridge's thread, dropping (and counting) when that queue is full.
+        let (work_tx, work_rx) = mpsc::sync_channel::<(usize, Vec<u8>)>(8192);
+        let sub = {
+            let shared = shared.clone();
+            let gate: Vec<Decimator> =
+                display::STREAMS.iter().map(|_| Decimator::new(o.display_rate_hz)).collect();
+            let gate = Mutex::new(gate);
+            session
+                .declare_subscriber(keys.all_samples())
+                .callback(move |s| {
+                    let key = s.key_expr().as_str();
+                    let tail = key.strip_prefix(&prefix).unwrap_or(key);
+                    let Some(i) = display::STREAMS.iter().position(|&(k, _, _)| k == tail) else {
+                        shared.unknown.fetch_add(1, Ordering::Relaxed);
+                        return;
+                    };
+                    shared.received[i].fetch_add(1, Ordering::Relaxed);
+                    let bytes = s.payload().to_bytes();
+                    // The ground truth always goes on: every sample extends the orbit trails.
+                    if display::STREAMS[i].2 && tail != "truth" {
+                        let period = f64::from_bits(shared.tick_period_bits.load(Ordering::Relaxed));
+                        let period = (period > 0.0).then_some(period);
+                        match display::header_of(tail, &bytes, period) {
+                            Ok(Some(h)) => {
+                                let admit = gate.lock().is_ok_and(|mut g| g[i].admit(h.epoch, h.sim_time_s));
+                                if !admit {
+                                    return;
+                                }
+                            }
+                            // A command before the description: its time is not known yet.
+                            Ok(None) => return,
+                            // Passed on so the display counts and names it.
+                            Err(_) => {}
+                        }
+                    }
+                    if work_tx.try_send((i, bytes.into_owned())).is_err() {
+                        shared.dropped.fetch_add(1, Ordering::Relaxed);
+                    }
+                })
+                .wait()
+                .map_err(|e| anyhow!("subscribing to {}: {e}", keys.all_samples()))?
+        };
         let mut threads = Vec::new();
 
         // The rig's description: asked for until it answers (the bridge may start first).
-        let (desc_tx, desc_rx) = mpsc::channel::<pb::RigDescription>();
         {
-            let (session, key, stop) = (session.clone(), keys.describe(), stop.clone());
+            let (session, key, stop, pipe) = (session.clone(), keys.describe(), stop.clone(), pipe.clone());
+            let (rig_id, shared) = (o.rig_id.clone(), shared.clone());
             threads.push(std::thread::Builder::new().name("bridge-describe".into()).spawn(move || {
                 while !stop.load(Ordering::Relaxed) {
                     if let Ok(d) = describe(&session, &key, Duration::from_millis(500)) {
-                        let _ = desc_tx.send(d);
+                        match pipe.lock().map(|mut p| p.display.describe(&d)).unwrap_or(Ok(())) {
+                            Ok(()) => shared
+                                .tick_period_bits
+                                .store((1.0 / d.tick_rate_hz).to_bits(), Ordering::Relaxed),
+                            Err(e) => tracing::warn!("rig {rig_id}: {e}; no orbit views"),
+                        }
                         return;
                     }
                     std::thread::sleep(Duration::from_millis(200));
@@ -234,72 +302,12 @@ impl Bridge {
         }
 
         {
-            let (stop, shared, o) = (stop.clone(), shared.clone(), o.clone());
+            let (pipe, shared, rig_id) = (pipe.clone(), shared.clone(), o.rig_id.clone());
             threads.push(std::thread::Builder::new().name("bridge".into()).spawn(move || {
-                let mut d = Display::new(o.display_rate_hz, o.trail_samples);
-                let mut received: Vec<u64> = vec![0; display::STREAMS.len()];
-                let mut published: Vec<u64> = vec![0; display::STREAMS.len() + 3];
-                let mut since_report = std::time::Instant::now();
-                loop {
-                    if d.clearance_um().is_none() {
-                        if let Ok(desc) = desc_rx.try_recv() {
-                            if let Err(e) = d.describe(&desc) {
-                                tracing::warn!("rig {}: {e}; no orbit views", o.rig_id);
-                            }
-                        }
-                    }
-                    let sample = match sub.recv_timeout(Duration::from_millis(50)) {
-                        Ok(Some(s)) => Some(s),
-                        Ok(None) => None,
-                        Err(_) => break,
-                    };
-                    if let Some(s) = sample {
-                        let key = s.key_expr().as_str();
-                        let tail = key.strip_prefix(&prefix).unwrap_or(key);
-                        if let Some(i) = display::STREAMS.iter().position(|&(k, _, _)| k == tail) {
-                            received[i] += 1;
-                        }
-                        let bytes = s.payload().to_bytes();
-                        let is_fast = tail == "sample/fast";
-                        let r = d.push(tail, &bytes, |out| match out {
-                            Output::Stream { index, bytes } => {
-                                if is_fast {
-                                    record_latency(&shared, bytes);
-                                }
-                                streams[index].log(bytes);
-                                published[index] += 1;
-                            }
-                            Output::Orbit { plane, view } => {
-                                orbits[plane].log(&view.encode_to_vec());
-                                published[display::STREAMS.len() + plane] += 1;
-                            }
-                            Output::Event(log) => {
-                                events.log(log);
-                                published[display::STREAMS.len() + 2] += 1;
-                            }
-                        });
-                        if let Err(e) = r {
-                            // Monitoring data from elsewhere: counted, at most one line a second.
-                            if since_report.elapsed() > Duration::from_secs(1) {
-                                tracing::warn!("bridge for rig {}: {e}", o.rig_id);
-                            }
-                        }
-                    }
-                    if since_report.elapsed() > Duration::from_millis(200) || stop.load(Ordering::Relaxed) {
-                        since_report = std::time::Instant::now();
-                        let mut r = shared.report.lock().expect("bridge report");
-                        let topics = display::all_topics();
-                        for (i, &(k, _, _)) in display::STREAMS.iter().enumerate() {
-                            r.received.insert(k.to_string(), received[i]);
-                        }
-                        for (i, (t, _)) in topics.iter().enumerate() {
-                            r.published.insert(t.clone(), published[i]);
-                        }
-                        r.rejected = d.rejected;
-                        r.described = d.clearance_um().is_some();
-                        if stop.load(Ordering::Relaxed) {
-                            break;
-                        }
+                // Ends when the subscriber (the only sender) is dropped with the bridge.
+                while let Ok((i, bytes)) = work_rx.recv() {
+                    if let Ok(mut p) = pipe.lock() {
+                        p.push(display::STREAMS[i].0, &bytes, &shared, &rig_id);
                     }
                 }
             })?);
@@ -324,7 +332,7 @@ impl Bridge {
                 }
             })?);
         }
-        Ok(Self { server: Some(server), stop, threads, shared, _requests: tx, context })
+        Ok(Self { server: Some(server), stop, threads, shared, pipe, sub: Some(sub), _requests: tx, context })
     }
 
     /// The port the server listens on.
@@ -334,7 +342,18 @@ impl Bridge {
 
     /// What the bridge has done so far.
     pub fn report(&self) -> BridgeReport {
-        let mut r = self.shared.report.lock().expect("bridge report").clone();
+        let mut r = BridgeReport::default();
+        for (i, &(k, _, _)) in display::STREAMS.iter().enumerate() {
+            r.received.insert(k.to_string(), self.shared.received[i].load(Ordering::Relaxed));
+        }
+        r.dropped = self.shared.dropped.load(Ordering::Relaxed);
+        if let Ok(p) = self.pipe.lock() {
+            for (i, (t, _)) in display::all_topics().into_iter().enumerate() {
+                r.published.insert(t, p.published[i]);
+            }
+            r.rejected = p.display.rejected + self.shared.unknown.load(Ordering::Relaxed);
+            r.described = p.display.clearance_um().is_some();
+        }
         let h = self.shared.latency.lock().expect("bridge latency");
         if h.len() > 0 {
             r.publish_to_log_p50_us = h.value_at_quantile(0.5) as f64;
@@ -354,6 +373,11 @@ impl Bridge {
 
     fn shutdown(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
+        // Undeclaring the subscriber drops the only sender of the bridge thread's queue, which
+        // ends that thread.
+        if let Some(sub) = self.sub.take() {
+            let _ = sub.undeclare().wait();
+        }
         if let Some(s) = self.server.take() {
             // Detached, not waited for: a viewer that never reads would hold a wait forever.
             s.stop().detach_all();
@@ -372,6 +396,49 @@ impl Bridge {
 impl Drop for Bridge {
     fn drop(&mut self) {
         self.shutdown();
+    }
+}
+
+/// The display state and the channels it logs to.
+struct Pipeline {
+    display: Display,
+    /// Messages logged per topic ([`display::all_topics`] order).
+    published: Vec<u64>,
+    streams: Vec<Arc<RawChannel>>,
+    orbits: Vec<Arc<RawChannel>>,
+    events: foxglove::Channel<foxglove::messages::Log>,
+    last_warning: Option<std::time::Instant>,
+}
+
+impl Pipeline {
+    fn push(&mut self, tail: &str, bytes: &[u8], shared: &Shared, rig_id: &str) {
+        let n = display::STREAMS.len();
+        let is_fast = tail == "sample/fast";
+        let Self { display, published, streams, orbits, events, .. } = self;
+        let r = display.push(tail, bytes, |out| match out {
+            Output::Stream { index, bytes } => {
+                if is_fast {
+                    record_latency(shared, bytes);
+                }
+                streams[index].log(bytes);
+                published[index] += 1;
+            }
+            Output::Orbit { plane, view } => {
+                orbits[plane].log(&view.encode_to_vec());
+                published[n + plane] += 1;
+            }
+            Output::Event(log) => {
+                events.log(log);
+                published[n + 2] += 1;
+            }
+        });
+        if let Err(e) = r {
+            // Monitoring data from elsewhere: counted, and named at most once a second.
+            if self.last_warning.is_none_or(|t| t.elapsed() > Duration::from_secs(1)) {
+                self.last_warning = Some(std::time::Instant::now());
+                tracing::warn!("bridge for rig {rig_id}: {e}");
+            }
+        }
     }
 }
 

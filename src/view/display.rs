@@ -294,7 +294,11 @@ impl Display {
 /// The header of a fast-stream message, decoding only what is needed. A command carries the
 /// tick it answers, not a header: its simulated time is that tick's, `tick_period_s` after the
 /// last (unknown until the rig's description has arrived).
-fn header_of(key_tail: &str, bytes: &[u8], tick_period_s: Option<f64>) -> Result<Option<pb::Header>, String> {
+pub fn header_of(
+    key_tail: &str,
+    bytes: &[u8],
+    tick_period_s: Option<f64>,
+) -> Result<Option<pb::Header>, String> {
     Ok(match key_tail {
         "sample/fast" => {
             Some(pb::FastSample::decode(bytes).map_err(|e| e.to_string())?.header.ok_or("missing header")?)
