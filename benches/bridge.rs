@@ -5,7 +5,8 @@
 //! (`foxglove-bridge`, default decimation 200 Hz) each in their own process. Phases of equal
 //! length with 0, 1 and 3 viewers connected (each subscribed to every topic, as a layout is); per
 //! phase:
-//! - the bridge process's CPU use (user + system time over wall time, from /proc);
+//! - the bridge process's CPU use (user + system time over wall time, from /proc), beside that of
+//!   a process subscribed to the same streams that does nothing with them (zenoh's own cost);
 //! - the floor: rig publish → a plain zenoh subscriber in this process (header wall time to
 //!   arrival), the path every zenoh participant pays;
 //! - rig publish → viewer receive for the fast samples shown, and what the bridge adds over the
@@ -70,8 +71,23 @@ fn age_us(data: &[u8]) -> Option<u64> {
     Some(((wall_ns() - h.wall_time_unix_ns) / 1000).max(1) as u64)
 }
 
+/// The floor of the bridge's CPU use: a process that subscribes to every stream of the rig, as
+/// the bridge does, and does nothing with them. Runs until killed.
+fn null_subscriber(ep: &str) {
+    let s = node::open(node::loopback_config(&[], &[ep.to_string()]).unwrap()).unwrap();
+    let keys = RigKeys::new("bench").unwrap();
+    let _sub = s.declare_subscriber(keys.all_samples()).callback(|_| {}).wait().unwrap();
+    loop {
+        std::thread::sleep(Duration::from_secs(3600));
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if let Some(i) = args.iter().position(|a| a == "--null-subscriber") {
+        null_subscriber(&args[i + 1]);
+        return;
+    }
     let secs: f64 = args
         .iter()
         .position(|a| a == "--seconds")
@@ -91,6 +107,11 @@ fn main() {
     let mut bridge = Command::new(env!("CARGO_BIN_EXE_foxglove-bridge"))
         .args(["--rig-id", "bench", "--connect", &ep, "--foxglove", &format!("127.0.0.1:{ws_port}")])
         .args(["--report-every", "1000"])
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut null = Command::new(std::env::current_exe().unwrap())
+        .args(["--null-subscriber", &ep])
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
@@ -146,18 +167,19 @@ fn main() {
             .collect();
         std::thread::sleep(Duration::from_secs(2));
         floor.lock().unwrap().reset();
-        let (c0, t0) = (cpu_s(bridge.id()), Instant::now());
+        let (c0, n0, t0) = (cpu_s(bridge.id()), cpu_s(null.id()), Instant::now());
         std::thread::sleep(Duration::from_secs_f64(secs));
-        let (c1, wall) = (cpu_s(bridge.id()), t0.elapsed().as_secs_f64());
+        let (c1, n1, wall) = (cpu_s(bridge.id()), cpu_s(null.id()), t0.elapsed().as_secs_f64());
         stop.store(true, Ordering::Relaxed);
         let results: Vec<_> = viewers.into_iter().map(|t| t.join().unwrap()).collect();
         let floor_h = floor.lock().unwrap().clone();
         println!("-- {n} viewer(s) --");
         println!(
-            "  bridge CPU: {:.1}% of one core ({:.2} s in {:.1} s)",
+            "  bridge CPU: {:.1}% of one core ({:.2} s in {:.1} s); floor, a process subscribed to the same streams doing nothing: {:.1}%",
             100.0 * (c1 - c0) / wall,
             c1 - c0,
-            wall
+            wall,
+            100.0 * (n1 - n0) / wall
         );
         println!("  floor, rig publish → zenoh subscriber: {}", pct(&floor_h));
         for (i, (h, msgs)) in results.iter().enumerate() {
@@ -180,7 +202,7 @@ fn main() {
         report.tet_cpu.p50_us,
         report.tet_cpu.p99_us
     );
-    for c in [&mut ctl, &mut bridge] {
+    for c in [&mut ctl, &mut bridge, &mut null] {
         let _ = c.kill();
         let _ = c.wait();
     }

@@ -200,7 +200,8 @@ fn the_display_rate_holds_in_simulated_time() {
     // Ticks count from 1, so the first cell holds ticks 1–49; every later one 50.
     let gaps: BTreeSet<u64> = ticks.windows(2).skip(1).map(|w| w[1] - w[0]).collect();
     assert_eq!(gaps, BTreeSet::from([50]), "every gap is 50 ticks: {:?}", &ticks[..10]);
-    assert_eq!(r.received["sample/fast"], 8000, "the bridge saw every tick");
+    // A lockstep rig may send a tick's sample again when its command is late.
+    assert!(r.received["sample/fast"] >= 8000, "the bridge saw every tick: {r:?}");
     let shown = r.published["/flywheel/sample/fast"];
     assert!((159..=161).contains(&shown), "0.8 s at 200 Hz: {shown}");
 }
@@ -225,7 +226,9 @@ fn a_viewer_that_never_reads_does_not_stall_the_bridge_or_the_other_viewer() {
     let ticks = fast_ticks(&mut reader, total);
     h.join().unwrap();
     let r = settled(&b, total);
-    assert_eq!(r.received["sample/fast"], total, "the bridge's subscriber kept up");
+    assert!(r.received["sample/fast"] >= total, "the bridge's subscriber kept up: {r:?}");
+    assert_eq!(r.dropped, 0, "nothing dropped inside the bridge");
+    // Every tick once: a sample sent again falls in its tick's cell and is not shown twice.
     assert_eq!(r.published["/flywheel/sample/fast"], total, "every sample logged");
     assert!(
         ticks.len() as u64 >= total * 95 / 100,
