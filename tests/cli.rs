@@ -80,6 +80,10 @@ fn bad_input_is_a_clear_error_not_a_panic() {
         (vec!["drop", "--set", "sfd.viscosity_pa_s=-1"], "sfd.viscosity_pa_s"),
         (vec!["drop", "--duration=-1"], "--duration"),
         (vec!["sweep", "--cases", "I-1,IX-2"], "IX-2"),
+        (vec!["demo", "--foxglove", "nonsense"], "--foxglove nonsense: expected HOST:PORT"),
+        (vec!["demo", "--foxglove", "127.0.0.1:99999"], "port `99999`"),
+        (vec!["demo", "--foxglove", "--display-hz", "0"], "display rate 0 Hz"),
+        (vec!["demo", "--foxglove", "--trail", "0"], "orbit trail of 0 samples"),
     ] {
         let o = bin().args(&args).arg("--out").arg(dir.path()).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);

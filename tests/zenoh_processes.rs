@@ -251,4 +251,38 @@ fn the_demo_writes_the_recording_the_indices_and_the_rig_statistics() {
     assert!(rows("event.csv") >= 2, "fault injected and activated: {files:?}");
     let head = std::fs::read_to_string(csv.join("sample_fast.csv")).unwrap();
     assert!(head.starts_with("log_time_ns,tick,sim_time_s,wall_time_unix_ns,probe_v_0"), "{}", &head[..80]);
+    assert!(rows("command.csv") > 500, "the controller's commands are recorded: {files:?}");
+
+    // The recording carries the display topics the shipped Foxglove layout shows, with the rig id
+    // in each channel's metadata, so the layout opens it as it shows the live bridge.
+    let bytes = std::fs::read(dir.path().join("recording.mcap")).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary section");
+    let mut per_topic = std::collections::BTreeMap::<String, (String, u64)>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        assert_eq!(m.channel.metadata.get("rig_id").map(String::as_str), Some("demo"), "{}", m.channel.topic);
+        let schema = m.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
+        per_topic.entry(m.channel.topic.clone()).or_insert((schema, 0)).1 += 1;
+    }
+    assert!(!summary.channels.is_empty());
+    let layout: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tools/foxglove/flywheel-hil.json"))
+            .unwrap(),
+    )
+    .unwrap();
+    let text = layout["configById"].to_string();
+    for (topic, ty) in flywheel_hil::view::display::all_topics() {
+        let shown = text.contains(&format!("\"{topic}")) || text.contains(&format!("\"{topic}."));
+        if !shown || topic == "/flywheel/alarm" {
+            continue; // alarms come from detectors, of which the demo has none
+        }
+        let (schema, n) = per_topic
+            .get(&topic)
+            .unwrap_or_else(|| panic!("the layout shows {topic}; the recording lacks it"));
+        assert_eq!(schema, ty, "{topic}");
+        assert!(*n > 0, "{topic}");
+    }
+    let orbits = per_topic["/flywheel/display/orbit_bottom"].1;
+    // 0.1 s at the recording's 200 Hz display rate (the recorder may join a few ms late).
+    assert!((15..=21).contains(&orbits), "{orbits} orbit views");
 }

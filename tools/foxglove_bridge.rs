@@ -3,9 +3,12 @@
 //! `foxglove-bridge --connect tcp/127.0.0.1:7447 --rig-id rig-1 [--foxglove 127.0.0.1:8765]
 //! [--display-hz 200] [--allow-inject]`, then in Foxglove: Open connection → Foxglove WebSocket →
 //! `ws://127.0.0.1:8765`, and import the layout `tools/foxglove/flywheel-hil.json`.
+//!
+//! `foxglove-bridge --check 127.0.0.1:8765` connects to a bridge as a viewer and prints what
+//! arrives per topic.
 
 use clap::Parser;
-use flywheel_hil::app::net::{bridge_job, ViewArgs, ZenohArgs};
+use flywheel_hil::app::net::{bridge_job, check_job, ViewArgs, ZenohArgs};
 
 #[derive(Parser)]
 #[command(name = "foxglove-bridge", about = "Serve a rig on zenoh to Foxglove (WebSocket)")]
@@ -18,6 +21,13 @@ struct Args {
     /// Print the bridge's counters this often [s].
     #[arg(long, default_value_t = 5.0)]
     report_every: f64,
+    /// Instead of bridging: connect to the bridge at ADDR as a viewer, subscribe to everything
+    /// and print what arrives per topic.
+    #[arg(long, value_name = "ADDR")]
+    check: Option<String>,
+    /// How long --check listens [s].
+    #[arg(long, default_value_t = 3.0)]
+    check_seconds: f64,
     #[command(flatten)]
     view: ViewArgs,
     #[command(flatten)]
@@ -26,5 +36,8 @@ struct Args {
 
 fn main() -> std::process::ExitCode {
     let a = Args::parse();
-    flywheel_hil::app::exit(bridge_job(&a.zenoh, &a.rig_id, &a.view, a.duration, a.report_every))
+    flywheel_hil::app::exit(match &a.check {
+        Some(addr) => check_job(addr, a.check_seconds),
+        None => bridge_job(&a.zenoh, &a.rig_id, &a.view, a.duration, a.report_every),
+    })
 }

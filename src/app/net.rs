@@ -271,10 +271,11 @@ pub fn demo_job(
     let keys = RigKeys::new(rig_id)?;
     let (z_rig, z_peer) = z.hub_and_peer()?;
     let rig_session = z_rig.open()?;
-    let rec_session = z_peer.open()?;
     let recording = out.join("recording.mcap");
-    let recorder = crate::record::Recorder::start(&rec_session, rig_id, &recording)?;
-    let _view = view.start(&rec_session, rig_id)?;
+    // On the rig's session: zenoh peers do not route between other peers, so only the rig's
+    // session sees the controller's commands.
+    let recorder = crate::record::Recorder::start(&rig_session, rig_id, &recording)?;
+    let _view = view.start(&rig_session, rig_id)?;
 
     let mut o =
         options(rig_id, LoopMode::Realtime, cfg.tick_rate_hz, Some(duration_s), Some(fail_at_s), &[], rt)?;
@@ -614,5 +615,46 @@ pub fn bridge_job(
         }
     }
     out!("{}", serde_json::to_string_pretty(&bridge.stop())?);
+    Ok(())
+}
+
+/// `foxglove-bridge --check ADDR`: connects to a bridge as a viewer, subscribes to every channel
+/// for `seconds` of wall time and prints what it advertised and what arrived per topic. Fails
+/// when nothing arrived.
+pub fn check_job(addr: &str, seconds: f64) -> Result<()> {
+    use crate::view::viewer::{Got, Viewer};
+    let (host, port) = parse_addr(addr)?;
+    let v = Viewer::connect(&host, port, 1, 0, Duration::from_secs(10));
+    let mut v = v.with_context(|| format!("--check {addr}"))?;
+    let mut info: Vec<_> = v.info.iter().collect();
+    info.sort();
+    for (k, val) in info {
+        out!("info {k}: {val}");
+    }
+    let topics: Vec<String> = v.channels.iter().map(|c| c.topic.clone()).collect();
+    v.subscribe(&topics.iter().map(String::as_str).collect::<Vec<_>>())?;
+    let mut counts: std::collections::BTreeMap<String, u64> = topics.iter().map(|t| (t.clone(), 0)).collect();
+    let end = Instant::now() + Duration::from_secs_f64(positive("--check-seconds", seconds)?);
+    while Instant::now() < end {
+        if let Some(Got::Data { topic, .. }) = v.next()? {
+            *counts.entry(topic).or_default() += 1;
+        }
+    }
+    for c in &v.channels {
+        out!(
+            "{:<36} {:<32} {:>7} messages ({:.0}/s)",
+            c.topic,
+            c.schema_name,
+            counts[&c.topic],
+            counts[&c.topic] as f64 / seconds
+        );
+    }
+    let mut services: Vec<_> = v.services.keys().cloned().collect();
+    services.sort();
+    out!("services: {}", services.join(", "));
+    v.close()?;
+    if counts.values().all(|&n| n == 0) {
+        bail!("--check {addr}: no message arrived in {seconds} s (is the rig running?)");
+    }
     Ok(())
 }

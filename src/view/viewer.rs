@@ -38,7 +38,7 @@ pub enum Got {
     Data { topic: String, data: Vec<u8> },
     /// The answer to a service call: the response's encoding and bytes, or the failure message.
     Reply { call_id: u32, result: Result<(String, Vec<u8>), String> },
-    /// Anything else (status, time, …).
+    /// Anything else (status, time, a late advertisement, which the viewer takes in, …).
     Other,
 }
 
@@ -95,34 +95,57 @@ impl Viewer {
                 );
             }
             let Some(Message::Text(text)) = v.read()? else { continue };
-            match ServerMessage::parse_json(text.as_str()).map_err(|e| anyhow!("a server message: {e}"))? {
-                ServerMessage::ServerInfo(i) => {
-                    v.info = i.metadata;
-                    have_info = true;
-                }
-                ServerMessage::Advertise(a) => {
-                    for c in a.channels {
-                        let schema = c
-                            .decode_schema()
-                            .map_err(|e| anyhow!("{}: schema does not decode: {e:?}", c.topic))?;
-                        v.channels.push(Channel {
-                            id: c.id,
-                            topic: c.topic.to_string(),
-                            encoding: c.encoding.to_string(),
-                            schema_name: c.schema_name.to_string(),
-                            schema,
-                        });
-                    }
-                }
-                ServerMessage::AdvertiseServices(s) => {
-                    for s in s.services {
-                        v.services.insert(s.name.to_string(), s.id);
-                    }
-                }
-                _ => {}
+            let m = ServerMessage::parse_json(text.as_str()).map_err(|e| anyhow!("a server message: {e}"))?;
+            if let ServerMessage::ServerInfo(i) = m {
+                v.info = i.metadata;
+                have_info = true;
+            } else {
+                v.absorb(m)?;
             }
         }
         Ok(v)
+    }
+
+    /// Takes in an advertisement; false for any other message.
+    fn absorb(&mut self, m: ServerMessage<'_>) -> Result<bool> {
+        match m {
+            ServerMessage::Advertise(a) => {
+                for c in a.channels {
+                    let schema = c
+                        .decode_schema()
+                        .map_err(|e| anyhow!("{}: schema does not decode: {e:?}", c.topic))?;
+                    self.channels.push(Channel {
+                        id: c.id,
+                        topic: c.topic.to_string(),
+                        encoding: c.encoding.to_string(),
+                        schema_name: c.schema_name.to_string(),
+                        schema,
+                    });
+                }
+            }
+            ServerMessage::AdvertiseServices(s) => {
+                for s in s.services {
+                    self.services.insert(s.name.to_string(), s.id);
+                }
+            }
+            _ => return Ok(false),
+        }
+        Ok(true)
+    }
+
+    /// Closes the connection with the WebSocket closing handshake.
+    pub fn close(mut self) -> Result<()> {
+        self.ws.close(None)?;
+        // Read until the server's close frame (at most 25 silences of 200 ms).
+        for _ in 0..25 {
+            match self.ws.read() {
+                Err(tungstenite::Error::Io(e))
+                    if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+                Err(_) => break,
+                Ok(_) => {}
+            }
+        }
+        Ok(())
     }
 
     /// The next WebSocket message, or None after 200 ms of silence.
