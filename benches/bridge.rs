@@ -13,6 +13,8 @@
 //!   floor (same clock: one machine).
 //! Reports, never asserts.
 
+mod common;
+
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -88,12 +90,7 @@ fn main() {
         null_subscriber(&args[i + 1]);
         return;
     }
-    let secs: f64 = args
-        .iter()
-        .position(|a| a == "--seconds")
-        .and_then(|i| args.get(i + 1))
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(20.0);
+    let secs: f64 = common::arg("--seconds", 20.0);
     let rate = 10_000.0;
     let phases = [0usize, 1, 3];
     let ep = format!("tcp/127.0.0.1:{}", free_port());

@@ -10,6 +10,8 @@
 //!   wall and thread CPU time, command round trip.
 //! Reports, never asserts.
 
+mod common;
+
 use std::process::{Command, Stdio};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
@@ -178,12 +180,7 @@ fn main() {
         pong(&args[i + 1]);
         return;
     }
-    let secs: f64 = args
-        .iter()
-        .position(|a| a == "--seconds")
-        .and_then(|i| args.get(i + 1))
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(60.0);
+    let secs: f64 = common::arg("--seconds", 60.0);
     for rate in [10_000.0, 20_000.0] {
         println!("== {rate:.0} Hz, {secs} s ==");
         let (o1, o10, worst) = stall_probe(secs.min(10.0));

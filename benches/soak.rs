@@ -6,6 +6,8 @@
 //! `cargo bench --bench soak` (1,000 episodes; `-- --episodes 200` for fewer). Reports, never
 //! asserts.
 
+mod common;
+
 use std::cell::RefCell;
 use std::rc::Rc;
 use std::time::Duration;
@@ -17,13 +19,7 @@ use flywheel_hil::soak::{self, rss_mb, DetectorChoice, SoakOptions};
 use flywheel_hil::transport::node;
 
 fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let n: u32 = args
-        .iter()
-        .position(|a| a == "--episodes")
-        .and_then(|i| args.get(i + 1))
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(1000);
+    let n: u32 = common::arg("--episodes", 1000);
     let mut c = Campaign::load(None).unwrap();
     c.episodes = n;
     let schedule = c.schedule();

@@ -304,3 +304,27 @@ fn realtime_pacing_counts_overruns_and_realigns() {
     assert!(s.max_lag_us < 250.0, "realigned after each overrun: worst lag {} µs", s.max_lag_us);
     assert_eq!(s.tet_percentile_us(0.99), 80.0);
 }
+
+fn film_solves(r: &Rig) -> u64 {
+    match &r.model.film {
+        flywheel_hil::model::damper::FilmModel::FiniteElement(f) => f.solves,
+        flywheel_hil::model::damper::FilmModel::Short(_) => panic!("the default film is the FE one"),
+    }
+}
+
+#[test]
+fn a_levitated_rotor_leaves_the_fe_films_at_rest_and_a_drop_wakes_them() {
+    let (mut r, mut c) = rig(&[]);
+    let (fault, at) = parse_fault("mb:all:power_loss@0.06").unwrap();
+    r.inject(fault, at);
+    // The catcher bearings settle from their initial state, then nothing touches them.
+    run(&mut r, &mut c, 0.02);
+    let settled = film_solves(&r);
+    run(&mut r, &mut c, 0.03);
+    assert_eq!(film_solves(&r), settled, "no film solve while the journals are at rest");
+    // The drop moves the journals: the interval and displacement rules apply again.
+    run(&mut r, &mut c, 0.04);
+    assert!(r.first_contact_s().is_some());
+    let after = film_solves(&r) - settled;
+    assert!(after > 50, "{after} film solves through the drop");
+}

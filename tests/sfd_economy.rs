@@ -1,5 +1,6 @@
 //! The finite-element damper's economies (re-factorisation after 1% of the clearance, the film
-//! held as its velocity linearisation for up to 200 µs or 1% of the clearance) must not move case
+//! held as its velocity linearisation for up to 200 µs or 1% of the clearance, a journal at rest
+//! not re-solved until it moves) must not move case
 //! I-3's performance indices by more than 1% against a fresh matrix and a fresh solve at every
 //! accepted integration step. The reference run takes ≈ 15 s in release.
 
@@ -16,6 +17,7 @@ fn fe_damper_economies_change_i3_pis_by_less_than_one_percent() {
             "sfd.fe_update_interval_s=0".into(),
             "sfd.fe_update_displacement_fraction=0".into(),
             "sfd.fe_refactor_fraction=0".into(),
+            "sfd.fe_rest_velocity_m_s=0".into(),
         ],
     )
     .unwrap();

@@ -6,6 +6,7 @@ use std::time::Instant;
 /// The machine's floor, measured in the same run as a benchmark: a fixed scalar workload (a
 /// dependent chain of multiply-adds and one square root per step), so the other numbers can be
 /// read against how fast this shared machine is right now [ns per step].
+#[allow(dead_code)]
 pub fn machine_floor_ns_per_op() -> f64 {
     let n = 20_000_000u64;
     let start = Instant::now();
@@ -15,4 +16,16 @@ pub fn machine_floor_ns_per_op() -> f64 {
     }
     black_box(x);
     start.elapsed().as_secs_f64() * 1e9 / n as f64
+}
+
+/// The value after `--name` on the command line (`cargo bench --bench X -- --name V`), or
+/// `default` when absent or unreadable.
+#[allow(dead_code)]
+pub fn arg<T: std::str::FromStr>(name: &str, default: T) -> T {
+    let args: Vec<String> = std::env::args().collect();
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
 }

@@ -101,6 +101,7 @@ pub struct FeFilms {
     held: [HeldFilm; 2],
     interval_s: f64,
     displacement_m: f64,
+    rest_velocity_m_s: f64,
     /// Film solves done (one per refresh, plus two back-substitutions for B), for benchmarks.
     pub solves: u64,
 }
@@ -116,16 +117,28 @@ struct HeldFilm {
 }
 
 impl FeFilms {
-    pub fn new(fe: [crate::model::sfd_fe::FeSfd; 2], interval_s: f64, displacement_m: f64) -> Self {
-        Self { fe, held: [HeldFilm::default(); 2], interval_s, displacement_m, solves: 0 }
+    /// `rest_velocity_m_s`: a journal slower than this, held at a solve where it was also slower,
+    /// is at rest and its held film exact, so the interval does not apply to it.
+    pub fn new(
+        fe: [crate::model::sfd_fe::FeSfd; 2],
+        interval_s: f64,
+        displacement_m: f64,
+        rest_velocity_m_s: f64,
+    ) -> Self {
+        Self { fe, held: [HeldFilm::default(); 2], interval_s, displacement_m, rest_velocity_m_s, solves: 0 }
     }
 
-    /// Whether film j's held linearisation is due for a new solve at (t, x).
-    pub fn due(&self, j: usize, t_s: f64, x: [f64; 2]) -> bool {
+    /// Whether film j's held linearisation is due for a new solve at journal position x and
+    /// velocity v. The interval bounds the error of the held cavitated set while the squeeze
+    /// velocity turns; a journal at rest then and now (a levitated rotor leaves the catcher
+    /// bearings untouched) has nothing to bound, so it is not re-solved until it moves.
+    pub fn due(&self, j: usize, t_s: f64, x: [f64; 2], v: [f64; 2]) -> bool {
         let h = &self.held[j];
-        !h.valid
-            || t_s - h.t_s >= self.interval_s
-            || (x[0] - h.x[0]).hypot(x[1] - h.x[1]) > self.displacement_m
+        if !h.valid || (x[0] - h.x[0]).hypot(x[1] - h.x[1]) > self.displacement_m {
+            return true;
+        }
+        let rest = |v: [f64; 2]| v[0].hypot(v[1]) < self.rest_velocity_m_s;
+        t_s - h.t_s >= self.interval_s && !(rest(v) && rest(h.v))
     }
 
     /// Solves film j at (x, v) and its velocity derivative (with the cavitated set held); holds

@@ -329,6 +329,7 @@ impl FlywheelModel {
                     [one()?, one()?],
                     sf.fe_update_interval_s,
                     sf.fe_update_displacement_fraction * sf.clearance_m,
+                    sf.fe_rest_velocity_m_s,
                 )))
             }
         };
@@ -1162,8 +1163,9 @@ impl HybridSystem<N, NE> for FlywheelModel {
         for j in 0..2 {
             let io = ix::OUTER[j];
             let o = [y[io], y[io + 1]];
-            if modes.film_on[j] && f.due(j, t, o) {
-                f.refresh(j, t, o, [y[NQ + io], y[NQ + io + 1]], mu[j]);
+            let v = [y[NQ + io], y[NQ + io + 1]];
+            if modes.film_on[j] && f.due(j, t, o, v) {
+                f.refresh(j, t, o, v, mu[j]);
                 changed = true;
             }
         }

@@ -272,6 +272,9 @@ pub struct SfdParams {
     /// `finite_element`: … and whenever the journal has moved this fraction of the clearance
     /// since the last solve.
     pub fe_update_displacement_fraction: f64,
+    /// `finite_element`: a journal slower than this [m/s] at the last solve and now is at rest:
+    /// the interval does not apply to it (its held film is exact until it moves).
+    pub fe_rest_velocity_m_s: f64,
 }
 
 /// Bearing power losses: Palmgren's drag torque (Eqs. 13–14).
@@ -525,6 +528,7 @@ impl RigParams {
             0.5,
             "must be in [0, 0.5]",
         )?;
+        c.within("fe_rest_velocity_m_s", s.fe_rest_velocity_m_s, 0.0, 1e-3, "must be in [0, 1e-3] m/s")?;
 
         let l = &self.losses;
         let c = Check::new("losses");
