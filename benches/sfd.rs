@@ -51,15 +51,21 @@ fn main() {
         });
         let wall = start.elapsed().as_secs_f64();
         let r = r.unwrap();
-        let solves = match &sim.model.film {
-            flywheel_hil::model::damper::FilmModel::FiniteElement(f) => f.solves,
-            _ => 0,
+        let (solves, updates, rows) = match &sim.model.film {
+            flywheel_hil::model::damper::FilmModel::FiniteElement(f) => {
+                let c = [f.fe[0].counters(), f.fe[1].counters()];
+                (
+                    f.solves,
+                    c[0].matrix_updates + c[1].matrix_updates,
+                    c[0].factorised_rows + c[1].factorised_rows,
+                )
+            }
+            _ => (0, 0, 0),
         };
         println!(
-            "case I-3 with {label}: {:.3} s simulated in {wall:.3} s, real-time factor {:.2}; {} FE solves",
+            "case I-3 with {label}: {:.3} s simulated in {wall:.3} s, real-time factor {:.2}; {solves} FE solves, {updates} matrix re-assemblies, {rows} rows factorised",
             r.simulated_time_s,
             r.simulated_time_s / wall,
-            solves
         );
     }
 }
