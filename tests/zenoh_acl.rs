@@ -47,6 +47,7 @@ fn only_the_authenticated_injector_may_inject_faults() {
         zenoh_config: Some(file(f)),
         listen: if listen { vec![ep.clone()] } else { vec![] },
         connect: if listen { vec![] } else { vec![ep.clone()] },
+        client: false,
     };
     let rig_session = args("acl-rig.json5", true).open().unwrap();
     let (p, cfg) = config::load_rig(None, &[]).unwrap();

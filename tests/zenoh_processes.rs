@@ -286,3 +286,65 @@ fn the_demo_writes_the_recording_the_indices_and_the_rig_statistics() {
     // 0.1 s at the recording's 200 Hz display rate (the recorder may join a few ms late).
     assert!((15..=21).contains(&orbits), "{orbits} orbit views");
 }
+
+/// The `foxglove-bridge` tool against a rig in another process, and `foxglove-bridge --check` as
+/// the viewer: every process separate, as a user runs them.
+#[test]
+fn the_foxglove_bridge_tool_serves_a_rig_in_another_process() {
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let ws = format!("127.0.0.1:{}", free_port());
+    let mut rig = Command::new(env!("CARGO_BIN_EXE_flywheel-hil"))
+        .args(["serve", "--mode", "lockstep", "--rig-id", "fg-proc", "--duration", "30", "--listen", &ep])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut ctl = Command::new(env!("CARGO_BIN_EXE_reference-controller"))
+        .args(["--rig-id", "fg-proc", "--connect", &ep, "--duration", "60"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut bridge = Command::new(env!("CARGO_BIN_EXE_foxglove-bridge"))
+        // A client of the rig's peer, which then routes the controller's commands to it too.
+        .args(["--rig-id", "fg-proc", "--client", "--connect", &ep, "--foxglove", &ws, "--duration", "60"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // The viewer may come before the bridge listens: retry for a while.
+    let start = Instant::now();
+    let out = loop {
+        let check = Command::new(env!("CARGO_BIN_EXE_foxglove-bridge"))
+            .args(["--check", &ws, "--check-seconds", "2"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let out = finish(check, Duration::from_secs(30), &mut [&mut rig, &mut ctl, &mut bridge]);
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        if out.status.success() && text.contains("/flywheel/display/orbit_top") {
+            break text;
+        }
+        assert!(start.elapsed() < Duration::from_secs(60), "no bridge answered: {text}");
+        std::thread::sleep(Duration::from_millis(500));
+    };
+    for c in [&mut rig, &mut ctl, &mut bridge] {
+        let _ = c.kill();
+        let _ = c.wait();
+    }
+    assert!(out.contains("info rig_id: fg-proc"), "{out}");
+    assert!(out.contains("services: /flywheel/control, /flywheel/fault"), "{out}");
+    let count = |topic: &str| -> u64 {
+        let line = out
+            .lines()
+            .find(|l| l.starts_with(&format!("{topic} ")))
+            .unwrap_or_else(|| panic!("{topic}: {out}"));
+        line.split_whitespace().nth(2).unwrap().parse().unwrap()
+    };
+    // Lockstep runs faster than real time here, and the display follows simulated time: at
+    // 200 Hz, at least a few hundred samples and orbit views in 2 s of listening.
+    assert!(count("/flywheel/sample/fast") > 100, "{out}");
+    assert!(count("/flywheel/display/orbit_bottom") > 100, "{out}");
+    assert!(count("/flywheel/command") > 100, "the controller's commands reach the bridge: {out}");
+}

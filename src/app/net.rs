@@ -30,6 +30,11 @@ pub struct ZenohArgs {
     /// zenoh endpoints to connect to (repeatable).
     #[arg(long)]
     pub connect: Vec<String>,
+    /// Join as a zenoh client of what --connect (or the config file) names. A peer routes for
+    /// its clients but not between other peers: an observer (bridge, recorder, status) that is a
+    /// client of the rig sees every participant's messages, the controller's commands included.
+    #[arg(long)]
+    pub client: bool,
 }
 
 impl ZenohArgs {
@@ -55,8 +60,17 @@ impl ZenohArgs {
         let mut c = match &self.zenoh_config {
             Some(p) => zenoh::Config::from_file(p)
                 .map_err(|e| anyhow::anyhow!("--zenoh-config {}: {e}", p.display()))?,
-            None => return Ok(node::open(node::loopback_config(&self.listen, &self.connect)?)?),
+            None if !self.client => {
+                return Ok(node::open(node::loopback_config(&self.listen, &self.connect)?)?)
+            }
+            None if self.connect.is_empty() => {
+                bail!("--client needs --connect (or a --zenoh-config naming where to connect)")
+            }
+            None => node::loopback_config(&[], &[])?,
         };
+        if self.client {
+            c.insert_json5("mode", "\"client\"").map_err(|e| anyhow::anyhow!("--client: {e}"))?;
+        }
         let json = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
         if !self.listen.is_empty() {
             c.insert_json5("listen/endpoints", &json(&self.listen))

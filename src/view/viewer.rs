@@ -201,7 +201,10 @@ impl Viewer {
                 ServerMessage::ServiceCallFailure(f) => {
                     Got::Reply { call_id: f.call_id, result: Err(f.message) }
                 }
-                _ => Got::Other,
+                other => {
+                    self.absorb(other)?;
+                    Got::Other
+                }
             },
             _ => Got::Other,
         }))
