@@ -251,17 +251,23 @@ impl Recorder {
                 }
                 Ok(())
             };
-            loop {
+            // The stop flag is checked on every message: a live rig never pauses long enough for
+            // a quiet spell to end the recording.
+            while !stop2.load(Ordering::Relaxed) {
                 match sub.recv_timeout(Duration::from_millis(50)) {
                     Ok(Some(s)) => write(s, &mut stats)?,
-                    Ok(None) if stop2.load(Ordering::Relaxed) => break,
                     Ok(None) => {}
                     Err(_) => break,
                 }
             }
-            // Whatever is still queued belongs to the recording.
-            while let Ok(Some(s)) = sub.try_recv() {
-                write(s, &mut stats)?;
+            // What was queued when the recording stopped belongs to it; bounded, because a live
+            // rig keeps publishing.
+            let until = std::time::Instant::now() + Duration::from_millis(500);
+            while std::time::Instant::now() < until {
+                match sub.try_recv() {
+                    Ok(Some(s)) => write(s, &mut stats)?,
+                    _ => break,
+                }
             }
             drop(write);
             files.writer.finish().context("finishing the MCAP file")?;

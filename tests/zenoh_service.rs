@@ -302,3 +302,21 @@ fn a_split_recording_moves_on_by_size_and_every_part_opens_alone() {
     assert_eq!(fast_rows, stats.messages["/flywheel/sample/fast"], "no message lost between parts");
     assert!(fast_rows >= 2000, "every lockstep tick recorded: {fast_rows}");
 }
+
+#[test]
+fn a_recording_stops_while_the_rig_runs_on() {
+    let n = net();
+    let dir = tempfile::tempdir().unwrap();
+    let rec =
+        flywheel_hil::record::Recorder::start(&n.peer, "live-rig", &dir.path().join("live.mcap")).unwrap();
+    let _c = controller(&n, "live-rig", &[]);
+    // Lockstep with no end: the stream never pauses.
+    let h = start(&n, "live-rig", LoopMode::Lockstep, None, &[]);
+    std::thread::sleep(Duration::from_millis(800));
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || tx.send(rec.finish()));
+    let stats = rx.recv_timeout(Duration::from_secs(20)).expect("the recorder stops within 20 s").unwrap();
+    assert!(stats.messages["/flywheel/sample/fast"] > 100, "{:?}", stats.messages);
+    h.stop();
+    h.join().unwrap();
+}
