@@ -129,8 +129,11 @@ fn a_viewer_sees_the_channels_with_their_schemas_and_decodes_live_probes() {
             let probes = msg.get_field_by_name("probe_v").unwrap();
             let probes = probes.as_list().unwrap();
             assert_eq!(probes.len(), 5, "five probes");
-            // Levitated: a radial probe reads within its linear range, not saturated at the rail.
-            assert!(probes.iter().all(|p| p.as_f64().unwrap().abs() < 12.0));
+            // Levitated: at 7870 V/m the radial probes read well under 0.5 V (the rotor within
+            // ≈ 64 µm of the centre; the catcher clearance is 254 µm), and not a constant zero.
+            let radial: Vec<f64> = probes.iter().take(4).map(|p| p.as_f64().unwrap()).collect();
+            assert!(radial.iter().all(|v| v.abs() < 0.5), "{radial:?}");
+            assert!(radial.iter().any(|v| *v != 0.0), "{radial:?}");
             let header = msg.get_field_by_name("header").unwrap();
             let rig_id = header.as_message().unwrap().get_field_by_name("rig_id").unwrap();
             assert_eq!(rig_id.as_str(), Some("fg-rig"));

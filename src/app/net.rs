@@ -70,6 +70,8 @@ impl ZenohArgs {
         };
         if self.client {
             c.insert_json5("mode", "\"client\"").map_err(|e| anyhow::anyhow!("--client: {e}"))?;
+            // An observer may start before the rig: it keeps trying to connect for 30 s.
+            c.insert_json5("connect/timeout_ms", "30000").map_err(|e| anyhow::anyhow!("--client: {e}"))?;
         }
         let json = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
         if !self.listen.is_empty() {
@@ -353,23 +355,6 @@ pub fn demo_job(
     Ok(())
 }
 
-/// Sends a query to `key` with `payload` and returns the first reply's bytes.
-fn ask(session: &zenoh::Session, key: &str, payload: Vec<u8>, timeout: Duration) -> Result<Vec<u8>> {
-    let replies = session
-        .get(key)
-        .payload(payload)
-        .timeout(timeout)
-        .wait()
-        .map_err(|e| anyhow::anyhow!("query {key}: {e}"))?;
-    let reply = replies
-        .recv()
-        .map_err(|_| anyhow::anyhow!("no reply on {key} within {:.1} s", timeout.as_secs_f64()))?;
-    match reply.result() {
-        Ok(s) => Ok(s.payload().to_bytes().into_owned()),
-        Err(e) => bail!("{key}: error reply ({} bytes)", e.payload().len()),
-    }
-}
-
 /// What the fault injector is asked to do.
 #[derive(clap::Subcommand, Debug, Clone)]
 pub enum FaultAction {
@@ -412,7 +397,7 @@ pub fn fault_job(
     let session = z.open()?;
     let req = pb::FaultRequest { action: Some(action) };
     let timeout = Duration::from_secs_f64(positive("--timeout", timeout_s)?);
-    let bytes = ask(&session, &keys.fault(), req.encode_to_vec(), timeout)?;
+    let bytes = node::ask(&session, &keys.fault(), Some(req.encode_to_vec()), timeout)?;
     let reply = pb::FaultReply::decode(bytes.as_slice()).context("the rig's reply is not a FaultReply")?;
     if !reply.error.is_empty() {
         bail!("the rig refused: {}", reply.error);
@@ -437,12 +422,8 @@ pub fn control_job(
     let keys = RigKeys::new(rig_id)?;
     let session = z.open()?;
     let req = pb::RigControl { action: Some(action) };
-    let bytes = ask(
-        &session,
-        &keys.control(),
-        req.encode_to_vec(),
-        Duration::from_secs_f64(positive("--timeout", timeout_s)?),
-    )?;
+    let timeout = Duration::from_secs_f64(positive("--timeout", timeout_s)?);
+    let bytes = node::ask(&session, &keys.control(), Some(req.encode_to_vec()), timeout)?;
     let reply =
         pb::ControlReply::decode(bytes.as_slice()).context("the rig's reply is not a ControlReply")?;
     if !reply.error.is_empty() {

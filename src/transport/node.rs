@@ -44,6 +44,28 @@ pub fn loopback_config(listen: &[String], connect: &[String]) -> Result<zenoh::C
     Ok(c)
 }
 
+/// Sends a query to `key` (with `payload`, if any) and returns the first reply's bytes, waiting up
+/// to `timeout`: the one request/reply path of the rig's queryables (fault, control, describe).
+pub fn ask(
+    session: &zenoh::Session,
+    key: &str,
+    payload: Option<Vec<u8>>,
+    timeout: std::time::Duration,
+) -> Result<Vec<u8>, NodeError> {
+    let mut get = session.get(key).timeout(timeout);
+    if let Some(p) = payload {
+        get = get.payload(p);
+    }
+    let replies = get.wait().map_err(|e| NodeError::Zenoh(format!("query {key}: {e}")))?;
+    let reply = replies
+        .recv()
+        .map_err(|_| NodeError::Zenoh(format!("no reply on {key} within {:.1} s", timeout.as_secs_f64())))?;
+    match reply.result() {
+        Ok(s) => Ok(s.payload().to_bytes().into_owned()),
+        Err(e) => Err(NodeError::Zenoh(format!("{key}: error reply ({} bytes)", e.payload().len()))),
+    }
+}
+
 /// Opens a session (blocking).
 pub fn open(config: zenoh::Config) -> Result<zenoh::Session, NodeError> {
     zenoh::open(config).wait().map_err(z)

@@ -141,7 +141,8 @@ pub struct Bridge {
     // Kept alive for as long as the bridge runs.
     sub: Option<zenoh::pubsub::Subscriber<()>>,
     _requests: mpsc::SyncSender<Call>,
-    context: Arc<Context>,
+    // The SDK context of this bridge's channels and server, kept for as long as they run.
+    _context: Arc<Context>,
 }
 
 /// A service call waiting for the rig.
@@ -228,7 +229,7 @@ impl Bridge {
         let prefix = format!("{}/", keys.all_samples().trim_end_matches("/**"));
         let pipe = Arc::new(Mutex::new(Pipeline {
             display: Display::new(o.display_rate_hz, o.trail_samples),
-            published: vec![0; display::STREAMS.len() + 3],
+            published: vec![0; display::all_topics().len()],
             streams,
             orbits,
             events,
@@ -332,7 +333,16 @@ impl Bridge {
                 }
             })?);
         }
-        Ok(Self { server: Some(server), stop, threads, shared, pipe, sub: Some(sub), _requests: tx, context })
+        Ok(Self {
+            server: Some(server),
+            stop,
+            threads,
+            shared,
+            pipe,
+            sub: Some(sub),
+            _requests: tx,
+            _context: context,
+        })
     }
 
     /// The port the server listens on.
@@ -389,7 +399,6 @@ impl Bridge {
                 let _ = t.join();
             }
         }
-        let _ = &self.context;
     }
 }
 
@@ -455,11 +464,8 @@ fn record_latency(shared: &Shared, bytes: &[u8]) {
 
 /// The rig's description, asked once.
 pub fn describe(session: &zenoh::Session, key: &str, timeout: Duration) -> Result<pb::RigDescription> {
-    let replies = session.get(key).timeout(timeout).wait().map_err(|e| anyhow!("query {key}: {e}"))?;
-    let reply = replies.recv().map_err(|_| anyhow!("no rig answered {key}"))?;
-    let sample = reply.result().map_err(|_| anyhow!("{key}: error reply"))?;
-    pb::RigDescription::decode(sample.payload().to_bytes().as_ref())
-        .context("the description does not decode")
+    let bytes = crate::transport::node::ask(session, key, None, timeout)?;
+    pb::RigDescription::decode(bytes.as_slice()).context("the description does not decode")
 }
 
 /// Queues a service call for the request thread, refusing at once when it is busy.
@@ -532,9 +538,9 @@ fn serve_call(
         let what = if call.service == FAULT_SERVICE { "fault injection" } else { "rig control" };
         return (refused(what), false);
     }
-    let reply = match ask(session, &key, payload, timeout) {
+    let reply = match crate::transport::node::ask(session, &key, Some(payload), timeout) {
         Ok(b) => b,
-        Err(e) => return (Err(e), false),
+        Err(e) => return (Err(e.to_string()), false),
     };
     let out = if !json {
         Ok(reply)
@@ -548,18 +554,6 @@ fn serve_call(
 
 fn decode<M: Message + Default>(bytes: &[u8]) -> Result<M, String> {
     M::decode(bytes).map_err(|e| format!("the request does not decode: {e}"))
-}
-
-fn ask(session: &zenoh::Session, key: &str, payload: Vec<u8>, timeout: Duration) -> Result<Vec<u8>, String> {
-    let replies =
-        session.get(key).payload(payload).timeout(timeout).wait().map_err(|e| format!("query {key}: {e}"))?;
-    let reply = replies
-        .recv()
-        .map_err(|_| format!("the rig did not answer on {key} within {:.1} s", timeout.as_secs_f64()))?;
-    match reply.result() {
-        Ok(s) => Ok(s.payload().to_bytes().into_owned()),
-        Err(e) => Err(format!("{key}: error reply ({} bytes)", e.payload().len())),
-    }
 }
 
 fn json_object(bytes: &[u8]) -> Result<serde_json::Map<String, Value>, String> {

@@ -113,6 +113,8 @@ pub struct Display {
     trail_len: usize,
     trails: [VecDeque<(f64, f64)>; 2],
     views: [pb::OrbitView; 2],
+    /// The clearance circle's points on the unit circle, closed (first = last).
+    unit_circle: [(f64, f64); CIRCLE_POINTS],
     log: Log,
     /// Messages that could not be displayed (counted, never shown).
     pub rejected: u64,
@@ -138,6 +140,10 @@ impl Display {
             trail_len: trail_samples.max(1),
             trails: std::array::from_fn(|_| VecDeque::with_capacity(trail_samples.max(1))),
             views: [view("top"), view("bottom")],
+            unit_circle: std::array::from_fn(|k| {
+                let a = std::f64::consts::TAU * k as f64 / (CIRCLE_POINTS - 1) as f64;
+                (a.cos(), a.sin())
+            }),
             log: Log::default(),
             rejected: 0,
         }
@@ -191,23 +197,27 @@ impl Display {
             .ok_or_else(|| DisplayError::UnknownKey(key_tail.to_string()))?;
         let (_, ty, fast) = STREAMS[index];
         let bad = |reason: String| DisplayError::Decode { key: key_tail.to_string(), ty, reason };
-        match key_tail {
+        // The ground truth is decoded once, for the orbit views and its own header.
+        let truth_header = match key_tail {
             "truth" => {
                 let g = pb::GroundTruth::decode(bytes).map_err(|e| bad(e.to_string()))?;
                 self.push_truth(&g, out)?;
+                Some(g.header.ok_or_else(|| bad("missing header".into()))?)
             }
             "event" => {
                 let e = pb::RigEvent::decode(bytes).map_err(|e| bad(e.to_string()))?;
                 self.event_log(&e);
+                None
             }
-            _ => {}
-        }
+            _ => None,
+        };
         let show = if fast {
             // A fast message whose time is not known yet (a command before the description) waits.
-            match header_of(key_tail, bytes, self.tick_period_s).map_err(bad)? {
-                Some(h) => self.decimators[index].admit(h.epoch, h.sim_time_s),
-                None => false,
-            }
+            let h = match truth_header {
+                Some(h) => Some(h),
+                None => header_of(key_tail, bytes, self.tick_period_s).map_err(bad)?,
+            };
+            h.is_some_and(|h| self.decimators[index].admit(h.epoch, h.sim_time_s))
         } else {
             true
         };
@@ -256,10 +266,9 @@ impl Display {
             v.plot_x_um.clear();
             v.circle_y_um.clear();
             v.orbit_y_um.clear();
-            for k in 0..CIRCLE_POINTS {
-                let a = std::f64::consts::TAU * k as f64 / (CIRCLE_POINTS - 1) as f64;
-                v.plot_x_um.push(c * a.cos());
-                v.circle_y_um.push(c * a.sin());
+            for &(cx, cy) in &self.unit_circle {
+                v.plot_x_um.push(c * cx);
+                v.circle_y_um.push(c * cy);
                 v.orbit_y_um.push(f64::NAN);
             }
             for &(tx, ty) in &self.trails[plane] {
@@ -291,9 +300,9 @@ impl Display {
     }
 }
 
-/// The header of a fast-stream message, decoding only what is needed. A command carries the
-/// tick it answers, not a header: its simulated time is that tick's, `tick_period_s` after the
-/// last (unknown until the rig's description has arrived).
+/// The header of a fast-stream message. A command carries the tick it answers, not a header: its
+/// simulated time is that tick times `tick_period_s`, so it is None until the rig's description
+/// has given the tick period.
 pub fn header_of(
     key_tail: &str,
     bytes: &[u8],
