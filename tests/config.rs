@@ -61,6 +61,8 @@ fn invalid_variants_name_the_key() {
         ("exponent = 1.1111111111111112", "exponent = \"ten ninths\"", "exponent"),
         ("viscosity_cp_at_40c = 194.9", "viscosity_cp_at_40c = -1.0", "cases.III-7.viscosity_cp_at_40c"),
         ("[sfd]\n", "[sfd]\nlength_mm = 25\n", "length_mm"),
+        ("method = \"dormand_prince5\"", "method = \"rk4\"", "rk4"),
+        ("jacobian_max_age = 64", "jacobian_max_age = 0", "integrator.jacobian_max_age"),
     ];
     for (find, replace, key) in cases {
         let e = load_variant(find, replace).expect_err(&format!("`{replace}` must be rejected"));

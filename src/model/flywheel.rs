@@ -36,7 +36,7 @@ use crate::model::params::DamperModelKind;
 use crate::model::params::{HubParams, RigParams};
 use crate::model::sfd_fe::{FeSfd, Mesh, SfdError};
 use crate::model::thermal::{self, HeatInputs, ThermalError, ThermalNetwork, ThermalParams};
-use crate::sim::ode::HybridSystem;
+use crate::sim::ode::{HybridSystem, StiffCoordinate};
 
 /// Number of generalised coordinates.
 pub const NQ: usize = 28;
@@ -51,6 +51,17 @@ pub const N: usize = 2 * NQ + NACC + 2 * NT;
 pub const TEMP: [usize; 2] = [2 * NQ + NACC, 2 * NQ + NACC + NT];
 /// Number of event functions.
 pub const NE: usize = 10;
+/// Coordinates of the stiff block the Rosenbrock-W integrator treats implicitly: the inner- and
+/// outer-race x, y of both catcher bearings, the bottom races' z, and the rotor's x, y, z, θx, θy.
+/// The races' modes (a 24 g inner race between the bearing and the Hertz contact, the outer race
+/// on the housing stop) are the system's 15–41 kHz; without them the fastest mode is ≈ 5 kHz
+/// (finite-difference eigenvalues of the whole system at states through case I-3). The rotor is
+/// in the block because the contacts couple it to the races as stiffly as the races to it
+/// (∂a_race/∂x_rotor ≈ k_c/m_race ≈ 4e10 s⁻²): left explicit, it carries the stiff modes' error.
+pub const NB: usize = 15;
+
+/// The integrator of the assembled system.
+pub type SystemIntegrator = crate::sim::ode::Integrator<N, NE, Modes, NB>;
 
 /// Indices of the generalised coordinates (rates are at `NQ + index`).
 pub mod ix {
@@ -1058,6 +1069,39 @@ fn solve_small(a: &mut [[f64; 3]; 3], b: &mut [f64; 3], n: usize) -> [f64; 3] {
 
 impl HybridSystem<N, NE> for FlywheelModel {
     type Modes = Modes;
+
+    fn event_changes_stiffness(&self, which: usize) -> bool {
+        // A change of friction regime leaves every spring and damper of the block as it was.
+        !(ev::RADIAL_FRICTION.contains(&which) || which == ev::AXIAL_FRICTION)
+    }
+
+    fn stiff_block(&self, block: &mut [StiffCoordinate]) -> bool {
+        let (i, o) = (ix::INNER, ix::OUTER);
+        let coords: [usize; NB] = [
+            ix::XR,
+            ix::YR,
+            ix::ZR,
+            ix::TXR,
+            ix::TYR,
+            i[0],
+            i[0] + 1,
+            o[0],
+            o[0] + 1,
+            i[1],
+            i[1] + 1,
+            o[1],
+            o[1] + 1,
+            ix::ZI2,
+            ix::ZO2,
+        ];
+        if block.len() != NB {
+            return false;
+        }
+        for (b, &q) in block.iter_mut().zip(&coords) {
+            *b = StiffCoordinate { position: q, rate: NQ + q };
+        }
+        true
+    }
 
     fn rhs(&mut self, t: f64, y: &[f64; N], modes: &Modes, dy: &mut [f64; N]) {
         self.eval(t, y, modes, dy);

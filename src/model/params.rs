@@ -338,6 +338,10 @@ pub struct IntegratorParams {
     pub max_step_s: f64,
     /// Most events allowed at one instant before the run is declared Zeno.
     pub max_events_per_instant: u32,
+    /// `dormand_prince5` (explicit) or `rosenbrock_w` (the catcher bearings' races implicit).
+    pub method: crate::sim::ode::Method,
+    /// Rosenbrock-W: accepted steps a race-block Jacobian is held for.
+    pub jacobian_max_age: u32,
 }
 
 /// One Table 4 case: the values it overrides.
@@ -602,6 +606,7 @@ impl RigParams {
             });
         }
         c.within("max_events_per_instant", i.max_events_per_instant as f64, 1.0, 1e6, "must be >= 1")?;
+        c.within("jacobian_max_age", i.jacobian_max_age as f64, 1.0, 1e6, "must be >= 1")?;
 
         for (name, case) in &self.cases {
             let prefix = format!("cases.{name}");

@@ -19,7 +19,9 @@ pub mod sensors;
 use serde::{Deserialize, Serialize};
 
 use crate::model::amb::{self, AmbParams, AmplifierMode, CoilState};
-use crate::model::flywheel::{amb_axis, ix, AmbActuators, FlywheelModel, ModelError, Modes, N, NE, NQ};
+use crate::model::flywheel::{
+    amb_axis, ix, AmbActuators, FlywheelModel, ModelError, Modes, SystemIntegrator, NQ,
+};
 use crate::model::params::RigParams;
 use crate::sim::drop::{initial_state, sample_at, tolerances, Sample};
 use crate::sim::ode::{IntegrationError, Integrator};
@@ -179,7 +181,7 @@ pub struct GroundTruth {
 /// The rig.
 pub struct Rig {
     pub model: FlywheelModel,
-    pub integrator: Integrator<N, NE, Modes>,
+    pub integrator: SystemIntegrator,
     pub cfg: RigConfig,
     pub sensors: SensorBank,
     pub faults: FaultManager,

@@ -8,7 +8,7 @@
 
 use serde::Serialize;
 
-use crate::model::flywheel::{ix, FlywheelModel, ModelError, Modes, N, NE, NQ, NT, TEMP};
+use crate::model::flywheel::{ix, FlywheelModel, ModelError, Modes, SystemIntegrator, N, NQ, NT, TEMP};
 use crate::model::params::{BodyParams, RigParams};
 use crate::sim::ode::{HybridSystem, IntegrationError, Integrator, Stats, Tolerances};
 use crate::sim::pis::{Extras, PerformanceIndices, PiTracker};
@@ -95,7 +95,7 @@ pub fn sample_at(model: &mut FlywheelModel, t: f64, y: &[f64; N], modes: &Modes)
 /// A drop in progress.
 pub struct DropSim {
     pub model: FlywheelModel,
-    pub integrator: Integrator<N, NE, Modes>,
+    pub integrator: SystemIntegrator,
     pub tracker: PiTracker,
     pub duration_s: f64,
 }
@@ -171,6 +171,8 @@ pub fn tolerances(p: &RigParams) -> Tolerances {
         min_step_s: i.min_step_s,
         max_step_s: i.max_step_s,
         max_events_per_instant: i.max_events_per_instant,
+        method: i.method,
+        jacobian_max_age: i.jacobian_max_age,
     }
 }
 

@@ -1,4 +1,6 @@
-//! Adaptive Dormand–Prince 5(4) integration of a hybrid system with located events.
+//! Adaptive integration of a hybrid system with located events, by one of two one-step methods:
+//! explicit Dormand–Prince 5(4), or the linearly implicit Rosenbrock-W method ROS34PW2 for a
+//! system whose stiff modes live in a small block of second-order coordinates.
 //!
 //! The system's right-hand side is smooth within a *mode* (which contacts touch, which slip or
 //! roll); modes change only at events, each the falling zero crossing of an event function. After
@@ -9,6 +11,21 @@
 //!
 //! Everything is fixed-size: a step allocates nothing. [`Integrator::advance_to`] lands exactly on
 //! the requested time, which is what the real-time rig calls once per tick.
+//!
+//! **Why a Rosenbrock-W method.** An explicit method's step is bounded by the stiffest mode of
+//! the system whether that mode is excited or not. A W-method solves one linear system with
+//! W = I − γ h A per stage, where A is *any* approximation of the Jacobian: its order conditions
+//! hold for every A (Steihaug & Wolfbrandt 1979; Hairer & Wanner, *Solving ODEs II*, IV.7), so A
+//! only decides stability. Here A holds the Jacobian's columns of a declared block of
+//! second-order coordinates (the catcher bearings' races, whose 15–40 kHz modes bound the
+//! explicit step), by finite differences, over every row, and is zero in all other columns. W is
+//! then block lower triangular: one small solve for the block, a substitution for the rest. The
+//! block is treated implicitly (the method is L-stable), everything else explicitly, and A may be
+//! held over several steps. The columns must cover every row the block acts on: a block that
+//! moved implicitly while, say, the contact's reaction on the rotor saw it explicitly would
+//! leave the stiff mode's error in the rotor.
+//! ROS34PW2 (Rang & Angermann, BIT 45, 2005): 4 stages, order 3 with an embedded order-2
+//! solution, stiffly accurate, L-stable, W-method of order 3.
 
 /// A hybrid ODE system with `N` states and `E` event functions.
 pub trait HybridSystem<const N: usize, const E: usize> {
@@ -34,6 +51,19 @@ pub trait HybridSystem<const N: usize, const E: usize> {
     fn after_step(&mut self, _t: f64, _y: &[f64; N], _modes: &Self::Modes) -> bool {
         false
     }
+
+    /// The stiff block for [`Method::RosenbrockW`]: fills `block` (its length is the
+    /// integrator's block size) and returns true. The default has none.
+    fn stiff_block(&self, _block: &mut [StiffCoordinate]) -> bool {
+        false
+    }
+
+    /// Whether a switch at event `which` changes the stiff block's Jacobian enough that
+    /// [`Method::RosenbrockW`] must re-evaluate it (a contact closing or opening does; a change
+    /// of friction regime may not). The default: every event does.
+    fn event_changes_stiffness(&self, _which: usize) -> bool {
+        true
+    }
 }
 
 /// Why integration stopped with an error. Each carries the numbers that explain it.
@@ -49,6 +79,18 @@ pub enum IntegrationError {
     TargetInPast { time_s: f64, target_s: f64 },
 }
 
+/// The one-step method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Explicit Dormand–Prince 5(4) with Hairer's 4th-order dense output.
+    #[default]
+    DormandPrince5,
+    /// Linearly implicit ROS34PW2 on the system's stiff block ([`HybridSystem::stiff_block`]),
+    /// explicit elsewhere; cubic Hermite dense output.
+    RosenbrockW,
+}
+
 /// Settings of the error control.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tolerances {
@@ -56,6 +98,18 @@ pub struct Tolerances {
     pub min_step_s: f64,
     pub max_step_s: f64,
     pub max_events_per_instant: u32,
+    pub method: Method,
+    /// Rosenbrock-W only: accepted steps a block Jacobian is reused for before it is
+    /// re-evaluated (it is also re-evaluated after every event and after a rejected step).
+    pub jacobian_max_age: u32,
+}
+
+/// One coordinate of the stiff block: the state indices of a position and of its rate (the
+/// system must have d(position)/dt = rate exactly).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct StiffCoordinate {
+    pub position: usize,
+    pub rate: usize,
 }
 
 /// Why [`Integrator::advance_to`] returned.
@@ -72,6 +126,8 @@ pub struct Stats {
     pub rejected_steps: u64,
     pub rhs_evaluations: u64,
     pub events: u64,
+    /// Block Jacobians evaluated (Rosenbrock-W).
+    pub jacobians: u64,
     /// Events handled, by event index (indices ≥ 16 are counted in the last slot).
     pub events_by_index: [u64; 16],
 }
@@ -115,6 +171,26 @@ const D5: f64 = 701980252875.0 / 199316789632.0;
 const D6: f64 = -1453857185.0 / 822651844.0;
 const D7: f64 = 69997945.0 / 29380423.0;
 
+// ROS34PW2 (Rang & Angermann 2005), in Hairer–Wanner's form: stage i solves
+// (I − γ h A) K_i = h f(t + c_i h, y + Σ_j α_ij K_j) + h A Σ_j γ_ij K_j, and y₁ = y + Σ b_i K_i.
+const RW_GAMMA: f64 = 4.3586652150845900e-01;
+const RW_ALPHA: [[f64; 3]; 4] = [
+    [0.0, 0.0, 0.0],
+    [8.7173304301691801e-01, 0.0, 0.0],
+    [8.4457060015369423e-01, -1.1299064236484185e-01, 0.0],
+    [0.0, 0.0, 1.0],
+];
+const RW_GAMMA_OFF: [[f64; 3]; 4] = [
+    [0.0, 0.0, 0.0],
+    [-8.7173304301691801e-01, 0.0, 0.0],
+    [-9.0338057013044082e-01, 5.4180672388095326e-02, 0.0],
+    [2.4212380706095346e-01, -1.2232505839045147e+00, 5.4526025533510214e-01],
+];
+const RW_B: [f64; 4] =
+    [2.4212380706095346e-01, -1.2232505839045147e+00, 1.5452602553351020e+00, 4.3586652150845900e-01];
+const RW_BHAT: [f64; 4] =
+    [3.7810903145819369e-01, -9.6042292212423178e-02, 5.0000000000000000e-01, 2.1793326075422950e-01];
+
 /// What [`Integrator::advance_to`] shows its observer after each accepted step or event: the
 /// step's span, the solution at its end, and the step's dense output for sampling inside it.
 pub struct StepView<'a, const N: usize, M> {
@@ -143,6 +219,11 @@ impl<const N: usize, M> StepView<'_, N, M> {
 }
 
 #[inline]
+fn dot_b<const B: usize>(a: &[f64; B], b: &[f64; B]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+#[inline]
 fn dense_eval<const N: usize>(d: &[[f64; N]; 5], theta: f64, out: &mut [f64; N]) {
     let t1 = 1.0 - theta;
     for i in 0..N {
@@ -150,8 +231,46 @@ fn dense_eval<const N: usize>(d: &[[f64; N]; 5], theta: f64, out: &mut [f64; N])
     }
 }
 
-/// The integrator's state: time, solution, mode, step size and the scratch of one step.
-pub struct Integrator<const N: usize, const E: usize, M> {
+/// A block size nalgebra can factorise on the stack (every size up to 127).
+pub trait BlockDim<const B: usize>:
+    nalgebra::DimMin<nalgebra::Const<B>, Output = nalgebra::Const<B>>
+{
+}
+impl<const B: usize> BlockDim<B> for nalgebra::Const<B> where
+    nalgebra::Const<B>: nalgebra::DimMin<nalgebra::Const<B>, Output = nalgebra::Const<B>>
+{
+}
+
+/// The block Jacobian of [`Method::RosenbrockW`] and its factorised iteration matrix.
+struct StiffBlockState<const N: usize, const B: usize>
+where
+    nalgebra::Const<B>: BlockDim<B>,
+{
+    coords: [StiffCoordinate; B],
+    /// ∂fₙ/∂(position_c) and ∂fₙ/∂(rate_c): row n, column c.
+    row_q: [[f64; B]; N],
+    row_v: [[f64; B]; N],
+    /// Rows outside the block with a nonzero entry in some column, and how many.
+    rows: [usize; N],
+    n_rows: usize,
+    in_block: [bool; N],
+    /// The block's own rows of the rate equations: ∂(acceleration_r)/∂(position_c), ∂/∂(rate_c).
+    aq: nalgebra::SMatrix<f64, B, B>,
+    av: nalgebra::SMatrix<f64, B, B>,
+    valid: bool,
+    /// Accepted steps since the Jacobian was evaluated.
+    age: u32,
+    /// LU of I − γh·A_v − (γh)²·A_q for the step size `lu_h`.
+    lu: Option<nalgebra::LU<f64, nalgebra::Const<B>, nalgebra::Const<B>>>,
+    lu_h: f64,
+}
+
+/// The integrator's state: time, solution, mode, step size and the scratch of one step. `B` is
+/// the size of the system's stiff block for [`Method::RosenbrockW`] (0: explicit only).
+pub struct Integrator<const N: usize, const E: usize, M, const B: usize = 0>
+where
+    nalgebra::Const<B>: BlockDim<B>,
+{
     pub t: f64,
     pub y: [f64; N],
     pub modes: M,
@@ -165,6 +284,8 @@ pub struct Integrator<const N: usize, const E: usize, M> {
     k5: [f64; N],
     k6: [f64; N],
     k7: [f64; N],
+    /// Rosenbrock-W stage increments.
+    rk: [[f64; N]; 4],
     ytmp: [f64; N],
     ynew: [f64; N],
     dense: [[f64; N]; 5],
@@ -172,11 +293,18 @@ pub struct Integrator<const N: usize, const E: usize, M> {
     g1: [f64; E],
     gtmp: [f64; E],
     err_old: f64,
+    block: Option<Box<StiffBlockState<N, B>>>,
     pub stats: Stats,
 }
 
-impl<const N: usize, const E: usize, M: Copy + PartialEq + std::fmt::Debug> Integrator<N, E, M> {
-    /// Starts at (t0, y0) in `modes`; evaluates the system once there.
+impl<const N: usize, const E: usize, M: Copy + PartialEq + std::fmt::Debug, const B: usize>
+    Integrator<N, E, M, B>
+where
+    nalgebra::Const<B>: BlockDim<B>,
+{
+    /// Starts at (t0, y0) in `modes`; evaluates the system once there. With
+    /// [`Method::RosenbrockW`] the system must declare a stiff block of exactly `B` coordinates;
+    /// a system without one (or `B` = 0) is integrated by Dormand–Prince.
     pub fn new<S: HybridSystem<N, E, Modes = M>>(
         sys: &mut S,
         t0: f64,
@@ -201,6 +329,7 @@ impl<const N: usize, const E: usize, M: Copy + PartialEq + std::fmt::Debug> Inte
             k5: [0.0; N],
             k6: [0.0; N],
             k7: [0.0; N],
+            rk: [[0.0; N]; 4],
             ytmp: [0.0; N],
             ynew: [0.0; N],
             dense: [[0.0; N]; 5],
@@ -208,8 +337,34 @@ impl<const N: usize, const E: usize, M: Copy + PartialEq + std::fmt::Debug> Inte
             g1: [0.0; E],
             gtmp: [0.0; E],
             err_old: 1e-4,
+            block: None,
             stats: Stats::default(),
         };
+        if tol.method == Method::RosenbrockW && B > 0 {
+            let mut coords = [StiffCoordinate::default(); B];
+            let in_range = |c: &StiffCoordinate| c.position < N && c.rate < N && c.position != c.rate;
+            if sys.stiff_block(&mut coords) && coords.iter().all(in_range) {
+                let mut in_block = [false; N];
+                for c in &coords {
+                    in_block[c.position] = true;
+                    in_block[c.rate] = true;
+                }
+                it.block = Some(Box::new(StiffBlockState {
+                    coords,
+                    row_q: [[0.0; B]; N],
+                    row_v: [[0.0; B]; N],
+                    rows: [0; N],
+                    n_rows: 0,
+                    in_block,
+                    aq: nalgebra::SMatrix::zeros(),
+                    av: nalgebra::SMatrix::zeros(),
+                    valid: false,
+                    age: 0,
+                    lu: None,
+                    lu_h: f64::NAN,
+                }));
+            }
+        }
         it.restart(sys);
         it
     }
@@ -250,7 +405,18 @@ impl<const N: usize, const E: usize, M: Copy + PartialEq + std::fmt::Debug> Inte
             if !(err <= 1.0) {
                 // Rejected (or NaN in a trial stage): shrink and retry.
                 self.stats.rejected_steps += 1;
-                let fac = if err.is_finite() { (0.9 * err.powf(-0.2)).clamp(0.1, 0.9) } else { 0.1 };
+                if let Some(b) = self.block.as_mut() {
+                    // A held Jacobian may be what failed: evaluate a fresh one before shrinking
+                    // further.
+                    if b.age >= 2 {
+                        b.valid = false;
+                    }
+                }
+                let fac = if err.is_finite() {
+                    (0.9 * err.powf(-self.error_exponent())).clamp(0.1, 0.9)
+                } else {
+                    0.1
+                };
                 self.h = h * fac;
                 if self.h < self.tol.min_step_s && remaining > self.tol.min_step_s {
                     return Err(IntegrationError::StepSizeTooSmall {
@@ -265,9 +431,20 @@ impl<const N: usize, const E: usize, M: Copy + PartialEq + std::fmt::Debug> Inte
                 return Err(IntegrationError::NonFinite { time_s: self.t + h, component: i });
             }
             self.stats.accepted_steps += 1;
-            // Step-size proposal with Lund stabilisation (Hairer's DOPRI5 controller).
             let err_c = err.max(1e-10);
-            let fac = (0.9 * err_c.powf(-0.17) * self.err_old.powf(0.04)).clamp(0.2, 5.0);
+            let fac = match self.block.as_mut() {
+                // Step-size proposal with Lund stabilisation (Hairer's DOPRI5 controller).
+                None => (0.9 * err_c.powf(-0.17) * self.err_old.powf(0.04)).clamp(0.2, 5.0),
+                // The elementary controller for a local error of order h³ (the embedded
+                // solution is of order 2).
+                Some(b) => {
+                    b.age += 1;
+                    if b.age >= self.tol.jacobian_max_age {
+                        b.valid = false;
+                    }
+                    (0.9 * err_c.powf(-1.0 / 3.0)).clamp(0.2, 5.0)
+                }
+            };
             self.err_old = err_c;
             let h_next = (h * fac).clamp(self.tol.min_step_s, self.tol.max_step_s);
             // Event values at the step end: the FSAL evaluation k7 was at (t + h, ynew).
@@ -342,6 +519,12 @@ impl<const N: usize, const E: usize, M: Copy + PartialEq + std::fmt::Debug> Inte
                             self.stats.events_by_index[i.min(15)] += 1;
                         }
                     }
+                    if let Some(b) = self.block.as_mut() {
+                        // A contact closed or opened: the block's stiffness changed with it.
+                        if handled.iter().enumerate().any(|(i, &h_i)| h_i && sys.event_changes_stiffness(i)) {
+                            b.valid = false;
+                        }
+                    }
                     sys.after_step(self.t, &self.y, &self.modes);
                     self.restart(sys);
                     // Restart conservatively: the dynamics just changed character.
@@ -361,9 +544,217 @@ impl<const N: usize, const E: usize, M: Copy + PartialEq + std::fmt::Debug> Inte
         Ok(StopReason::TimeReached)
     }
 
-    /// One trial step of size h from (t, y); fills ynew, k2..k7 and the dense output.
-    /// Returns the scaled error norm (≤ 1 accepts).
+    /// The method in use ([`Method::DormandPrince5`] when the system declared no stiff block).
+    pub fn method(&self) -> Method {
+        if self.block.is_some() {
+            Method::RosenbrockW
+        } else {
+            Method::DormandPrince5
+        }
+    }
+
+    /// 1/(order of the error estimate + 1).
+    fn error_exponent(&self) -> f64 {
+        if self.block.is_some() {
+            1.0 / 3.0
+        } else {
+            0.2
+        }
+    }
+
+    /// One trial step of size h from (t, y); fills ynew, k7 = f(t + h, ynew) and the dense
+    /// output. Returns the scaled error norm (≤ 1 accepts).
     fn try_step<S: HybridSystem<N, E, Modes = M>>(&mut self, sys: &mut S, h: f64) -> f64 {
+        match self.block.take() {
+            Some(mut b) => {
+                let err = self.try_step_rosenbrock(sys, h, &mut b);
+                self.block = Some(b);
+                err
+            }
+            None => self.try_step_dopri(sys, h),
+        }
+    }
+
+    /// The block's Jacobian columns at (t, y) by forward differences against k1 = f(t, y).
+    fn block_jacobian<S: HybridSystem<N, E, Modes = M>>(
+        &mut self,
+        sys: &mut S,
+        b: &mut StiffBlockState<N, B>,
+    ) {
+        for c in 0..B {
+            for rate in [false, true] {
+                let i = if rate { b.coords[c].rate } else { b.coords[c].position };
+                self.ytmp = self.y;
+                self.ytmp[i] = self.y[i] + 1e-7 * self.y[i].abs().max(1e3 * self.atol[i]);
+                let delta = self.ytmp[i] - self.y[i];
+                sys.rhs(self.t, &self.ytmp, &self.modes, &mut self.k7);
+                self.stats.rhs_evaluations += 1;
+                let rows = if rate { &mut b.row_v } else { &mut b.row_q };
+                for n in 0..N {
+                    rows[n][c] = (self.k7[n] - self.k1[n]) / delta;
+                }
+            }
+        }
+        for r in 0..B {
+            let ri = b.coords[r].rate;
+            for c in 0..B {
+                b.aq[(r, c)] = b.row_q[ri][c];
+                b.av[(r, c)] = b.row_v[ri][c];
+            }
+        }
+        b.n_rows = 0;
+        for n in 0..N {
+            if !b.in_block[n] && (0..B).any(|c| b.row_q[n][c] != 0.0 || b.row_v[n][c] != 0.0) {
+                b.rows[b.n_rows] = n;
+                b.n_rows += 1;
+            }
+        }
+        self.stats.jacobians += 1;
+        b.valid = true;
+        b.age = 0;
+        b.lu = None;
+    }
+
+    /// Solves W k = r + h A u in place, where `k` holds r and (hu_q, hu_v) is h·u on the block
+    /// (W = I − γh·A, A nonzero in the block's columns only): the block by its reduced B × B
+    /// system, then the other rows by substitution, both terms of A in one pass over them.
+    /// False if W is singular.
+    fn solve_w(
+        b: &StiffBlockState<N, B>,
+        gh: f64,
+        k: &mut [f64; N],
+        hu_q: &[f64; B],
+        hu_v: &[f64; B],
+    ) -> bool {
+        let mut r_q = nalgebra::SVector::<f64, B>::zeros();
+        let mut kv = nalgebra::SVector::<f64, B>::zeros();
+        for c in 0..B {
+            let ri = b.coords[c].rate;
+            r_q[c] = k[b.coords[c].position] + hu_v[c];
+            kv[c] = k[ri] + dot_b(&b.row_q[ri], hu_q) + dot_b(&b.row_v[ri], hu_v);
+        }
+        // Positions' rows are d(q)/dt = v exactly, so k_q = r_q + γh k_v, and
+        // (I − γh A_v − (γh)² A_q) k_v = r_v + γh A_q r_q.
+        kv += b.aq * r_q * gh;
+        if !b.lu.as_ref().is_some_and(|lu| lu.solve_mut(&mut kv)) {
+            return false;
+        }
+        let (mut w_q, mut w_v) = ([0.0; B], [0.0; B]);
+        for c in 0..B {
+            let kq = r_q[c] + gh * kv[c];
+            k[b.coords[c].rate] = kv[c];
+            k[b.coords[c].position] = kq;
+            w_q[c] = hu_q[c] + gh * kq;
+            w_v[c] = hu_v[c] + gh * kv[c];
+        }
+        for &n in &b.rows[..b.n_rows] {
+            k[n] += dot_b(&b.row_q[n], &w_q) + dot_b(&b.row_v[n], &w_v);
+        }
+        true
+    }
+
+    /// One ROS34PW2 step. The stage increments K₁..K₄ live in `rk`, k6 holds each stage's
+    /// derivative.
+    fn try_step_rosenbrock<S: HybridSystem<N, E, Modes = M>>(
+        &mut self,
+        sys: &mut S,
+        h: f64,
+        b: &mut StiffBlockState<N, B>,
+    ) -> f64 {
+        if !b.valid {
+            self.block_jacobian(sys, b);
+        }
+        let gh = RW_GAMMA * h;
+        if b.lu.is_none() || b.lu_h != h {
+            let w = nalgebra::SMatrix::<f64, B, B>::identity() - b.av * gh - b.aq * (gh * gh);
+            b.lu = Some(w.lu());
+            b.lu_h = h;
+        }
+        let t = self.t;
+        let mut u_q = [0.0; B];
+        let mut u_v = [0.0; B];
+        for i in 0..4 {
+            // The stage's argument and derivative.
+            if i == 0 {
+                self.k6 = self.k1;
+            } else {
+                self.ytmp = self.y;
+                for (j, &a) in RW_ALPHA[i].iter().enumerate().take(i) {
+                    if a != 0.0 {
+                        for (yt, kj) in self.ytmp.iter_mut().zip(&self.rk[j]) {
+                            *yt += a * kj;
+                        }
+                    }
+                }
+                let c: f64 = RW_ALPHA[i].iter().sum();
+                sys.rhs(t + c * h, &self.ytmp, &self.modes, &mut self.k6);
+                self.stats.rhs_evaluations += 1;
+            }
+            // K_i = W⁻¹ (h f + h A u) with u = Σ_j γ_ij K_j (A has the block's columns only).
+            let (rk, k6) = (&mut self.rk, &self.k6);
+            for c in 0..B {
+                let (pq, pv) = (b.coords[c].position, b.coords[c].rate);
+                let (mut q, mut v) = (0.0, 0.0);
+                for (j, &g) in RW_GAMMA_OFF[i].iter().enumerate().take(i) {
+                    q += g * rk[j][pq];
+                    v += g * rk[j][pv];
+                }
+                u_q[c] = h * q;
+                u_v[c] = h * v;
+            }
+            let k = &mut rk[i];
+            for (kn, fn_) in k.iter_mut().zip(k6) {
+                *kn = h * fn_;
+            }
+            if !Self::solve_w(b, gh, k, &u_q, &u_v) {
+                return f64::INFINITY;
+            }
+        }
+        // The error estimate, filtered through W⁻¹ on the block (as RADAU5 does, Hairer &
+        // Wanner IV.8): the embedded solution is not L-stable (|R̂(∞)| ≈ 0.48), so unfiltered it
+        // would count a race mode the main solution has already damped as error.
+        let mut err_v = [0.0; N];
+        for n in 0..N {
+            let (mut y1, mut e) = (self.y[n], 0.0);
+            for i in 0..4 {
+                let k = self.rk[i][n];
+                y1 += RW_B[i] * k;
+                e += (RW_B[i] - RW_BHAT[i]) * k;
+            }
+            self.ynew[n] = y1;
+            err_v[n] = e;
+        }
+        if !Self::solve_w(b, gh, &mut err_v, &[0.0; B], &[0.0; B]) {
+            return f64::INFINITY;
+        }
+        let mut sum = 0.0;
+        for n in 0..N {
+            let e = err_v[n];
+            let sc = self.atol[n] + self.tol.rtol * self.y[n].abs().max(self.ynew[n].abs());
+            sum += (e / sc) * (e / sc);
+        }
+        let err = (sum / N as f64).sqrt();
+        if !(err <= 1.0) {
+            return err;
+        }
+        sys.rhs(t + h, &self.ynew, &self.modes, &mut self.k7);
+        self.stats.rhs_evaluations += 1;
+        // Cubic Hermite dense output from the end values and derivatives, in the same nested
+        // form as Dormand–Prince's (its last coefficient zero).
+        for n in 0..N {
+            let dy = self.ynew[n] - self.y[n];
+            let d2 = h * self.k1[n] - dy;
+            self.dense[0][n] = self.y[n];
+            self.dense[1][n] = dy;
+            self.dense[2][n] = d2;
+            self.dense[3][n] = dy - h * self.k7[n] - d2;
+            self.dense[4][n] = 0.0;
+        }
+        err
+    }
+
+    /// One Dormand–Prince trial step; fills ynew, k2..k7 and the dense output.
+    fn try_step_dopri<S: HybridSystem<N, E, Modes = M>>(&mut self, sys: &mut S, h: f64) -> f64 {
         let t = self.t;
         let y = &self.y;
         let m = self.modes;
@@ -510,13 +901,21 @@ mod tests {
     }
 
     fn tol() -> Tolerances {
-        Tolerances { rtol: 1e-10, min_step_s: 1e-12, max_step_s: 0.1, max_events_per_instant: 10 }
+        Tolerances {
+            rtol: 1e-10,
+            min_step_s: 1e-12,
+            max_step_s: 0.1,
+            max_events_per_instant: 10,
+            method: Method::DormandPrince5,
+            jacobian_max_age: 1,
+        }
     }
 
     #[test]
     fn oscillator_matches_closed_form_and_lands_on_target() {
         let mut s = Bouncer { bounces: 0 };
-        let mut it = Integrator::new(&mut s, 0.0, [1.0, 0.0], NoModes, tol(), 1e-3);
+        let mut it: Integrator<2, 1, NoModes> =
+            Integrator::new(&mut s, 0.0, [1.0, 0.0], NoModes, tol(), 1e-3);
         for k in 1..=100 {
             let t = k as f64 * 0.137;
             it.advance_to(&mut s, t, |_, _| {}).unwrap();
@@ -529,8 +928,15 @@ mod tests {
     #[test]
     fn dense_output_is_fourth_order_accurate() {
         let mut s = Bouncer { bounces: 0 };
-        let tol = Tolerances { rtol: 1e-6, min_step_s: 1e-12, max_step_s: 0.2, max_events_per_instant: 10 };
-        let mut it = Integrator::new(&mut s, 0.0, [1.0, 0.0], NoModes, tol, 0.2);
+        let tol = Tolerances {
+            rtol: 1e-6,
+            min_step_s: 1e-12,
+            max_step_s: 0.2,
+            max_events_per_instant: 10,
+            method: Method::DormandPrince5,
+            jacobian_max_age: 1,
+        };
+        let mut it: Integrator<2, 1, NoModes> = Integrator::new(&mut s, 0.0, [1.0, 0.0], NoModes, tol, 0.2);
         // One step of 0.2 (error well inside tolerance); check the interpolant mid-step.
         let e = it.try_step(&mut s, 0.2);
         assert!(e <= 1.0);
@@ -568,8 +974,15 @@ mod tests {
     #[test]
     fn event_is_located_at_the_analytic_crossing() {
         let mut s = Falling { last: [0.0; 2] };
-        let tol = Tolerances { rtol: 1e-8, min_step_s: 1e-12, max_step_s: 0.5, max_events_per_instant: 10 };
-        let mut it = Integrator::new(&mut s, 0.0, [2.0, 0.0], false, tol, 0.1);
+        let tol = Tolerances {
+            rtol: 1e-8,
+            min_step_s: 1e-12,
+            max_step_s: 0.5,
+            max_events_per_instant: 10,
+            method: Method::DormandPrince5,
+            jacobian_max_age: 1,
+        };
+        let mut it: Integrator<2, 1, bool> = Integrator::new(&mut s, 0.0, [2.0, 0.0], false, tol, 0.1);
         let mut event_t = None;
         it.advance_to(&mut s, 5.0, |v, sys: &mut Falling| {
             if event_t.is_none() && sys.last[0] <= 0.0 {
@@ -582,6 +995,148 @@ mod tests {
         // y = 2 − t²/2 = 0 at t = 2.
         let te = event_t.unwrap();
         assert!((te - 2.0).abs() < 1e-9, "event at {te}");
+    }
+
+    /// A light, stiffly sprung and damped mass (x₂) on a heavy, softly sprung one (x₁), which a
+    /// third mass (x₀) pulls through a soft spring: modes at ≈ 0.6 and 1.6 rad/s and ≈ −1e4
+    /// rad/s. State [x₀, x₁, x₂, v₀, v₁, v₂]; the stiff block is x₁ and x₂ (every coordinate the
+    /// stiff spring acts on), x₀ stays explicit.
+    struct StiffChain;
+    const M2: f64 = 1e-4;
+    const K2: f64 = 1e4;
+    const C2_DAMP: f64 = 2.0;
+    impl HybridSystem<6, 1> for StiffChain {
+        type Modes = NoModes;
+        fn rhs(&mut self, _t: f64, y: &[f64; 6], _m: &NoModes, dy: &mut [f64; 6]) {
+            let f2 = -K2 * (y[2] - y[1]) - C2_DAMP * (y[5] - y[4]);
+            let f0 = -(y[0] - y[1]);
+            dy[0] = y[3];
+            dy[1] = y[4];
+            dy[2] = y[5];
+            dy[3] = f0;
+            dy[4] = -y[1] - f0 - f2;
+            dy[5] = f2 / M2;
+        }
+        fn event_values(&self, _m: &NoModes, _g: &mut [f64; 1]) {}
+        fn handle_event(&mut self, _t: f64, _y: &[f64; 6], _m: &mut NoModes, _w: usize) {}
+        fn absolute_tolerance(&self, a: &mut [f64; 6]) {
+            *a = [1e-9; 6];
+        }
+        fn stiff_block(&self, block: &mut [StiffCoordinate]) -> bool {
+            block[0] = StiffCoordinate { position: 1, rate: 4 };
+            block[1] = StiffCoordinate { position: 2, rate: 5 };
+            true
+        }
+    }
+
+    fn stiff_chain_exact(t: f64, y0: [f64; 6]) -> nalgebra::Vector6<f64> {
+        let mut a = nalgebra::Matrix6::<f64>::zeros();
+        for i in 0..3 {
+            a[(i, i + 3)] = 1.0;
+        }
+        // Rows of the accelerations, from the forces of `StiffChain::rhs`.
+        a[(3, 0)] = -1.0;
+        a[(3, 1)] = 1.0;
+        a[(4, 0)] = 1.0;
+        a[(4, 1)] = -2.0 - K2;
+        a[(4, 2)] = K2;
+        a[(4, 4)] = -C2_DAMP;
+        a[(4, 5)] = C2_DAMP;
+        a[(5, 1)] = K2 / M2;
+        a[(5, 2)] = -K2 / M2;
+        a[(5, 4)] = C2_DAMP / M2;
+        a[(5, 5)] = -C2_DAMP / M2;
+        (a * t).exp() * nalgebra::Vector6::from(y0)
+    }
+
+    #[test]
+    fn rosenbrock_matches_the_exact_stiff_solution_in_far_fewer_steps_than_dopri() {
+        let y0 = [0.0, 1.0, 0.5, 0.0, 0.0, 0.0];
+        let run = |method| {
+            let tol = Tolerances {
+                rtol: 1e-6,
+                min_step_s: 1e-12,
+                max_step_s: 1.0,
+                max_events_per_instant: 10,
+                method,
+                jacobian_max_age: 1000,
+            };
+            let mut s = StiffChain;
+            let mut it: Integrator<6, 1, NoModes, 2> = Integrator::new(&mut s, 0.0, y0, NoModes, tol, 1e-6);
+            assert_eq!(it.method(), method);
+            let mut worst = 0.0_f64;
+            for k in 1..=10 {
+                let t = k as f64;
+                it.advance_to(&mut s, t, |_, _| {}).unwrap();
+                let exact = stiff_chain_exact(t, y0);
+                for i in 0..3 {
+                    worst = worst.max((it.y[i] - exact[i]).abs());
+                }
+            }
+            (worst, it.stats)
+        };
+        let (err_rw, st_rw) = run(Method::RosenbrockW);
+        let (err_dp, st_dp) = run(Method::DormandPrince5);
+        // Both converge to the matrix-exponential solution at the tolerance's level.
+        assert!(err_rw < 2e-5, "Rosenbrock-W position error {err_rw:e}");
+        assert!(err_dp < 2e-5, "Dormand–Prince position error {err_dp:e}");
+        // The explicit method is held at |hλ| ≲ 3.3 by the 1e4 rad/s mode (≥ 3,000 steps for
+        // 10 s); the linearly implicit one follows the slow mode only.
+        assert!(st_dp.accepted_steps > 3000, "{st_dp:?}");
+        assert!(st_rw.accepted_steps * 10 < st_dp.accepted_steps, "RW {st_rw:?} vs DP {st_dp:?}");
+        // The Jacobian was held: far fewer evaluations than steps.
+        assert!(st_rw.jacobians * 5 < st_rw.accepted_steps, "{st_rw:?}");
+    }
+
+    #[test]
+    fn rosenbrock_locates_events_on_its_dense_output_and_a_blockless_system_falls_back() {
+        struct FallingBlock(Falling);
+        impl HybridSystem<2, 1> for FallingBlock {
+            type Modes = bool;
+            fn rhs(&mut self, t: f64, y: &[f64; 2], m: &bool, dy: &mut [f64; 2]) {
+                self.0.rhs(t, y, m, dy)
+            }
+            fn event_values(&self, m: &bool, g: &mut [f64; 1]) {
+                self.0.event_values(m, g)
+            }
+            fn handle_event(&mut self, t: f64, y: &[f64; 2], m: &mut bool, w: usize) {
+                self.0.handle_event(t, y, m, w)
+            }
+            fn absolute_tolerance(&self, a: &mut [f64; 2]) {
+                self.0.absolute_tolerance(a)
+            }
+            fn stiff_block(&self, block: &mut [StiffCoordinate]) -> bool {
+                block[0] = StiffCoordinate { position: 0, rate: 1 };
+                true
+            }
+        }
+        let tol = Tolerances {
+            rtol: 1e-8,
+            min_step_s: 1e-12,
+            max_step_s: 0.5,
+            max_events_per_instant: 10,
+            method: Method::RosenbrockW,
+            jacobian_max_age: 8,
+        };
+        let mut s = FallingBlock(Falling { last: [0.0; 2] });
+        let mut it: Integrator<2, 1, bool, 1> = Integrator::new(&mut s, 0.0, [2.0, 0.0], false, tol, 0.1);
+        assert_eq!(it.method(), Method::RosenbrockW);
+        let mut event_t = None;
+        it.advance_to(&mut s, 5.0, |v, sys: &mut FallingBlock| {
+            if event_t.is_none() && sys.0.last[0] <= 0.0 {
+                event_t = Some(v.t_end);
+            }
+        })
+        .unwrap();
+        assert!(it.modes);
+        // y = 2 − t²/2: the cubic Hermite interpolant is exact for it.
+        let te = event_t.unwrap();
+        assert!((te - 2.0).abs() < 1e-9, "event at {te}");
+        assert!((it.y[0] - (2.0 - 12.5)).abs() < 1e-9);
+        // Asking for Rosenbrock-W without a declared block integrates explicitly.
+        let mut f = Falling { last: [0.0; 2] };
+        let it: Integrator<2, 1, bool, 1> = Integrator::new(&mut f, 0.0, [2.0, 0.0], false, tol, 0.1);
+        assert_eq!(it.method(), Method::DormandPrince5);
     }
 
     #[test]
@@ -598,9 +1153,16 @@ mod tests {
                 a[0] = 1e-9;
             }
         }
-        let tol = Tolerances { rtol: 1e-8, min_step_s: 1e-10, max_step_s: 0.1, max_events_per_instant: 10 };
+        let tol = Tolerances {
+            rtol: 1e-8,
+            min_step_s: 1e-10,
+            max_step_s: 0.1,
+            max_events_per_instant: 10,
+            method: Method::DormandPrince5,
+            jacobian_max_age: 1,
+        };
         let mut s = Blowup;
-        let mut it = Integrator::new(&mut s, 0.0, [1.0], (), tol, 1e-3);
+        let mut it: Integrator<1, 1, ()> = Integrator::new(&mut s, 0.0, [1.0], (), tol, 1e-3);
         let r = it.advance_to(&mut s, 2.0, |_, _| {});
         match r {
             Err(IntegrationError::StepSizeTooSmall { time_s, .. })
