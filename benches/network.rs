@@ -181,7 +181,8 @@ fn main() {
         return;
     }
     let secs: f64 = common::arg("--seconds", 60.0);
-    for rate in [10_000.0, 20_000.0] {
+    let only: f64 = common::arg("--rate", 0.0);
+    for rate in [10_000.0, 20_000.0].into_iter().filter(|&r| only == 0.0 || r == only) {
         println!("== {rate:.0} Hz, {secs} s ==");
         let (o1, o10, worst) = stall_probe(secs.min(10.0));
         println!(
@@ -212,13 +213,16 @@ fn main() {
         };
         println!("  TET wall: {}", t(&r.tet_wall));
         println!("  TET thread CPU: {}", t(&r.tet_cpu));
+        println!("    of which the rig's tick: {}", t(&r.tet_cpu_physics));
+        println!("    of which publishing and the rest: {}", t(&r.tet_cpu_io));
         println!("  command round trip: {} (n = {})", t(&r.round_trip), r.round_trip.count);
         println!(
-            "  round trip vs bare: p50 ×{:.2}, p99 ×{:.2}; missed commands {}; first contact {:?}",
+            "  round trip vs bare: p50 ×{:.2}, p99 ×{:.2}; missed commands {}; first contact {:?}; watchdog events {}",
             r.round_trip.p50_us / (h.value_at_quantile(0.5) as f64 / 1e3),
             r.round_trip.p99_us / (h.value_at_quantile(0.99) as f64 / 1e3),
             r.missed_commands,
-            r.first_contact_s
+            r.first_contact_s,
+            r.watchdog_events
         );
     }
 }

@@ -143,6 +143,10 @@ pub struct ServiceReport {
     /// Task execution time per tick: wall time and the loop thread's CPU time.
     pub tet_wall: Percentiles,
     pub tet_cpu: Percentiles,
+    /// The loop thread's CPU time per tick split in two: the rig's tick (physics, sensors,
+    /// faults) and the rest (encoding and publishing the sample, the slow outputs, statistics).
+    pub tet_cpu_physics: Percentiles,
+    pub tet_cpu_io: Percentiles,
     /// Sample published → answering command received.
     pub round_trip: Percentiles,
     /// Ticks run without a fresh command.
@@ -578,6 +582,7 @@ impl Loop {
         self.report.mode = mode_name(mode).into();
         self.report.tick_rate_hz = self.cfg.tick_rate_hz;
         let (mut tet_wall, mut tet_cpu, mut rtt) = (histogram(), histogram(), histogram());
+        let (mut tet_physics, mut tet_io) = (histogram(), histogram());
         let (mut w_wall, mut w_cpu, mut w_rtt) = (histogram(), histogram(), histogram());
         let mut published_at = vec![Instant::now(); RING];
         let mut answer: Option<Command> = None;
@@ -625,6 +630,7 @@ impl Loop {
             let phi0 = self.rig.integrator.y[ix::PHR];
             let t0 = self.rig.time_s();
             let obs = *self.rig.tick(answer.as_ref())?;
+            let cpu_physics = thread_cpu_ns().saturating_sub(cpu_start);
             let key =
                 self.rig.sensors.keyphasor(phi0, self.rig.integrator.y[ix::PHR], t0, obs.time_s).is_some();
             let mut sample = codec::fast_sample(&self.opts.rig_id, wall_ns(), &obs, key);
@@ -651,8 +657,15 @@ impl Loop {
             window_ticks += 1;
             let cpu = thread_cpu_ns().saturating_sub(cpu_start);
             let wall = t_start.elapsed().as_nanos() as u64;
-            for (h, v) in [(&mut tet_wall, wall), (&mut w_wall, wall), (&mut tet_cpu, cpu), (&mut w_cpu, cpu)]
-            {
+            let cpu_io = cpu.saturating_sub(cpu_physics);
+            for (h, v) in [
+                (&mut tet_wall, wall),
+                (&mut w_wall, wall),
+                (&mut tet_cpu, cpu),
+                (&mut w_cpu, cpu),
+                (&mut tet_physics, cpu_physics),
+                (&mut tet_io, cpu_io),
+            ] {
                 let _ = h.record(v.max(1));
             }
 
@@ -700,6 +713,8 @@ impl Loop {
         (r.tet_p50_us, r.tet_p99_us, r.tet_max_us) =
             (r.tet_wall.p50_us, r.tet_wall.p99_us, r.tet_wall.max_us);
         r.tet_cpu = Percentiles::of(&tet_cpu);
+        r.tet_cpu_physics = Percentiles::of(&tet_physics);
+        r.tet_cpu_io = Percentiles::of(&tet_io);
         r.round_trip = Percentiles::of(&rtt);
         self.fill_counts();
         Ok(())
