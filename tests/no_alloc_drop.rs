@@ -12,7 +12,15 @@ static GLOBAL: common::Counting = common::Counting;
 
 #[test]
 fn stepping_a_drop_does_not_allocate() {
-    let p = config::load(None, &[]).unwrap();
+    // Both one-step methods: the explicit default and the linearly implicit Rosenbrock-W (its
+    // block Jacobian and LU live in storage made once, at construction).
+    for method in ["dormand_prince5", "rosenbrock_w"] {
+        steps_without_allocating(method);
+    }
+}
+
+fn steps_without_allocating(method: &str) {
+    let p = config::load(None, &[format!("integrator.method={method}")]).unwrap();
     let p = config::with_case(&p, "I-3", &[]).unwrap();
     let mut sim = DropSim::new(p).unwrap();
     // Through release, first contacts and rolling: 60 ticks of 100 µs, as the rig would call.
@@ -24,5 +32,5 @@ fn stepping_a_drop_does_not_allocate() {
     let _ = sim.sample();
     let after = common::allocations();
     assert!(sim.integrator.stats.events > 0, "the window must include contact events");
-    assert_eq!(after - before, 0, "allocations while stepping");
+    assert_eq!(after - before, 0, "{method}: allocations while stepping");
 }
