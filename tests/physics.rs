@@ -2,10 +2,9 @@
 
 use flywheel_hil::config;
 use flywheel_hil::model::contact::{static_penetration_m, Friction};
-use flywheel_hil::model::flywheel::{acc, ix, FlywheelModel, Modes, N, NQ};
+use flywheel_hil::model::flywheel::{acc, ix, FlywheelModel, Modes, SystemIntegrator, N, NQ};
 use flywheel_hil::model::params::RigParams;
 use flywheel_hil::sim::drop::{initial_state, tolerances, DropSim};
-use flywheel_hil::sim::ode::Integrator;
 use nalgebra::{DMatrix, SymmetricEigen};
 
 fn rig(overrides: &[&str]) -> RigParams {
@@ -102,7 +101,7 @@ fn torque_free_spinning_body_conserves_angular_momentum_and_energy() {
     let mut model = FlywheelModel::new(p.clone()).unwrap();
     let e0 = model.energy(&y0).total_j();
     let h0 = angular_momentum(&p, &y0);
-    let mut it = Integrator::new(&mut model, 0.0, y0, Modes::free(), tolerances(&p), 1e-6);
+    let mut it = SystemIntegrator::new(&mut model, 0.0, y0, Modes::free(), tolerances(&p), 1e-6);
     it.advance_to(&mut model, 0.05, |_, _| {}).unwrap();
     let y = it.y;
     assert!(it.stats.events == 0, "nothing may touch in this test");
@@ -178,7 +177,7 @@ fn free_vibration_frequencies_match_eigen_analysis() {
             y0[q] = shape[i] * scale;
         }
         let mut model = FlywheelModel::new(p.clone()).unwrap();
-        let mut it = Integrator::new(&mut model, 0.0, y0, Modes::free(), tolerances(&p), 1e-7);
+        let mut it = SystemIntegrator::new(&mut model, 0.0, y0, Modes::free(), tolerances(&p), 1e-7);
         // In a pure mode every coordinate follows q(t) = q0 cos ωt.
         for frac in [0.3, 1.0, 2.7, 5.1] {
             let t = frac * std::f64::consts::TAU / w;

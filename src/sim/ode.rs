@@ -173,21 +173,27 @@ const D7: f64 = 69997945.0 / 29380423.0;
 
 // ROS34PW2 (Rang & Angermann 2005), in Hairer–Wanner's form: stage i solves
 // (I − γ h A) K_i = h f(t + c_i h, y + Σ_j α_ij K_j) + h A Σ_j γ_ij K_j, and y₁ = y + Σ b_i K_i.
+// The coefficients carry the digits as published.
+#[allow(clippy::excessive_precision)]
 const RW_GAMMA: f64 = 4.3586652150845900e-01;
+#[allow(clippy::excessive_precision)]
 const RW_ALPHA: [[f64; 3]; 4] = [
     [0.0, 0.0, 0.0],
     [8.7173304301691801e-01, 0.0, 0.0],
     [8.4457060015369423e-01, -1.1299064236484185e-01, 0.0],
     [0.0, 0.0, 1.0],
 ];
+#[allow(clippy::excessive_precision)]
 const RW_GAMMA_OFF: [[f64; 3]; 4] = [
     [0.0, 0.0, 0.0],
     [-8.7173304301691801e-01, 0.0, 0.0],
     [-9.0338057013044082e-01, 5.4180672388095326e-02, 0.0],
     [2.4212380706095346e-01, -1.2232505839045147e+00, 5.4526025533510214e-01],
 ];
+#[allow(clippy::excessive_precision)]
 const RW_B: [f64; 4] =
     [2.4212380706095346e-01, -1.2232505839045147e+00, 1.5452602553351020e+00, 4.3586652150845900e-01];
+#[allow(clippy::excessive_precision)]
 const RW_BHAT: [f64; 4] =
     [3.7810903145819369e-01, -9.6042292212423178e-02, 5.0000000000000000e-01, 2.1793326075422950e-01];
 
