@@ -40,8 +40,13 @@ fn main() {
     let eval_ns = start.elapsed().as_secs_f64() * 1e9 / n_eval as f64;
     println!("rhs evaluation (mid-drop, modes {:?}): {eval_ns:.0} ns", modes);
 
-    for case in ["I-3", "I-5"] {
-        let p = config::with_case(&base, case, &[]).unwrap();
+    // The two cases with the default explicit method, and I-3 with the linearly implicit one
+    // (docs/integrator.md: same PIs, more steps).
+    let implicit = config::load(None, &["integrator.method=rosenbrock_w".into()]).expect("bundled config");
+    for (case, label, base) in
+        [("I-3", "I-3", &base), ("I-5", "I-5", &base), ("I-3", "I-3 (Rosenbrock-W)", &implicit)]
+    {
+        let p = config::with_case(base, case, &[]).unwrap();
         let mut walls = Vec::new();
         let mut last = None;
         for _ in 0..reps {
@@ -58,8 +63,8 @@ fn main() {
         let med = median(&mut walls);
         let s = r.stats;
         println!(
-            "case {case}: {:.3} s simulated; wall best {best:.3} s, median {med:.3} s; real-time factor best {:.2}, median {:.2}; \
-             {} steps ({} rejected), {} rhs evaluations ({:.0} ns each incl. integrator), {} events",
+            "case {label}: {:.3} s simulated; wall best {best:.3} s, median {med:.3} s; real-time factor best {:.2}, median {:.2}; \
+             {} steps ({} rejected), {} rhs evaluations ({:.0} ns each incl. integrator), {} events, {} Jacobians",
             r.simulated_time_s,
             r.simulated_time_s / best,
             r.simulated_time_s / med,
@@ -67,7 +72,8 @@ fn main() {
             s.rejected_steps,
             s.rhs_evaluations,
             best * 1e9 / s.rhs_evaluations as f64,
-            s.events
+            s.events,
+            s.jacobians
         );
     }
 }
