@@ -511,28 +511,22 @@ fn serve_call(
             "refused: {what} from the view is off; restart the bridge with --allow-inject to allow it"
         ))
     };
-    let (key, payload, changes_rig) = if call.service == FAULT_SERVICE {
-        let req = match if json {
-            fault_from_json(&call.payload)
-        } else {
-            decode::<pb::FaultRequest>(&call.payload)
-        } {
-            Ok(r) => r,
-            Err(e) => return (Err(e), false),
-        };
-        let changes = !matches!(req.action, Some(pb::fault_request::Action::List(_)));
-        (keys.fault(), req.encode_to_vec(), changes)
+    // The request in either encoding, whether it changes the rig (listing and querying do not),
+    // and where it goes.
+    let parsed = if call.service == FAULT_SERVICE {
+        request(json, &call.payload, fault_from_json).map(|r: pb::FaultRequest| {
+            let changes = !matches!(r.action, Some(pb::fault_request::Action::List(_)));
+            (keys.fault(), r.encode_to_vec(), changes)
+        })
     } else {
-        let req = match if json {
-            control_from_json(&call.payload)
-        } else {
-            decode::<pb::RigControl>(&call.payload)
-        } {
-            Ok(r) => r,
-            Err(e) => return (Err(e), false),
-        };
-        let changes = !matches!(req.action, Some(pb::rig_control::Action::Query(_)));
-        (keys.control(), req.encode_to_vec(), changes)
+        request(json, &call.payload, control_from_json).map(|r: pb::RigControl| {
+            let changes = !matches!(r.action, Some(pb::rig_control::Action::Query(_)));
+            (keys.control(), r.encode_to_vec(), changes)
+        })
+    };
+    let (key, payload, changes_rig) = match parsed {
+        Ok(p) => p,
+        Err(e) => return (Err(e), false),
     };
     if changes_rig && !allow_inject {
         let what = if call.service == FAULT_SERVICE { "fault injection" } else { "rig control" };
@@ -550,6 +544,19 @@ fn serve_call(
         decode::<pb::ControlReply>(&reply).map(|r| control_reply_json(&r).to_string().into_bytes())
     };
     (out, true)
+}
+
+/// A service request from JSON (Foxglove's service-call panel) or from protobuf.
+fn request<M: Message + Default>(
+    json: bool,
+    bytes: &[u8],
+    from_json: fn(&[u8]) -> Result<M, String>,
+) -> Result<M, String> {
+    if json {
+        from_json(bytes)
+    } else {
+        decode(bytes)
+    }
 }
 
 fn decode<M: Message + Default>(bytes: &[u8]) -> Result<M, String> {
