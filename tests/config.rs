@@ -63,6 +63,11 @@ fn invalid_variants_name_the_key() {
         ("[sfd]\n", "[sfd]\nlength_mm = 25\n", "length_mm"),
         ("method = \"dormand_prince5\"", "method = \"rk4\"", "rk4"),
         ("jacobian_max_age = 64", "jacobian_max_age = 0", "integrator.jacobian_max_age"),
+        (
+            "fe_refactor_criterion = \"eccentricity_change\"",
+            "fe_refactor_criterion = \"sideways\"",
+            "sideways",
+        ),
     ];
     for (find, replace, key) in cases {
         let e = load_variant(find, replace).expect_err(&format!("`{replace}` must be rejected"));

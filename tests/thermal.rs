@@ -538,7 +538,7 @@ fn thermal_expansion_and_induced_load_worked_example() {
     assert!(rel(eps_b, 1.8606672e-7) < 1e-6, "{eps_b}");
     // eps = 1.86067e-7 + 0.5 (6.38483e-6 - 9.35487e-7) cos 15deg
     //     = 1.86067e-7 + 0.5 * 5.44934e-6 * 0.965926 = 2.81789e-6 m
-    let eps = relative_expansion_m(eps_b, eps_i, eps_e, 15f64.to_radians());
+    let eps = relative_expansion_m(eps_b, eps_i, eps_e, 15f64.to_radians().cos());
     assert!(rel(eps, 2.817895e-6) < 1e-6, "{eps}");
     // F = 6e9 N/m^1.5 * (2.81789e-6)^1.5 = 6e9 * 4.73028e-9 = 28.382 N
     let f = thermally_induced_load_n(6.0e9, eps);
@@ -546,7 +546,7 @@ fn thermal_expansion_and_induced_load_worked_example() {
     // Clearance (eps <= 0) carries no load.
     assert_eq!(thermally_induced_load_n(6.0e9, -1e-6), 0.0);
     assert_eq!(thermally_induced_load_n(6.0e9, 0.0), 0.0);
-    assert_eq!(thermally_induced_load_n(6.0e9, relative_expansion_m(0.0, 1e-6, 3e-6, 0.2)), 0.0);
+    assert_eq!(thermally_induced_load_n(6.0e9, relative_expansion_m(0.0, 1e-6, 3e-6, 0.2f64.cos())), 0.0);
 
     // The printed (1 + nu) form: every ring growth x 1.3.
     let mut q = p.clone();
@@ -559,7 +559,7 @@ fn thermal_expansion_and_induced_load_worked_example() {
         eps_b,
         inner_race_expansion_m(&q, 55.6, 37.9),
         outer_race_expansion_m(&q, 9.3, 2.0),
-        15f64.to_radians(),
+        15f64.to_radians().cos(),
     );
     assert!(rel(thermally_induced_load_n(6.0e9, eps_r), 41.1103) < 1e-5);
 }

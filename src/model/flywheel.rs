@@ -34,7 +34,7 @@ use crate::model::damper::{FeFilms, FilmModel, ShortBearingSfd};
 use crate::model::losses;
 use crate::model::params::DamperModelKind;
 use crate::model::params::{HubParams, RigParams};
-use crate::model::sfd_fe::{FeSfd, Mesh, SfdError};
+use crate::model::sfd_fe::{FeSfd, FeSfdOptions, Mesh, SfdError};
 use crate::model::thermal::{self, HeatInputs, ThermalError, ThermalNetwork, ThermalParams};
 use crate::sim::ode::{HybridSystem, StiffCoordinate};
 
@@ -284,7 +284,7 @@ pub struct FlywheelModel {
     z_mb: [f64; 2],
     /// cot of the nominal bearing contact angle (Palmgren's equivalent load).
     cot_contact_angle: f64,
-    contact_angle_rad: f64,
+    cos_contact_angle: f64,
     bearing_speed_dependent: bool,
     /// The configured (eccentricity, phase) of the motor's and flywheel's unbalance.
     base_unbalance: [(f64, f64); 2],
@@ -335,7 +335,13 @@ impl FlywheelModel {
                 let geom = sf.geometry();
                 let mesh =
                     Mesh { n_circ: sf.fe_mesh_circumferential as usize, n_axial: sf.fe_mesh_axial as usize };
-                let one = || FeSfd::new(geom, mesh, sf.fe_refactor_fraction);
+                let opts = FeSfdOptions {
+                    mesh,
+                    refactor_fraction: sf.fe_refactor_fraction,
+                    refactor_criterion: sf.fe_refactor_criterion,
+                    ..FeSfdOptions::default()
+                };
+                let one = || FeSfd::with_options(geom, opts);
                 FilmModel::FiniteElement(Box::new(FeFilms::new(
                     [one()?, one()?],
                     sf.fe_update_interval_s,
@@ -369,7 +375,7 @@ impl FlywheelModel {
             z_cb,
             z_mb,
             cot_contact_angle,
-            contact_angle_rad,
+            cos_contact_angle: contact_angle_rad.cos(),
             bearing_speed_dependent,
             unbalance_phase,
             base_unbalance,
@@ -433,7 +439,7 @@ impl FlywheelModel {
             temps[thermal::JOURNAL] - t0,
         );
         let eps_b = thermal::ball_expansion_m(tp, temps[thermal::BALL] - t0);
-        let eps = thermal::relative_expansion_m(eps_b, eps_i, eps_e, self.contact_angle_rad);
+        let eps = thermal::relative_expansion_m(eps_b, eps_i, eps_e, self.cos_contact_angle);
         thermal::thermally_induced_load_n(self.induced_load_stiffness, eps)
     }
 
@@ -931,9 +937,8 @@ impl FlywheelModel {
             };
             let touching = modes.radial_contact[j] || (j == 1 && modes.axial_contact);
             let mut dt = [0.0; NT];
-            self.thermal.derivatives(&temps, ambient, &inputs, touching, &mut dt);
+            convected += self.thermal.derivatives(&temps, ambient, &inputs, touching, &mut dt);
             dy[TEMP[j]..TEMP[j] + NT].copy_from_slice(&dt);
-            convected += self.thermal.convected_power_w(&temps, ambient);
         }
         dy[acc::CONVECTED] = convected;
 

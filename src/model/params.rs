@@ -266,6 +266,10 @@ pub struct SfdParams {
     /// `finite_element`: re-assemble and re-factorise the film matrix when the journal has moved
     /// this fraction of the clearance since the last update (Section 3: 0.05).
     pub fe_refactor_fraction: f64,
+    /// `finite_element`: what "moved" means for `fe_refactor_fraction`: the journal centre's
+    /// displacement (the paper's wording) or the change of |e| (what the matrix depends on,
+    /// since the mesh follows the attitude).
+    pub fe_refactor_criterion: crate::model::sfd_fe::RefactorCriterion,
     /// `finite_element`: the film force is re-solved at least this often [s]; in between it is
     /// its linearisation in the journal velocity, F₀ + B (v − v₀), taken at the last solve.
     pub fe_update_interval_s: f64,

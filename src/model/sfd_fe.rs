@@ -124,6 +124,7 @@ impl Default for Mesh {
 
 /// When the cached matrix is re-assembled and re-factorised.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
 pub enum RefactorCriterion {
     /// The paper's rule: journal centre moved more than `fraction · c` since the last update.
     #[default]
@@ -445,6 +446,12 @@ struct Workspace {
     cav: Vec<bool>,
     rhs: Vec<f64>,
     x: Vec<f64>,
+    /// (masked K̂)⁻¹ applied to the three right-hand-side shapes, gc, gs and the open-end
+    /// coupling, each masked by the cavitated set, in that order (3 · nf). With the factor and
+    /// set fixed the pressure is linear in (va, vb, P_a), so a solve is a combination of these.
+    resp: Vec<f64>,
+    /// Whether `resp` belongs to the current factor and set.
+    resp_valid: bool,
     /// Rows from which the factor is stale (None: up to date).
     pending_from: Option<usize>,
     has_matrix: bool,
@@ -495,6 +502,8 @@ impl Workspace {
             cav: vec![false; nf],
             rhs: vec![0.0; nf],
             x: vec![0.0; nf],
+            resp: vec![0.0; 3 * nf],
+            resp_valid: false,
             pending_from: None,
             has_matrix: false,
             ref_x_m: 0.0,
@@ -523,6 +532,7 @@ impl Workspace {
     /// Banded Cholesky of the masked matrix from row `k0` on; rows above are unaffected by any
     /// change at or after `k0`. Returns false on a non-positive pivot.
     fn factor_from(&mut self, md: &MeshData, k0: usize) -> bool {
+        self.resp_valid = false;
         let (b, w, nf) = (md.b, md.w(), md.nf);
         let a = &self.asm[..nf * w];
         let l = &mut self.l;
@@ -587,6 +597,25 @@ impl Workspace {
         }
     }
 
+    /// Fills `resp` for the current factor and set: three banded solves.
+    fn compute_responses(&mut self, md: &MeshData) {
+        let nf = md.nf;
+        let coupling_base = nf * md.w();
+        for shape in 0..3 {
+            for i in 0..nf {
+                let g = match shape {
+                    0 => md.gc[i],
+                    1 => md.gs[i],
+                    _ => self.asm[coupling_base + i],
+                };
+                self.x[i] = if self.cav[i] { 0.0 } else { g };
+            }
+            self.solve_in_place(md);
+            self.resp[shape * nf..(shape + 1) * nf].copy_from_slice(&self.x);
+        }
+        self.resp_valid = true;
+    }
+
     /// (K̂_ff x)ᵢ with the unmodified matrix.
     fn row_times_x(&self, md: &MeshData, i: usize) -> f64 {
         let (lo, hi) = (md.row_ptr[i], md.row_ptr[i + 1]);
@@ -596,12 +625,20 @@ impl Workspace {
     /// Active-set iteration on the cavitated set; `self.rhs` holds the right-hand side with the
     /// open-end Dirichlet values moved over. On return `self.x` is the pressure (0 on cavitated
     /// nodes) for the final set.
+    ///
+    /// `coef`: the right-hand side's coefficients on (gc, gs, coupling). Given, the first pass
+    /// takes the pressure as that combination of the held responses (3 nf multiply-adds instead
+    /// of a banded solve, ≈ 4 b nf), computing them (three solves) if the factor or the set
+    /// changed since; between matrix updates the set rarely changes, so most calls solve
+    /// nothing. Passes after a set change, and every pass without `coef` (the cold reference
+    /// path), solve directly.
     fn solve_cavitation(
         &mut self,
         md: &MeshData,
         p_a: f64,
         rule: CavitationRule,
         max_iter: u32,
+        coef: Option<[f64; 3]>,
     ) -> Option<LoopStats> {
         let nf = md.nf;
         let coupling_base = nf * md.w();
@@ -616,11 +653,29 @@ impl Workspace {
                 st.factorisations += 1;
                 st.factorised_rows += (nf - k0) as u64;
             }
-            for i in 0..nf {
-                self.x[i] = if self.cav[i] { 0.0 } else { self.rhs[i] };
+            // Responses pay off only for a set that lasts: after a change inside this loop the
+            // pass solves directly, and the responses wait for the next call (or the Jacobian).
+            match coef.filter(|_| passes == 0 || self.resp_valid) {
+                Some([a, b, c]) => {
+                    if !self.resp_valid {
+                        self.compute_responses(md);
+                        st.solves += 3;
+                    }
+                    let (uc, rest) = self.resp.split_at(nf);
+                    let (us, up) = rest.split_at(nf);
+                    for i in 0..nf {
+                        // Cavitated entries of the responses are 0, as the pressure there.
+                        self.x[i] = a * uc[i] + b * us[i] + c * up[i];
+                    }
+                }
+                None => {
+                    for i in 0..nf {
+                        self.x[i] = if self.cav[i] { 0.0 } else { self.rhs[i] };
+                    }
+                    self.solve_in_place(md);
+                    st.solves += 1;
+                }
             }
-            self.solve_in_place(md);
-            st.solves += 1;
             passes += 1;
             if passes > max_iter {
                 // Out of passes: this last solve is consistent with the set it used, but the set
@@ -878,8 +933,8 @@ impl FeSfd {
 
     /// [`FeSfd::force`] and the force's derivative with respect to the journal velocity
     /// ∂(fx, fy)/∂(vx, vy) [N s/m] with the cavitated set held: the Reynolds equation is linear
-    /// in ḣ, so each column is one more back-substitution with the factor already in hand (no
-    /// cavitation passes, no re-factorisation). It is the exact derivative wherever a small
+    /// in ḣ, so each column is a held response to a unit squeeze velocity (no cavitation
+    /// passes, no re-factorisation, no solve unless the factor or set changed). It is the exact derivative wherever a small
     /// velocity change leaves the cavitated set alone.
     pub fn force_and_velocity_jacobian(
         &mut self,
@@ -902,25 +957,27 @@ impl FeSfd {
                 return (f, [[0.0; 2]; 2]);
             }
         }
+        if !ws.resp_valid {
+            ws.compute_responses(md);
+            self.counters.solves += 3;
+        }
         let c = self.geom.clearance_m;
         let scale = viscosity_pa_s / (c * c * c);
         let nf = md.nf;
-        // Mesh-frame columns: response to unit va and unit vb.
+        // Mesh-frame columns: the response to unit va is scale · (K̂⁻¹ gc), to unit vb scale ·
+        // (K̂⁻¹ gs) (cavitated entries 0); the force is −2 Σ P gᵢ over the free nodes.
         let mut b_ab = [[0.0; 2]; 2];
-        for (col, g) in [&md.gc, &md.gs].into_iter().enumerate() {
-            for i in 0..nf {
-                ws.x[i] = if ws.cav[i] { 0.0 } else { scale * g[i] };
-            }
-            ws.solve_in_place(md);
+        for col in 0..2 {
+            let u = &ws.resp[col * nf..(col + 1) * nf];
             let (mut da, mut db) = (0.0, 0.0);
             for i in 0..nf {
                 if !ws.cav[i] {
-                    da += ws.x[i] * md.gc[i];
-                    db += ws.x[i] * md.gs[i];
+                    da += u[i] * md.gc[i];
+                    db += u[i] * md.gs[i];
                 }
             }
-            b_ab[0][col] = -2.0 * da;
-            b_ab[1][col] = -2.0 * db;
+            b_ab[0][col] = -2.0 * scale * da;
+            b_ab[1][col] = -2.0 * scale * db;
         }
         // (va, vb) = R (vx, vy) and F_xy = Rᵀ F_ab with R = [[cφ, sφ], [−sφ, cφ]]: B = Rᵀ B_ab R.
         let (cp, sp) = (self.last_cos_phi, self.last_sin_phi);
@@ -937,7 +994,6 @@ impl FeSfd {
                 b[i][j] = sum;
             }
         }
-        self.counters.solves += 2;
         (f, b)
     }
 
@@ -990,7 +1046,7 @@ impl FeSfd {
         p_nodes: &mut [f64],
         k: &Kinematics,
         mu: f64,
-        eq12_by_elements: bool,
+        reference: bool,
     ) -> Option<(SfdForce, LoopStats)> {
         let nf = md.nf;
         let c = geom.clearance_m;
@@ -1002,7 +1058,9 @@ impl FeSfd {
             let f = k.va * md.gc[i] + k.vb * md.gs[i];
             ws.rhs[i] = scale * f - p_a * ws.asm[coupling_base + i];
         }
-        let st = ws.solve_cavitation(md, p_a, opts.cavitation_rule, opts.max_cavitation_iterations)?;
+        // The cached path combines held responses; the reference path solves directly.
+        let coef = (!reference).then_some([scale * k.va, scale * k.vb, -p_a]);
+        let st = ws.solve_cavitation(md, p_a, opts.cavitation_rule, opts.max_cavitation_iterations, coef)?;
 
         // Forces (Eq. 11, both halves): F = −2 Σ (Pᵢ − P_a) ∫ Nᵢ (cos θ', sin θ') dA; Dirichlet
         // nodes carry P − P_a = 0. Power (Eq. 12) from the converged system, see module docs.
@@ -1024,7 +1082,7 @@ impl FeSfd {
             p_nodes[md.node_of_free[i]] = if ws.cav[i] { 0.0 } else { ws.x[i] };
         }
 
-        let power = if eq12_by_elements {
+        let power = if reference {
             // Literal Eq. 12: (1/6μ) Σₑ hₑ³ |∇P|² Aₑ = 2 (c³/μ) Σₑ (Hₑ³/12) (P−P_a)ᵀ Sₑ (P−P_a).
             let eps = k.eps.min(MAX_FILM_ECCENTRICITY_RATIO);
             let mut sum = 0.0;
@@ -1233,6 +1291,37 @@ mod tests {
         ws.cav[first] = false;
         ws.cav[5] = true;
         check(&mut ws, 5);
+    }
+
+    /// The cached path takes the pressure as a combination of held responses; at a position where
+    /// the held matrix is exact it must give the direct solve's force, power and set, and it must
+    /// solve nothing while the set stays.
+    #[test]
+    fn held_responses_reproduce_the_direct_solve() {
+        let geom = SfdGeometry::paper_table2();
+        let c = geom.clearance_m;
+        let mut fe = FeSfd::new(geom, Mesh::default(), 0.05).unwrap();
+        let (x, y) = (0.3 * c, -0.25 * c);
+        let mut solves = Vec::new();
+        // Squeeze directions all round: different cavitated sets, then repeats of the first.
+        for (i, ang) in [0.3f64, 1.9, 3.5, 5.1, 0.3, 0.3, 0.3, 0.3].into_iter().enumerate() {
+            let v = 0.02 * (1.0 + 0.1 * i.min(5) as f64);
+            let (vx, vy) = (v * ang.cos(), v * ang.sin());
+            let held = fe.force(x, y, vx, vy, 0.0305);
+            solves.push(fe.counters().solves);
+            let direct = fe.force_fresh(x, y, vx, vy, 0.0305);
+            let scale = direct.fx_n.hypot(direct.fy_n);
+            assert!(scale > 1.0, "case {i}: the film must carry load");
+            assert!((held.fx_n - direct.fx_n).abs() < 1e-10 * scale, "case {i}: {held:?} vs {direct:?}");
+            assert!((held.fy_n - direct.fy_n).abs() < 1e-10 * scale, "case {i}: {held:?} vs {direct:?}");
+            assert!((held.power_loss_w - direct.power_loss_w).abs() < 1e-8 * direct.power_loss_w.abs());
+            assert!((held.cavitated_fraction - direct.cavitated_fraction).abs() < 1e-12);
+        }
+        // Repeats of one call: the first after a set change computes the responses (three
+        // solves), the next solves nothing.
+        assert_eq!(solves[6] - solves[5], 3, "solves per call: {solves:?}");
+        assert_eq!(solves[7], solves[6], "solves per call: {solves:?}");
+        assert_eq!(fe.counters().matrix_updates, 1);
     }
 
     #[test]

@@ -826,7 +826,8 @@ impl ThermalNetwork {
         q
     }
 
-    /// `dT/dt` of every node (C/s) (Eq. 17). No allocation; two convection evaluations.
+    /// `dT/dt` of every node (C/s) (Eq. 17); returns the heat convected to ambient (W), the same
+    /// as [`Self::convected_power_w`], from the same two convection evaluations. No allocation.
     pub fn derivatives(
         &self,
         temps_c: &[f64; NODES],
@@ -834,7 +835,7 @@ impl ThermalNetwork {
         inputs: &HeatInputs,
         rotor_contact: bool,
         dtemps_c_per_s: &mut [f64; NODES],
-    ) {
+    ) -> f64 {
         let mut net = self.sources(inputs);
         let dt_s = temps_c[SHAFT] - ambient_c;
         let dt_h = temps_c[HOUSING] - ambient_c;
@@ -850,6 +851,7 @@ impl ThermalNetwork {
         for k in 0..NODES {
             dtemps_c_per_s[k] = net[k] * self.inv_capacity[k];
         }
+        g_sa * dt_s + g_h * dt_h
     }
 
     /// Heat leaving to ambient (W) by convection (rotor end face + housing).
@@ -1006,9 +1008,10 @@ pub fn ball_expansion_m(params: &ThermalParams, dt_b_c: f64) -> f64 {
 
 /// Relative expansion (m) `eps = eps_b + 0.5 (eps_i - eps_e) cos(alpha)` (text after Eq. 21):
 /// half the ball/raceway interference along the contact line, i.e. the approach at EACH of the
-/// two contacts when they share it equally.
-pub fn relative_expansion_m(ball_m: f64, inner_m: f64, outer_m: f64, contact_angle_rad: f64) -> f64 {
-    ball_m + 0.5 * (inner_m - outer_m) * contact_angle_rad.cos()
+/// two contacts when they share it equally. Takes cos α, precomputed by callers because this runs
+/// in every right-hand-side evaluation.
+pub fn relative_expansion_m(ball_m: f64, inner_m: f64, outer_m: f64, cos_contact_angle: f64) -> f64 {
+    ball_m + 0.5 * (inner_m - outer_m) * cos_contact_angle
 }
 
 /// Thermally induced ball load (N) `F = k eps^1.5` (Eq. 21); zero for `eps <= 0`. `k`
