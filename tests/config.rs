@@ -61,7 +61,7 @@ fn invalid_variants_name_the_key() {
         ("exponent = 1.1111111111111112", "exponent = \"ten ninths\"", "exponent"),
         ("viscosity_cp_at_40c = 194.9", "viscosity_cp_at_40c = -1.0", "cases.III-7.viscosity_cp_at_40c"),
         ("[sfd]\n", "[sfd]\nlength_mm = 25\n", "length_mm"),
-        ("method = \"dormand_prince5\"", "method = \"rk4\"", "rk4"),
+        ("method = \"kutta_merson4\"", "method = \"rk4\"", "rk4"),
         ("jacobian_max_age = 64", "jacobian_max_age = 0", "integrator.jacobian_max_age"),
         (
             "fe_refactor_criterion = \"eccentricity_change\"",

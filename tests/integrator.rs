@@ -1,35 +1,55 @@
-//! The two one-step methods on the assembled system: the linearly implicit Rosenbrock-W method
-//! (catcher-bearing races and rotor implicit) must reproduce case I-3's performance indices of the
-//! explicit Dormand–Prince method. Both run at the bundled tolerances; the explicit run at
-//! rtol 1e-8 differs from the one at 1e-6 by up to 0.5% (peak normal force), so 1% is the
-//! honest bound for two methods that each converge. ≈ 2 s in release.
+//! The three one-step methods on the assembled system. At the bundled tolerances each must
+//! reproduce case I-3's performance indices of a tight reference: Dormand–Prince at rtol 1e-8
+//! with every absolute tolerance 1/100 of the bundled one. Measured (docs/integrator.md): the
+//! largest differences are 0.43% (Dormand–Prince) and 0.71% (Kutta–Merson), on the peak normal
+//! force, and 0.10% (Rosenbrock-W, max rub power); two reference runs a decade of tolerance apart
+//! differ by up to
+//! 6% on the final whirl rate of the chaotic cases (III-5), but by < 0.3% on I-3. So 1% is the
+//! honest bound here. ≈ 4 s in release.
 
 use flywheel_hil::{app, config};
 
+fn pis(sets: &[&str]) -> serde_json::Value {
+    let p = config::load(None, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap();
+    serde_json::to_value(app::case_pis(&p, "I-3", None).unwrap()).unwrap()
+}
+
 #[test]
-fn rosenbrock_w_reproduces_i3_pis_of_dormand_prince_within_one_percent() {
-    let explicit = config::load(None, &["integrator.method=dormand_prince5".into()]).unwrap();
-    let implicit = config::load(None, &["integrator.method=rosenbrock_w".into()]).unwrap();
-    let dp = serde_json::to_value(app::case_pis(&explicit, "I-3", None).unwrap()).unwrap();
-    let rw = serde_json::to_value(app::case_pis(&implicit, "I-3", None).unwrap()).unwrap();
-    let mut compared = 0;
-    for (k, d) in dp.as_object().unwrap() {
-        let (d, r) = (d.as_f64().unwrap(), rw[k].as_f64().unwrap());
-        eprintln!(
-            "{k:28} Dormand–Prince {d:12.5} Rosenbrock-W {r:12.5} ({:+.3}%)",
-            100.0 * (r - d) / d.abs()
-        );
-        assert!((r - d).abs() <= 0.01 * d.abs(), "{k}: Rosenbrock-W {r} vs Dormand–Prince {d}");
-        compared += 1;
+fn every_method_reproduces_i3_pis_of_a_tight_reference_within_one_percent() {
+    let reference = pis(&[
+        "integrator.method=dormand_prince5",
+        "integrator.rtol=1e-8",
+        "integrator.atol_position_m=1e-12",
+        "integrator.atol_velocity_m_s=1e-7",
+        "integrator.atol_angle_rad=1e-11",
+        "integrator.atol_rate_rad_s=1e-6",
+        "integrator.atol_energy_j=1e-5",
+        "integrator.atol_temperature_c=1e-7",
+    ]);
+    for method in ["kutta_merson4", "dormand_prince5", "rosenbrock_w"] {
+        let got = pis(&[&format!("integrator.method={method}")]);
+        let mut compared = 0;
+        for (k, r) in reference.as_object().unwrap() {
+            let (r, g) = (r.as_f64().unwrap(), got[k].as_f64().unwrap());
+            eprintln!("{method:16} {k:28} reference {r:12.5} bundled {g:12.5} ({:+.3}%)", 100.0 * (g - r) / r.abs());
+            assert!((g - r).abs() <= 0.01 * r.abs(), "{method} {k}: {g} vs reference {r}");
+            compared += 1;
+        }
+        assert_eq!(compared, 14, "all 14 PIs compared");
     }
-    assert_eq!(compared, 14, "all 14 PIs compared");
 }
 
 #[test]
 fn the_method_in_use_is_the_configured_one() {
     use flywheel_hil::sim::drop::DropSim;
     use flywheel_hil::sim::ode::Method;
-    for (name, m) in [("dormand_prince5", Method::DormandPrince5), ("rosenbrock_w", Method::RosenbrockW)] {
+    let p = config::load(None, &[]).unwrap();
+    assert_eq!(p.integrator.method, Method::KuttaMerson4, "the bundled default");
+    for (name, m) in [
+        ("kutta_merson4", Method::KuttaMerson4),
+        ("dormand_prince5", Method::DormandPrince5),
+        ("rosenbrock_w", Method::RosenbrockW),
+    ] {
         let p = config::load(None, &[format!("integrator.method={name}")]).unwrap();
         let mut sim = DropSim::new(config::with_case(&p, "I-3", &[]).unwrap()).unwrap();
         assert_eq!(sim.integrator.method(), m);
@@ -37,5 +57,14 @@ fn the_method_in_use_is_the_configured_one() {
         // Only the implicit method evaluates block Jacobians; the drop has touched down by 10 ms.
         assert_eq!(sim.integrator.stats.jacobians > 0, m == Method::RosenbrockW, "{name}");
         assert!(sim.integrator.stats.events > 0);
+        // Evaluations per attempted step: 5 (Kutta–Merson) or 6 (Dormand–Prince), plus the
+        // events' and the film refreshes' few.
+        let st = sim.integrator.stats;
+        let per_step = st.rhs_evaluations as f64 / (st.accepted_steps + st.rejected_steps) as f64;
+        match m {
+            Method::KuttaMerson4 => assert!((5.0..5.7).contains(&per_step), "{name}: {per_step}"),
+            Method::DormandPrince5 => assert!((6.0..6.7).contains(&per_step), "{name}: {per_step}"),
+            Method::RosenbrockW => {}
+        }
     }
 }

@@ -12,9 +12,9 @@ static GLOBAL: common::Counting = common::Counting;
 
 #[test]
 fn stepping_a_drop_does_not_allocate() {
-    // Both one-step methods: the explicit default and the linearly implicit Rosenbrock-W (its
+    // Every one-step method: the two explicit ones and the linearly implicit Rosenbrock-W (its
     // block Jacobian and LU live in storage made once, at construction).
-    for method in ["dormand_prince5", "rosenbrock_w"] {
+    for method in ["kutta_merson4", "dormand_prince5", "rosenbrock_w"] {
         steps_without_allocating(method);
     }
 }

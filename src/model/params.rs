@@ -342,7 +342,8 @@ pub struct IntegratorParams {
     pub max_step_s: f64,
     /// Most events allowed at one instant before the run is declared Zeno.
     pub max_events_per_instant: u32,
-    /// `dormand_prince5` (explicit) or `rosenbrock_w` (the catcher bearings' races implicit).
+    /// `kutta_merson4` or `dormand_prince5` (explicit), or `rosenbrock_w` (the catcher bearings'
+    /// races implicit).
     pub method: crate::sim::ode::Method,
     /// Rosenbrock-W: accepted steps a race-block Jacobian is held for.
     pub jacobian_max_age: u32,

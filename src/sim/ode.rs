@@ -1,6 +1,14 @@
-//! Adaptive integration of a hybrid system with located events, by one of two one-step methods:
-//! explicit Dormand–Prince 5(4), or the linearly implicit Rosenbrock-W method ROS34PW2 for a
-//! system whose stiff modes live in a small block of second-order coordinates.
+//! Adaptive integration of a hybrid system with located events, by one of three one-step
+//! methods: explicit Kutta–Merson 4(3) or Dormand–Prince 5(4), or the linearly implicit
+//! Rosenbrock-W method ROS34PW2 for a system whose stiff modes live in a small block of
+//! second-order coordinates.
+//!
+//! **Why Kutta–Merson.** A system whose fastest modes are lightly damped oscillations (the
+//! catcher bearings' races ringing after each impact) puts eigenvalues next to the imaginary
+//! axis. Dormand–Prince's stability region barely covers it (|R(iy)| > 1 from y ≈ 1; at 1.3%
+//! damping it holds to |hλ| ≈ 1.95, six evaluations a step); Kutta–Merson's reaches ±3.46i with
+//! five. Its order 4 is then the better trade where the step is bound by stability or by
+//! following the ringing, not by the smooth motion's accuracy.
 //!
 //! The system's right-hand side is smooth within a *mode* (which contacts touch, which slip or
 //! roll); modes change only at events, each the falling zero crossing of an event function. After
@@ -89,6 +97,11 @@ pub enum Method {
     /// Linearly implicit ROS34PW2 on the system's stiff block ([`HybridSystem::stiff_block`]),
     /// explicit elsewhere; cubic Hermite dense output.
     RosenbrockW,
+    /// Explicit Kutta–Merson 4(3): five stages, order 4, with Merson's error estimate; cubic
+    /// Hermite dense output. Its stability region reaches ±3.46i on the imaginary axis, where
+    /// Dormand–Prince's reaches only ≈ ±1 (±1.95 at 1.3% damping): for lightly damped fast
+    /// modes it allows 1.8× the step for 5/6 of the evaluations per step.
+    KuttaMerson4,
 }
 
 /// Settings of the error control.
@@ -439,7 +452,12 @@ where
             self.stats.accepted_steps += 1;
             let err_c = err.max(1e-10);
             let fac = match self.block.as_mut() {
-                // Step-size proposal with Lund stabilisation (Hairer's DOPRI5 controller).
+                // Step-size proposal with Lund stabilisation (Hairer's DOPRI5 controller:
+                // α = 1/q − 0.75 β for an error estimate of order q, β = 0.04 for q = 5; for
+                // Merson's q = 4, β = 0.05).
+                None if self.tol.method == Method::KuttaMerson4 => {
+                    (0.9 * err_c.powf(-0.2125) * self.err_old.powf(0.05)).clamp(0.2, 5.0)
+                }
                 None => (0.9 * err_c.powf(-0.17) * self.err_old.powf(0.04)).clamp(0.2, 5.0),
                 // The elementary controller for a local error of order h³ (the embedded
                 // solution is of order 2).
@@ -554,6 +572,8 @@ where
     pub fn method(&self) -> Method {
         if self.block.is_some() {
             Method::RosenbrockW
+        } else if self.tol.method == Method::KuttaMerson4 {
+            Method::KuttaMerson4
         } else {
             Method::DormandPrince5
         }
@@ -561,10 +581,10 @@ where
 
     /// 1/(order of the error estimate + 1).
     fn error_exponent(&self) -> f64 {
-        if self.block.is_some() {
-            1.0 / 3.0
-        } else {
-            0.2
+        match self.method() {
+            Method::RosenbrockW => 1.0 / 3.0,
+            Method::KuttaMerson4 => 0.25,
+            Method::DormandPrince5 => 0.2,
         }
     }
 
@@ -577,6 +597,7 @@ where
                 self.block = Some(b);
                 err
             }
+            None if self.tol.method == Method::KuttaMerson4 => self.try_step_merson(sys, h),
             None => self.try_step_dopri(sys, h),
         }
     }
@@ -760,6 +781,61 @@ where
     }
 
     /// One Dormand–Prince trial step; fills ynew, k2..k7 and the dense output.
+    /// Kutta–Merson 4(3) (Merson 1957; Hairer, Nørsett & Wanner, *Solving ODEs I*, II.4):
+    /// c = (0, 1/3, 1/3, 1/2, 1); y₁ = y + h (k₁ + 4k₄ + k₅)/6; the error estimate is
+    /// h (2k₁ − 9k₃ + 8k₄ − k₅)/30, one fifth of the difference to the order-3 solution
+    /// y + h (k₁ − 3k₃ + 4k₄)/2 (the argument of k₅). Stability function
+    /// 1 + z + z²/2 + z³/6 + z⁴/24 + z⁵/144. Stages k₂…k₅ here, plus k₇ = f(t + h, y₁) for the
+    /// events and the dense output, which an accepted step hands on as the next k₁: five
+    /// evaluations per step.
+    fn try_step_merson<S: HybridSystem<N, E, Modes = M>>(&mut self, sys: &mut S, h: f64) -> f64 {
+        let t = self.t;
+        let y = &self.y;
+        let m = self.modes;
+        for i in 0..N {
+            self.ytmp[i] = y[i] + h * (1.0 / 3.0) * self.k1[i];
+        }
+        sys.rhs(t + h / 3.0, &self.ytmp, &m, &mut self.k2);
+        for i in 0..N {
+            self.ytmp[i] = y[i] + h * (1.0 / 6.0) * (self.k1[i] + self.k2[i]);
+        }
+        sys.rhs(t + h / 3.0, &self.ytmp, &m, &mut self.k3);
+        for i in 0..N {
+            self.ytmp[i] = y[i] + h * (0.125 * self.k1[i] + 0.375 * self.k3[i]);
+        }
+        sys.rhs(t + 0.5 * h, &self.ytmp, &m, &mut self.k4);
+        for i in 0..N {
+            self.ytmp[i] = y[i] + h * (0.5 * self.k1[i] - 1.5 * self.k3[i] + 2.0 * self.k4[i]);
+        }
+        sys.rhs(t + h, &self.ytmp, &m, &mut self.k5);
+        for i in 0..N {
+            self.ynew[i] = y[i] + h * (1.0 / 6.0) * (self.k1[i] + 4.0 * self.k4[i] + self.k5[i]);
+        }
+        sys.rhs(t + h, &self.ynew, &m, &mut self.k7);
+        self.stats.rhs_evaluations += 5;
+        let mut sum = 0.0;
+        for i in 0..N {
+            let e = h * (1.0 / 30.0)
+                * (2.0 * self.k1[i] - 9.0 * self.k3[i] + 8.0 * self.k4[i] - self.k5[i]);
+            let sc = self.atol[i] + self.tol.rtol * y[i].abs().max(self.ynew[i].abs());
+            sum += (e / sc) * (e / sc);
+        }
+        let err = (sum / N as f64).sqrt();
+        if err <= 1.0 {
+            // Cubic Hermite on (y, k₁) and (y₁, k₇), in the layout of `dense_eval`.
+            for i in 0..N {
+                let dy = self.ynew[i] - y[i];
+                let d2 = h * self.k1[i] - dy;
+                self.dense[0][i] = y[i];
+                self.dense[1][i] = dy;
+                self.dense[2][i] = d2;
+                self.dense[3][i] = dy - h * self.k7[i] - d2;
+                self.dense[4][i] = 0.0;
+            }
+        }
+        err
+    }
+
     fn try_step_dopri<S: HybridSystem<N, E, Modes = M>>(&mut self, sys: &mut S, h: f64) -> f64 {
         let t = self.t;
         let y = &self.y;
@@ -1143,6 +1219,85 @@ mod tests {
         let mut f = Falling { last: [0.0; 2] };
         let it: Integrator<2, 1, bool, 1> = Integrator::new(&mut f, 0.0, [2.0, 0.0], false, tol, 0.1);
         assert_eq!(it.method(), Method::DormandPrince5);
+    }
+
+    #[test]
+    fn kutta_merson_converges_at_fourth_order_and_lands_on_target() {
+        let tol = Tolerances { method: Method::KuttaMerson4, ..tol() };
+        let mut s = Bouncer { bounces: 0 };
+        let mut it: Integrator<2, 1, NoModes> = Integrator::new(&mut s, 0.0, [1.0, 0.0], NoModes, tol, 1e-3);
+        assert_eq!(it.method(), Method::KuttaMerson4);
+        for k in 1..=100 {
+            let t = k as f64 * 0.137;
+            it.advance_to(&mut s, t, |_, _| {}).unwrap();
+            assert_eq!(it.t, t);
+            // Merson's estimate tracks the propagated solution's own local error (≤ rtol per
+            // step) and its global error grows with the number of steps: 1.04e-8 after 2.2
+            // periods, where Dormand–Prince's more conservative estimate keeps below 1e-8.
+            assert!((it.y[0] - t.cos()).abs() < 3e-8, "x at {t}");
+            assert!((it.y[1] + t.sin()).abs() < 3e-8, "v at {t}");
+        }
+        // Five evaluations per step: k₁ is handed on from the previous step's end.
+        let st = it.stats;
+        assert_eq!(st.rhs_evaluations, 5 * (st.accepted_steps + st.rejected_steps) + 1, "{st:?}");
+        // Local error O(h⁵): halving the step divides one step's error by ≈ 32.
+        let local = |h: f64| {
+            let mut s = Bouncer { bounces: 0 };
+            let mut it: Integrator<2, 1, NoModes> = Integrator::new(&mut s, 0.0, [1.0, 0.0], NoModes, tol, h);
+            it.try_step(&mut s, h);
+            (it.ynew[0] - h.cos()).hypot(it.ynew[1] + h.sin())
+        };
+        let ratio = local(0.2) / local(0.1);
+        assert!((28.0..36.0).contains(&ratio), "error ratio {ratio}");
+    }
+
+    /// The reason for the method: on an undamped oscillator at h ω = 3, one Dormand–Prince step
+    /// amplifies by |R(3i)| = 1.439 while Kutta–Merson's damps (|R(3i)| = 0.225), as their
+    /// stability polynomials give.
+    #[test]
+    fn kutta_merson_is_stable_on_the_imaginary_axis_where_dormand_prince_is_not() {
+        let amplification = |method| {
+            let tol = Tolerances { method, max_step_s: 10.0, ..tol() };
+            let mut s = Bouncer { bounces: 0 };
+            let mut it: Integrator<2, 1, NoModes> = Integrator::new(&mut s, 0.0, [1.0, 0.0], NoModes, tol, 3.0);
+            it.try_step(&mut s, 3.0);
+            it.ynew[0].hypot(it.ynew[1])
+        };
+        let poly = |c: &[f64]| {
+            // |Σ cₖ (3i)ᵏ|
+            let (mut re, mut im, mut pr, mut pi) = (0.0, 0.0, 1.0, 0.0);
+            for &ck in c {
+                re += ck * pr;
+                im += ck * pi;
+                (pr, pi) = (-3.0 * pi, 3.0 * pr);
+            }
+            f64::hypot(re, im)
+        };
+        let km = amplification(Method::KuttaMerson4);
+        let dp = amplification(Method::DormandPrince5);
+        let r_km = poly(&[1.0, 1.0, 0.5, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 144.0]);
+        let r_dp = poly(&[1.0, 1.0, 0.5, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 600.0]);
+        assert!((km - r_km).abs() < 1e-12 && km < 1.0, "Kutta–Merson {km} vs {r_km}");
+        assert!((dp - r_dp).abs() < 1e-12 && dp > 1.4, "Dormand–Prince {dp} vs {r_dp}");
+    }
+
+    #[test]
+    fn kutta_merson_locates_events_on_its_hermite_dense_output() {
+        let tol = Tolerances { method: Method::KuttaMerson4, rtol: 1e-8, max_step_s: 0.5, ..tol() };
+        let mut s = Falling { last: [0.0; 2] };
+        let mut it: Integrator<2, 1, bool> = Integrator::new(&mut s, 0.0, [2.0, 0.0], false, tol, 0.1);
+        let mut event_t = None;
+        it.advance_to(&mut s, 5.0, |v, sys: &mut Falling| {
+            if event_t.is_none() && sys.last[0] <= 0.0 {
+                event_t = Some(v.t_end);
+            }
+        })
+        .unwrap();
+        assert!(it.modes);
+        assert_eq!(it.stats.events, 1);
+        let te = event_t.unwrap();
+        assert!((te - 2.0).abs() < 1e-9, "event at {te}");
+
     }
 
     #[test]
