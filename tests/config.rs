@@ -63,6 +63,8 @@ fn invalid_variants_name_the_key() {
         ("[sfd]\n", "[sfd]\nlength_mm = 25\n", "length_mm"),
         ("method = \"kutta_merson4\"", "method = \"rk4\"", "rk4"),
         ("jacobian_max_age = 64", "jacobian_max_age = 0", "integrator.jacobian_max_age"),
+        ("fixed_step_s = 0.0", "fixed_step_s = -1e-5", "integrator.fixed_step_s"),
+        ("fixed_step_s = 0.0", "fixed_step_s = 1e-14", "integrator.fixed_step_s"),
         (
             "fe_refactor_criterion = \"eccentricity_change\"",
             "fe_refactor_criterion = \"sideways\"",

@@ -5,7 +5,7 @@
 //! force, and 0.10% (Rosenbrock-W, max rub power); two reference runs a decade of tolerance apart
 //! differ by up to
 //! 6% on the final whirl rate of the chaotic cases (III-5), but by < 0.3% on I-3. So 1% is the
-//! honest bound here. ≈ 4 s in release.
+//! honest bound here. ≈ 5 s in release.
 
 use flywheel_hil::{app, config};
 
@@ -14,24 +14,46 @@ fn pis(sets: &[&str]) -> serde_json::Value {
     serde_json::to_value(app::case_pis(&p, "I-3", None).unwrap()).unwrap()
 }
 
+const REFERENCE: [&str; 8] = [
+    "integrator.method=dormand_prince5",
+    "integrator.rtol=1e-8",
+    "integrator.atol_position_m=1e-12",
+    "integrator.atol_velocity_m_s=1e-7",
+    "integrator.atol_angle_rad=1e-11",
+    "integrator.atol_rate_rad_s=1e-6",
+    "integrator.atol_energy_j=1e-5",
+    "integrator.atol_temperature_c=1e-7",
+];
+
+/// The real-time rig's option: fixed Kutta–Merson steps, 8 per 100 µs tick. Stable on the races'
+/// fastest mode but no longer following its ringing to the tolerance, so the bound is wider:
+/// measured −1.77% (peak normal force; every other PI within 0.36%).
+#[test]
+fn fixed_kutta_merson_steps_of_12_5_us_keep_i3_pis_within_two_percent() {
+    let reference = pis(&REFERENCE);
+    let got = pis(&["integrator.fixed_step_s=1.25e-5"]);
+    for (k, r) in reference.as_object().unwrap() {
+        let (r, g) = (r.as_f64().unwrap(), got[k].as_f64().unwrap());
+        eprintln!(
+            "fixed 12.5 µs {k:28} reference {r:12.5} fixed {g:12.5} ({:+.3}%)",
+            100.0 * (g - r) / r.abs()
+        );
+        assert!((g - r).abs() <= 0.02 * r.abs(), "{k}: {g} vs reference {r}");
+    }
+}
+
 #[test]
 fn every_method_reproduces_i3_pis_of_a_tight_reference_within_one_percent() {
-    let reference = pis(&[
-        "integrator.method=dormand_prince5",
-        "integrator.rtol=1e-8",
-        "integrator.atol_position_m=1e-12",
-        "integrator.atol_velocity_m_s=1e-7",
-        "integrator.atol_angle_rad=1e-11",
-        "integrator.atol_rate_rad_s=1e-6",
-        "integrator.atol_energy_j=1e-5",
-        "integrator.atol_temperature_c=1e-7",
-    ]);
+    let reference = pis(&REFERENCE);
     for method in ["kutta_merson4", "dormand_prince5", "rosenbrock_w"] {
         let got = pis(&[&format!("integrator.method={method}")]);
         let mut compared = 0;
         for (k, r) in reference.as_object().unwrap() {
             let (r, g) = (r.as_f64().unwrap(), got[k].as_f64().unwrap());
-            eprintln!("{method:16} {k:28} reference {r:12.5} bundled {g:12.5} ({:+.3}%)", 100.0 * (g - r) / r.abs());
+            eprintln!(
+                "{method:16} {k:28} reference {r:12.5} bundled {g:12.5} ({:+.3}%)",
+                100.0 * (g - r) / r.abs()
+            );
             assert!((g - r).abs() <= 0.01 * r.abs(), "{method} {k}: {g} vs reference {r}");
             compared += 1;
         }

@@ -347,6 +347,8 @@ pub struct IntegratorParams {
     pub method: crate::sim::ode::Method,
     /// Rosenbrock-W: accepted steps a race-block Jacobian is held for.
     pub jacobian_max_age: u32,
+    /// > 0: fixed steps of this size [s], each accepted (events still located); 0: adaptive.
+    pub fixed_step_s: f64,
 }
 
 /// One Table 4 case: the values it overrides.
@@ -612,6 +614,14 @@ impl RigParams {
         }
         c.within("max_events_per_instant", i.max_events_per_instant as f64, 1.0, 1e6, "must be >= 1")?;
         c.within("jacobian_max_age", i.jacobian_max_age as f64, 1.0, 1e6, "must be >= 1")?;
+        c.within("fixed_step_s", i.fixed_step_s, 0.0, 1e-3, "must be 0 (adaptive) or a step in (0, 1e-3] s")?;
+        if i.fixed_step_s > 0.0 && i.fixed_step_s < i.min_step_s {
+            return Err(RangeError {
+                key: "integrator.fixed_step_s".into(),
+                value: i.fixed_step_s,
+                reason: "must not be below integrator.min_step_s",
+            });
+        }
 
         for (name, case) in &self.cases {
             let prefix = format!("cases.{name}");

@@ -173,6 +173,7 @@ pub fn tolerances(p: &RigParams) -> Tolerances {
         max_events_per_instant: i.max_events_per_instant,
         method: i.method,
         jacobian_max_age: i.jacobian_max_age,
+        fixed_step_s: i.fixed_step_s,
     }
 }
 

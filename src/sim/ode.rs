@@ -115,6 +115,12 @@ pub struct Tolerances {
     /// Rosenbrock-W only: accepted steps a block Jacobian is reused for before it is
     /// re-evaluated (it is also re-evaluated after every event and after a rejected step).
     pub jacobian_max_age: u32,
+    /// > 0: fixed steps of this size [s] (cut at events and at the target; `max_step_s` does
+    /// not apply), every step accepted whatever its error estimate; only a non-finite trial
+    /// step is retried smaller. 0: adaptive.
+    /// The real-time rig's option: a tick then costs the same number of evaluations whatever
+    /// the motion, and the method must be stable at this step for the system's fastest modes.
+    pub fixed_step_s: f64,
 }
 
 /// One coordinate of the stiff block: the state indices of a position and of its rate (the
@@ -334,13 +340,15 @@ where
     ) -> Self {
         let mut atol = [0.0; N];
         sys.absolute_tolerance(&mut atol);
+        let h0 = if tol.fixed_step_s > 0.0 { tol.fixed_step_s } else { initial_step_s };
         let mut it = Self {
             t: t0,
             y: y0,
             modes,
             tol,
             atol,
-            h: initial_step_s.clamp(tol.min_step_s, tol.max_step_s),
+            // A fixed step is taken as given (max_step_s bounds the adaptive steps only).
+            h: if tol.fixed_step_s > 0.0 { h0 } else { h0.clamp(tol.min_step_s, tol.max_step_s) },
             k1: [0.0; N],
             k2: [0.0; N],
             k3: [0.0; N],
@@ -418,10 +426,16 @@ where
             let remaining = t_target - self.t;
             // Land exactly on the target: take the remainder when it is close, so no sliver
             // step is left over.
-            let clipped = self.h >= remaining * (1.0 - 1e-12) || remaining <= self.tol.min_step_s;
+            let fixed = self.tol.fixed_step_s > 0.0;
+            let clipped = self.h >= remaining * (1.0 - 1e-12)
+                || remaining <= self.tol.min_step_s
+                // A fixed grid that lands on the target up to rounding: no sliver step after it.
+                || (fixed && remaining <= self.h * (1.0 + 1e-9));
             let h = if clipped { remaining } else { self.h.min(remaining) };
             let err = self.try_step(sys, h);
-            if !(err <= 1.0) {
+            // Fixed steps accept any finite error estimate (the accept path below needs ynew
+            // and the dense output, which the trial step fills whatever the estimate).
+            if !(err <= 1.0) && !(fixed && err.is_finite()) {
                 // Rejected (or NaN in a trial stage): shrink and retry.
                 self.stats.rejected_steps += 1;
                 if let Some(b) = self.block.as_mut() {
@@ -470,7 +484,11 @@ where
                 }
             };
             self.err_old = err_c;
-            let h_next = (h * fac).clamp(self.tol.min_step_s, self.tol.max_step_s);
+            let h_next = if fixed {
+                self.tol.fixed_step_s
+            } else {
+                (h * fac).clamp(self.tol.min_step_s, self.tol.max_step_s)
+            };
             // Event values at the step end: the FSAL evaluation k7 was at (t + h, ynew).
             sys.event_values(&self.modes, &mut self.g1);
             let mut first: Option<(usize, f64)> = None;
@@ -552,7 +570,8 @@ where
                     sys.after_step(self.t, &self.y, &self.modes);
                     self.restart(sys);
                     // Restart conservatively: the dynamics just changed character.
-                    self.h = (theta * h).max(self.tol.min_step_s * 10.0).min(h_next);
+                    self.h =
+                        if fixed { h_next } else { (theta * h).max(self.tol.min_step_s * 10.0).min(h_next) };
                     let view = StepView {
                         t_start,
                         t_end: self.t,
@@ -761,7 +780,7 @@ where
             sum += (e / sc) * (e / sc);
         }
         let err = (sum / N as f64).sqrt();
-        if !(err <= 1.0) {
+        if !(err <= 1.0 || (self.tol.fixed_step_s > 0.0 && err.is_finite())) {
             return err;
         }
         sys.rhs(t + h, &self.ynew, &self.modes, &mut self.k7);
@@ -815,13 +834,12 @@ where
         self.stats.rhs_evaluations += 5;
         let mut sum = 0.0;
         for i in 0..N {
-            let e = h * (1.0 / 30.0)
-                * (2.0 * self.k1[i] - 9.0 * self.k3[i] + 8.0 * self.k4[i] - self.k5[i]);
+            let e = h * (1.0 / 30.0) * (2.0 * self.k1[i] - 9.0 * self.k3[i] + 8.0 * self.k4[i] - self.k5[i]);
             let sc = self.atol[i] + self.tol.rtol * y[i].abs().max(self.ynew[i].abs());
             sum += (e / sc) * (e / sc);
         }
         let err = (sum / N as f64).sqrt();
-        if err <= 1.0 {
+        if err <= 1.0 || self.tol.fixed_step_s > 0.0 {
             // Cubic Hermite on (y, k₁) and (y₁, k₇), in the layout of `dense_eval`.
             for i in 0..N {
                 let dy = self.ynew[i] - y[i];
@@ -889,7 +907,7 @@ where
             sum += (e / sc) * (e / sc);
         }
         let err = (sum / N as f64).sqrt();
-        if err <= 1.0 {
+        if err <= 1.0 || self.tol.fixed_step_s > 0.0 {
             for i in 0..N {
                 let dy = self.ynew[i] - y[i];
                 let bspl = h * self.k1[i] - dy;
@@ -990,6 +1008,7 @@ mod tests {
             max_events_per_instant: 10,
             method: Method::DormandPrince5,
             jacobian_max_age: 1,
+            fixed_step_s: 0.0,
         }
     }
 
@@ -1017,6 +1036,7 @@ mod tests {
             max_events_per_instant: 10,
             method: Method::DormandPrince5,
             jacobian_max_age: 1,
+            fixed_step_s: 0.0,
         };
         let mut it: Integrator<2, 1, NoModes> = Integrator::new(&mut s, 0.0, [1.0, 0.0], NoModes, tol, 0.2);
         // One step of 0.2 (error well inside tolerance); check the interpolant mid-step.
@@ -1063,6 +1083,7 @@ mod tests {
             max_events_per_instant: 10,
             method: Method::DormandPrince5,
             jacobian_max_age: 1,
+            fixed_step_s: 0.0,
         };
         let mut it: Integrator<2, 1, bool> = Integrator::new(&mut s, 0.0, [2.0, 0.0], false, tol, 0.1);
         let mut event_t = None;
@@ -1142,6 +1163,7 @@ mod tests {
                 max_events_per_instant: 10,
                 method,
                 jacobian_max_age: 1000,
+                fixed_step_s: 0.0,
             };
             let mut s = StiffChain;
             let mut it: Integrator<6, 1, NoModes, 2> = Integrator::new(&mut s, 0.0, y0, NoModes, tol, 1e-6);
@@ -1199,6 +1221,7 @@ mod tests {
             max_events_per_instant: 10,
             method: Method::RosenbrockW,
             jacobian_max_age: 8,
+            fixed_step_s: 0.0,
         };
         let mut s = FallingBlock(Falling { last: [0.0; 2] });
         let mut it: Integrator<2, 1, bool, 1> = Integrator::new(&mut s, 0.0, [2.0, 0.0], false, tol, 0.1);
@@ -1259,7 +1282,8 @@ mod tests {
         let amplification = |method| {
             let tol = Tolerances { method, max_step_s: 10.0, ..tol() };
             let mut s = Bouncer { bounces: 0 };
-            let mut it: Integrator<2, 1, NoModes> = Integrator::new(&mut s, 0.0, [1.0, 0.0], NoModes, tol, 3.0);
+            let mut it: Integrator<2, 1, NoModes> =
+                Integrator::new(&mut s, 0.0, [1.0, 0.0], NoModes, tol, 3.0);
             it.try_step(&mut s, 3.0);
             it.ynew[0].hypot(it.ynew[1])
         };
@@ -1297,7 +1321,41 @@ mod tests {
         assert_eq!(it.stats.events, 1);
         let te = event_t.unwrap();
         assert!((te - 2.0).abs() < 1e-9, "event at {te}");
+    }
 
+    /// Fixed steps: every step the given size except where an event or the target cuts it, none
+    /// rejected even where the estimate exceeds the tolerance, events still located, and the
+    /// solution that of the method at that step: over one period of the oscillator at h = 0.1,
+    /// Kutta–Merson's local error is ≈ h⁵ (1/120 − 1/144) = 1.4e-8 a step (its z⁵ coefficient
+    /// against the exponential's), ≈ 9e-7 after 63 steps.
+    #[test]
+    fn fixed_steps_are_taken_as_given_and_events_still_cut_them() {
+        let fixed = Tolerances { method: Method::KuttaMerson4, rtol: 1e-12, fixed_step_s: 0.1, ..tol() };
+        let mut s = Bouncer { bounces: 0 };
+        let mut it: Integrator<2, 1, NoModes> =
+            Integrator::new(&mut s, 0.0, [1.0, 0.0], NoModes, fixed, 1e-6);
+        let mut sizes = Vec::new();
+        let t_end = std::f64::consts::TAU;
+        it.advance_to(&mut s, t_end, |v, _| sizes.push(v.t_end - v.t_start)).unwrap();
+        assert_eq!(it.t, t_end);
+        assert_eq!(it.stats.rejected_steps, 0, "a 1e-12 tolerance would reject every adaptive step");
+        // 62 steps of 0.1 and the remainder 0.0832 to land on 2π.
+        assert_eq!(sizes.len(), 63, "{sizes:?}");
+        assert!(sizes[..62].iter().all(|&h| (h - 0.1).abs() < 1e-12));
+        assert!((sizes[62] - (t_end - 6.2)).abs() < 1e-9);
+        let err = (it.y[0] - 1.0).hypot(it.y[1]);
+        assert!(err > 5e-7 && err < 1.5e-6, "global error {err:e}");
+
+        // An event inside a fixed step cuts it, and is located on the dense output.
+        let fixed = Tolerances { method: Method::KuttaMerson4, fixed_step_s: 0.3, max_step_s: 0.1, ..tol() };
+        let mut f = Falling { last: [0.0; 2] };
+        let mut it: Integrator<2, 1, bool> = Integrator::new(&mut f, 0.0, [2.0, 0.0], false, fixed, 1e-6);
+        let mut ends = Vec::new();
+        it.advance_to(&mut f, 3.0, |v, _| ends.push(v.t_end)).unwrap();
+        assert!(it.modes);
+        assert!(ends.iter().any(|&t| (t - 2.0).abs() < 1e-9), "event end among {ends:?}");
+        // The grid restarts at the event: 0.3 … 1.8, the event at 2, then 2.3 … 2.9 and 3.
+        assert_eq!(ends.len(), 6 + 1 + 3 + 1, "{ends:?}");
     }
 
     #[test]
@@ -1321,6 +1379,7 @@ mod tests {
             max_events_per_instant: 10,
             method: Method::DormandPrince5,
             jacobian_max_age: 1,
+            fixed_step_s: 0.0,
         };
         let mut s = Blowup;
         let mut it: Integrator<1, 1, ()> = Integrator::new(&mut s, 0.0, [1.0], (), tol, 1e-3);
