@@ -149,6 +149,9 @@ pub struct Stats {
     pub jacobians: u64,
     /// Events handled, by event index (indices ≥ 16 are counted in the last slot).
     pub events_by_index: [u64; 16],
+    /// Fixed steps only: accepted steps whose error estimate exceeded the tolerance, the
+    /// accuracy monitor of a step that no longer adapts (an adaptive run has none).
+    pub over_tolerance_steps: u64,
 }
 
 // Dormand–Prince 5(4) tableau (Dormand & Prince 1980; Hairer, Nørsett & Wanner, *Solving ODEs I*,
@@ -464,6 +467,9 @@ where
                 return Err(IntegrationError::NonFinite { time_s: self.t + h, component: i });
             }
             self.stats.accepted_steps += 1;
+            if err > 1.0 {
+                self.stats.over_tolerance_steps += 1;
+            }
             let err_c = err.max(1e-10);
             let fac = match self.block.as_mut() {
                 // Step-size proposal with Lund stabilisation (Hairer's DOPRI5 controller:
@@ -1339,6 +1345,8 @@ mod tests {
         it.advance_to(&mut s, t_end, |v, _| sizes.push(v.t_end - v.t_start)).unwrap();
         assert_eq!(it.t, t_end);
         assert_eq!(it.stats.rejected_steps, 0, "a 1e-12 tolerance would reject every adaptive step");
+        // … and every one of them is counted by the accuracy monitor.
+        assert_eq!(it.stats.over_tolerance_steps, it.stats.accepted_steps);
         // 62 steps of 0.1 and the remainder 0.0832 to land on 2π.
         assert_eq!(sizes.len(), 63, "{sizes:?}");
         assert!(sizes[..62].iter().all(|&h| (h - 0.1).abs() < 1e-12));
