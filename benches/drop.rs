@@ -40,12 +40,19 @@ fn main() {
     let eval_ns = start.elapsed().as_secs_f64() * 1e9 / n_eval as f64;
     println!("rhs evaluation (mid-drop, modes {:?}): {eval_ns:.0} ns", modes);
 
-    // The two cases with the default explicit method, and I-3 with the linearly implicit one
-    // (docs/integrator.md: same PIs, more steps).
-    let implicit = config::load(None, &["integrator.method=rosenbrock_w".into()]).expect("bundled config");
-    for (case, label, base) in
-        [("I-3", "I-3", &base), ("I-5", "I-5", &base), ("I-3", "I-3 (Rosenbrock-W)", &implicit)]
-    {
+    // The two cases with the default (Kutta–Merson), and I-3 with the other methods and with
+    // the fixed-step option (docs/integrator.md).
+    let with = |s: &str| config::load(None, &[s.to_string()]).expect("bundled config");
+    let dopri = with("integrator.method=dormand_prince5");
+    let implicit = with("integrator.method=rosenbrock_w");
+    let fixed = with("integrator.fixed_step_s=1.25e-5");
+    for (case, label, base) in [
+        ("I-3", "I-3", &base),
+        ("I-5", "I-5", &base),
+        ("I-3", "I-3 (Dormand–Prince)", &dopri),
+        ("I-3", "I-3 (Rosenbrock-W)", &implicit),
+        ("I-3", "I-3 (fixed 12.5 µs Kutta–Merson steps)", &fixed),
+    ] {
         let p = config::with_case(base, case, &[]).unwrap();
         let mut walls = Vec::new();
         let mut last = None;

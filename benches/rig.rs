@@ -1,7 +1,8 @@
 //! Rig benchmark: task execution time per tick at 10 kHz in free mode, levitated and through a
 //! whole drop (a power-loss failure of all bearings) with the full detailed models, as a fraction
-//! of the tick period; with the machine's floor measured in the same run. `cargo bench --bench rig`
-//! (config overrides after `--`, e.g. `-- sfd.model=\"short_bearing\"`).
+//! of the tick period, with the bundled adaptive steps and with fixed 12.5 µs steps; with the
+//! machine's floor measured in the same run. `cargo bench --bench rig` (config overrides after
+//! `--`, e.g. `-- sfd.model=\"short_bearing\"`).
 
 mod common;
 
@@ -26,16 +27,21 @@ fn main() {
     println!("machine floor: {:.2} ns per dependent fma+sqrt step", common::machine_floor_ns_per_op());
     // Overrides after `--`, e.g. `cargo bench --bench rig -- sfd.model="short_bearing"`.
     let set: Vec<String> = std::env::args().skip(1).filter(|a| a.contains('=')).collect();
-    let (p, cfg) = config::load_rig(None, &set).unwrap();
-    let p = config::with_case(&p, "I-3", &set).unwrap();
-    let period_us = 1e6 / cfg.tick_rate_hz;
-    let mut rig = Rig::new(p, cfg.clone()).unwrap();
-    let mut ctl = ReferenceController::new(cfg.controller.clone(), cfg.tick_rate_hz);
-    let clock = RealClock::new();
-    let lev = run_loop(&mut rig, &mut ctl, &clock, LoopMode::Free, 3000, |_| {}).unwrap();
-    report("levitated at 40,000 rev/min", &lev, period_us);
-    let (f, _) = parse_fault("mb:all:power_loss").unwrap();
-    rig.inject(f, None);
-    let drop = run_loop(&mut rig, &mut ctl, &clock, LoopMode::Free, 5000, |_| {}).unwrap();
-    report("drop (all bearings lose power; 0.5 s)", &drop, period_us);
+    // The bundled (adaptive) steps, then fixed Kutta–Merson steps of 12.5 µs (8 a 10 kHz tick).
+    let mut fixed = set.clone();
+    fixed.push("integrator.fixed_step_s=1.25e-5".into());
+    for (label, set) in [("adaptive steps", &set), ("fixed 12.5 µs steps", &fixed)] {
+        let (p, cfg) = config::load_rig(None, set).unwrap();
+        let p = config::with_case(&p, "I-3", set).unwrap();
+        let period_us = 1e6 / cfg.tick_rate_hz;
+        let mut rig = Rig::new(p, cfg.clone()).unwrap();
+        let mut ctl = ReferenceController::new(cfg.controller.clone(), cfg.tick_rate_hz);
+        let clock = RealClock::new();
+        let lev = run_loop(&mut rig, &mut ctl, &clock, LoopMode::Free, 3000, |_| {}).unwrap();
+        report(&format!("{label}, levitated at 40,000 rev/min"), &lev, period_us);
+        let (f, _) = parse_fault("mb:all:power_loss").unwrap();
+        rig.inject(f, None);
+        let drop = run_loop(&mut rig, &mut ctl, &clock, LoopMode::Free, 5000, |_| {}).unwrap();
+        report(&format!("{label}, drop (all bearings lose power; 0.5 s)"), &drop, period_us);
+    }
 }
