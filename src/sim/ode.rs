@@ -779,33 +779,43 @@ where
         if !Self::solve_w(b, gh, &mut err_v, &[0.0; B], &[0.0; B]) {
             return f64::INFINITY;
         }
-        let mut sum = 0.0;
-        for n in 0..N {
-            let e = err_v[n];
-            let sc = self.atol[n] + self.tol.rtol * self.y[n].abs().max(self.ynew[n].abs());
-            sum += (e / sc) * (e / sc);
-        }
-        let err = (sum / N as f64).sqrt();
+        let err = self.error_norm(|n| err_v[n]);
         if !(err <= 1.0 || (self.tol.fixed_step_s > 0.0 && err.is_finite())) {
             return err;
         }
         sys.rhs(t + h, &self.ynew, &self.modes, &mut self.k7);
         self.stats.rhs_evaluations += 1;
-        // Cubic Hermite dense output from the end values and derivatives, in the same nested
-        // form as Dormand–Prince's (its last coefficient zero).
-        for n in 0..N {
-            let dy = self.ynew[n] - self.y[n];
-            let d2 = h * self.k1[n] - dy;
-            self.dense[0][n] = self.y[n];
-            self.dense[1][n] = dy;
-            self.dense[2][n] = d2;
-            self.dense[3][n] = dy - h * self.k7[n] - d2;
-            self.dense[4][n] = 0.0;
-        }
+        self.hermite_dense_output(h);
         err
     }
 
     /// One Dormand–Prince trial step; fills ynew, k2..k7 and the dense output.
+    /// RMS of the local error estimate `e(i)` scaled by atol + rtol · max(|y|, |y_new|).
+    #[inline]
+    fn error_norm(&self, e: impl Fn(usize) -> f64) -> f64 {
+        let mut sum = 0.0;
+        for i in 0..N {
+            let sc = self.atol[i] + self.tol.rtol * self.y[i].abs().max(self.ynew[i].abs());
+            let r = e(i) / sc;
+            sum += r * r;
+        }
+        (sum / N as f64).sqrt()
+    }
+
+    /// Cubic Hermite dense output on (y, k₁) and (y_new, k₇), in the nested layout of
+    /// `dense_eval` (its last coefficient zero).
+    fn hermite_dense_output(&mut self, h: f64) {
+        for i in 0..N {
+            let dy = self.ynew[i] - self.y[i];
+            let d2 = h * self.k1[i] - dy;
+            self.dense[0][i] = self.y[i];
+            self.dense[1][i] = dy;
+            self.dense[2][i] = d2;
+            self.dense[3][i] = dy - h * self.k7[i] - d2;
+            self.dense[4][i] = 0.0;
+        }
+    }
+
     /// Kutta–Merson 4(3) (Merson 1957; Hairer, Nørsett & Wanner, *Solving ODEs I*, II.4):
     /// c = (0, 1/3, 1/3, 1/2, 1); y₁ = y + h (k₁ + 4k₄ + k₅)/6; the error estimate is
     /// h (2k₁ − 9k₃ + 8k₄ − k₅)/30, one fifth of the difference to the order-3 solution
@@ -838,24 +848,11 @@ where
         }
         sys.rhs(t + h, &self.ynew, &m, &mut self.k7);
         self.stats.rhs_evaluations += 5;
-        let mut sum = 0.0;
-        for i in 0..N {
-            let e = h * (1.0 / 30.0) * (2.0 * self.k1[i] - 9.0 * self.k3[i] + 8.0 * self.k4[i] - self.k5[i]);
-            let sc = self.atol[i] + self.tol.rtol * y[i].abs().max(self.ynew[i].abs());
-            sum += (e / sc) * (e / sc);
-        }
-        let err = (sum / N as f64).sqrt();
+        let err = self.error_norm(|i| {
+            h * (1.0 / 30.0) * (2.0 * self.k1[i] - 9.0 * self.k3[i] + 8.0 * self.k4[i] - self.k5[i])
+        });
         if err <= 1.0 || self.tol.fixed_step_s > 0.0 {
-            // Cubic Hermite on (y, k₁) and (y₁, k₇), in the layout of `dense_eval`.
-            for i in 0..N {
-                let dy = self.ynew[i] - y[i];
-                let d2 = h * self.k1[i] - dy;
-                self.dense[0][i] = y[i];
-                self.dense[1][i] = dy;
-                self.dense[2][i] = d2;
-                self.dense[3][i] = dy - h * self.k7[i] - d2;
-                self.dense[4][i] = 0.0;
-            }
+            self.hermite_dense_output(h);
         }
         err
     }
@@ -900,19 +897,14 @@ where
         }
         sys.rhs(t + h, &self.ynew, &m, &mut self.k7);
         self.stats.rhs_evaluations += 6;
-        let mut sum = 0.0;
-        for i in 0..N {
-            let e = h
-                * (E1 * self.k1[i]
-                    + E3 * self.k3[i]
-                    + E4 * self.k4[i]
-                    + E5 * self.k5[i]
-                    + E6 * self.k6[i]
-                    + E7 * self.k7[i]);
-            let sc = self.atol[i] + self.tol.rtol * y[i].abs().max(self.ynew[i].abs());
-            sum += (e / sc) * (e / sc);
-        }
-        let err = (sum / N as f64).sqrt();
+        let err = self.error_norm(|i| {
+            h * (E1 * self.k1[i]
+                + E3 * self.k3[i]
+                + E4 * self.k4[i]
+                + E5 * self.k5[i]
+                + E6 * self.k6[i]
+                + E7 * self.k7[i])
+        });
         if err <= 1.0 || self.tol.fixed_step_s > 0.0 {
             for i in 0..N {
                 let dy = self.ynew[i] - y[i];
