@@ -1071,31 +1071,27 @@ mod tests {
         }
     }
 
+    /// Both explicit methods: Dormand–Prince on its 4th-order dense output, Kutta–Merson on its
+    /// cubic Hermite one.
     #[test]
     fn event_is_located_at_the_analytic_crossing() {
-        let mut s = Falling { last: [0.0; 2] };
-        let tol = Tolerances {
-            rtol: 1e-8,
-            min_step_s: 1e-12,
-            max_step_s: 0.5,
-            max_events_per_instant: 10,
-            method: Method::DormandPrince5,
-            jacobian_max_age: 1,
-            fixed_step_s: 0.0,
-        };
-        let mut it: Integrator<2, 1, bool> = Integrator::new(&mut s, 0.0, [2.0, 0.0], false, tol, 0.1);
-        let mut event_t = None;
-        it.advance_to(&mut s, 5.0, |v, sys: &mut Falling| {
-            if event_t.is_none() && sys.last[0] <= 0.0 {
-                event_t = Some(v.t_end);
-            }
-        })
-        .unwrap();
-        assert!(it.modes);
-        assert_eq!(it.stats.events, 1);
-        // y = 2 − t²/2 = 0 at t = 2.
-        let te = event_t.unwrap();
-        assert!((te - 2.0).abs() < 1e-9, "event at {te}");
+        for method in [Method::DormandPrince5, Method::KuttaMerson4] {
+            let mut s = Falling { last: [0.0; 2] };
+            let tol = Tolerances { rtol: 1e-8, max_step_s: 0.5, method, ..tol() };
+            let mut it: Integrator<2, 1, bool> = Integrator::new(&mut s, 0.0, [2.0, 0.0], false, tol, 0.1);
+            let mut event_t = None;
+            it.advance_to(&mut s, 5.0, |v, sys: &mut Falling| {
+                if event_t.is_none() && sys.last[0] <= 0.0 {
+                    event_t = Some(v.t_end);
+                }
+            })
+            .unwrap();
+            assert!(it.modes);
+            assert_eq!(it.stats.events, 1);
+            // y = 2 − t²/2 = 0 at t = 2.
+            let te = event_t.unwrap();
+            assert!((te - 2.0).abs() < 1e-9, "{method:?}: event at {te}");
+        }
     }
 
     /// A light, stiffly sprung and damped mass (x₂) on a heavy, softly sprung one (x₁), which a
@@ -1301,24 +1297,6 @@ mod tests {
         let r_dp = poly(&[1.0, 1.0, 0.5, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 600.0]);
         assert!((km - r_km).abs() < 1e-12 && km < 1.0, "Kutta–Merson {km} vs {r_km}");
         assert!((dp - r_dp).abs() < 1e-12 && dp > 1.4, "Dormand–Prince {dp} vs {r_dp}");
-    }
-
-    #[test]
-    fn kutta_merson_locates_events_on_its_hermite_dense_output() {
-        let tol = Tolerances { method: Method::KuttaMerson4, rtol: 1e-8, max_step_s: 0.5, ..tol() };
-        let mut s = Falling { last: [0.0; 2] };
-        let mut it: Integrator<2, 1, bool> = Integrator::new(&mut s, 0.0, [2.0, 0.0], false, tol, 0.1);
-        let mut event_t = None;
-        it.advance_to(&mut s, 5.0, |v, sys: &mut Falling| {
-            if event_t.is_none() && sys.last[0] <= 0.0 {
-                event_t = Some(v.t_end);
-            }
-        })
-        .unwrap();
-        assert!(it.modes);
-        assert_eq!(it.stats.events, 1);
-        let te = event_t.unwrap();
-        assert!((te - 2.0).abs() < 1e-9, "event at {te}");
     }
 
     /// Fixed steps: every step the given size except where an event or the target cuts it, none
