@@ -1058,8 +1058,10 @@ impl FeSfd {
             let f = k.va * md.gc[i] + k.vb * md.gs[i];
             ws.rhs[i] = scale * f - p_a * ws.asm[coupling_base + i];
         }
-        // The cached path combines held responses; the reference path solves directly.
-        let coef = (!reference).then_some([scale * k.va, scale * k.vb, -p_a]);
+        // The cached path combines held responses; the reference path solves directly, and so
+        // does the clip-negative rule, which restarts from an empty set (a fresh factor) each call.
+        let reuse = !reference && opts.cavitation_rule == CavitationRule::Complementarity;
+        let coef = reuse.then_some([scale * k.va, scale * k.vb, -p_a]);
         let st = ws.solve_cavitation(md, p_a, opts.cavitation_rule, opts.max_cavitation_iterations, coef)?;
 
         // Forces (Eq. 11, both halves): F = −2 Σ (Pᵢ − P_a) ∫ Nᵢ (cos θ', sin θ') dA; Dirichlet
