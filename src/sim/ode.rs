@@ -436,9 +436,7 @@ where
                 || (fixed && remaining <= self.h * (1.0 + 1e-9));
             let h = if clipped { remaining } else { self.h.min(remaining) };
             let err = self.try_step(sys, h);
-            // Fixed steps accept any finite error estimate (the accept path below needs ynew
-            // and the dense output, which the trial step fills whatever the estimate).
-            if !(err <= 1.0) && !(fixed && err.is_finite()) {
+            if !self.accepts(err) {
                 // Rejected (or NaN in a trial stage): shrink and retry.
                 self.stats.rejected_steps += 1;
                 if let Some(b) = self.block.as_mut() {
@@ -780,7 +778,7 @@ where
             return f64::INFINITY;
         }
         let err = self.error_norm(|n| err_v[n]);
-        if !(err <= 1.0 || (self.tol.fixed_step_s > 0.0 && err.is_finite())) {
+        if !self.accepts(err) {
             return err;
         }
         sys.rhs(t + h, &self.ynew, &self.modes, &mut self.k7);
@@ -790,6 +788,14 @@ where
     }
 
     /// One Dormand–Prince trial step; fills ynew, k2..k7 and the dense output.
+    /// Whether a trial step with scaled error `err` is accepted: within the tolerance, or any
+    /// finite estimate with fixed steps. The trial steps fill the dense output exactly when
+    /// this holds, and [`Integrator::advance_to`] accepts on the same rule.
+    #[inline]
+    fn accepts(&self, err: f64) -> bool {
+        err <= 1.0 || (self.tol.fixed_step_s > 0.0 && err.is_finite())
+    }
+
     /// RMS of the local error estimate `e(i)` scaled by atol + rtol · max(|y|, |y_new|).
     #[inline]
     fn error_norm(&self, e: impl Fn(usize) -> f64) -> f64 {
@@ -851,7 +857,7 @@ where
         let err = self.error_norm(|i| {
             h * (1.0 / 30.0) * (2.0 * self.k1[i] - 9.0 * self.k3[i] + 8.0 * self.k4[i] - self.k5[i])
         });
-        if err <= 1.0 || self.tol.fixed_step_s > 0.0 {
+        if self.accepts(err) {
             self.hermite_dense_output(h);
         }
         err
@@ -905,7 +911,7 @@ where
                 + E6 * self.k6[i]
                 + E7 * self.k7[i])
         });
-        if err <= 1.0 || self.tol.fixed_step_s > 0.0 {
+        if self.accepts(err) {
             for i in 0..N {
                 let dy = self.ynew[i] - y[i];
                 let bspl = h * self.k1[i] - dy;
