@@ -934,8 +934,8 @@ impl FeSfd {
     /// [`FeSfd::force`] and the force's derivative with respect to the journal velocity
     /// ∂(fx, fy)/∂(vx, vy) [N s/m] with the cavitated set held: the Reynolds equation is linear
     /// in ḣ, so each column is a held response to a unit squeeze velocity (no cavitation
-    /// passes, no re-factorisation, no solve unless the factor or set changed). It is the exact derivative wherever a small
-    /// velocity change leaves the cavitated set alone.
+    /// passes, no re-factorisation, no solve unless the factor or set changed). It is the exact
+    /// derivative wherever a small velocity change leaves the cavitated set alone.
     pub fn force_and_velocity_jacobian(
         &mut self,
         x_m: f64,
