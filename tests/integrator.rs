@@ -25,21 +25,25 @@ const REFERENCE: [&str; 8] = [
     "integrator.atol_temperature_c=1e-7",
 ];
 
+/// Asserts every one of the 14 PIs of `got` within `bound` (relative) of `reference`.
+fn assert_pis_within(label: &str, reference: &serde_json::Value, got: &serde_json::Value, bound: f64) {
+    let mut compared = 0;
+    for (k, r) in reference.as_object().unwrap() {
+        let (r, g) = (r.as_f64().unwrap(), got[k].as_f64().unwrap());
+        eprintln!("{label:16} {k:28} reference {r:12.5} got {g:12.5} ({:+.3}%)", 100.0 * (g - r) / r.abs());
+        assert!((g - r).abs() <= bound * r.abs(), "{label} {k}: {g} vs reference {r}");
+        compared += 1;
+    }
+    assert_eq!(compared, 14, "all 14 PIs compared");
+}
+
 /// The real-time rig's option: fixed Kutta–Merson steps, 8 per 100 µs tick. Stable on the races'
 /// fastest mode but no longer following its ringing to the tolerance, so the bound is wider:
 /// measured −1.77% (peak normal force; every other PI within 0.36%).
 #[test]
 fn fixed_kutta_merson_steps_of_12_5_us_keep_i3_pis_within_two_percent() {
-    let reference = pis(&REFERENCE);
     let got = pis(&["integrator.fixed_step_s=1.25e-5"]);
-    for (k, r) in reference.as_object().unwrap() {
-        let (r, g) = (r.as_f64().unwrap(), got[k].as_f64().unwrap());
-        eprintln!(
-            "fixed 12.5 µs {k:28} reference {r:12.5} fixed {g:12.5} ({:+.3}%)",
-            100.0 * (g - r) / r.abs()
-        );
-        assert!((g - r).abs() <= 0.02 * r.abs(), "{k}: {g} vs reference {r}");
-    }
+    assert_pis_within("fixed 12.5 µs", &pis(&REFERENCE), &got, 0.02);
 }
 
 #[test]
@@ -47,17 +51,7 @@ fn every_method_reproduces_i3_pis_of_a_tight_reference_within_one_percent() {
     let reference = pis(&REFERENCE);
     for method in ["kutta_merson4", "dormand_prince5", "rosenbrock_w"] {
         let got = pis(&[&format!("integrator.method={method}")]);
-        let mut compared = 0;
-        for (k, r) in reference.as_object().unwrap() {
-            let (r, g) = (r.as_f64().unwrap(), got[k].as_f64().unwrap());
-            eprintln!(
-                "{method:16} {k:28} reference {r:12.5} bundled {g:12.5} ({:+.3}%)",
-                100.0 * (g - r) / r.abs()
-            );
-            assert!((g - r).abs() <= 0.01 * r.abs(), "{method} {k}: {g} vs reference {r}");
-            compared += 1;
-        }
-        assert_eq!(compared, 14, "all 14 PIs compared");
+        assert_pis_within(method, &reference, &got, 0.01);
     }
 }
 
