@@ -320,3 +320,27 @@ fn a_recording_stops_while_the_rig_runs_on() {
     h.stop();
     h.join().unwrap();
 }
+
+/// A tool that asks before the rig serves (the fault injector started with the rig) must wait
+/// for the queryable within its timeout, not fail at once on the query nobody matched. The
+/// queryable here appears 300 ms after the question; the answer must arrive, and a question
+/// that nobody ever serves must fail with the key named.
+#[test]
+fn a_question_asked_before_the_queryable_exists_is_answered_once_it_does() {
+    let n = net();
+    let key = "flywheel/v1/late-rig/describe";
+    let rig = n.rig.clone();
+    let server = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(300));
+        let q = rig.declare_queryable(key).wait().unwrap();
+        let query = q.recv_timeout(Duration::from_secs(10)).unwrap().expect("the retried question");
+        query.reply(key, b"here".to_vec()).wait().unwrap();
+        // Keep the queryable until the reply is on its way.
+        std::thread::sleep(Duration::from_millis(200));
+    });
+    let reply = node::ask(&n.peer, key, None, Duration::from_secs(10)).unwrap();
+    assert_eq!(reply, b"here");
+    server.join().unwrap();
+    let e = node::ask(&n.peer, "flywheel/v1/nobody/describe", None, Duration::from_millis(300)).unwrap_err();
+    assert!(e.to_string().contains("flywheel/v1/nobody/describe"), "{e}");
+}

@@ -46,23 +46,43 @@ pub fn loopback_config(listen: &[String], connect: &[String]) -> Result<zenoh::C
 
 /// Sends a query to `key` (with `payload`, if any) and returns the first reply's bytes, waiting up
 /// to `timeout`: the one request/reply path of the rig's queryables (fault, control, describe).
+///
+/// A query that no queryable matches ends at once with no reply: a tool started just after the
+/// rig, before the rig's queryables are declared or routed to it, would fail at once. Such a
+/// query was served by no one, so it is sent again every 50 ms until a reply comes or `timeout`
+/// has passed.
 pub fn ask(
     session: &zenoh::Session,
     key: &str,
     payload: Option<Vec<u8>>,
     timeout: std::time::Duration,
 ) -> Result<Vec<u8>, NodeError> {
-    let mut get = session.get(key).timeout(timeout);
-    if let Some(p) = payload {
-        get = get.payload(p);
-    }
-    let replies = get.wait().map_err(|e| NodeError::Zenoh(format!("query {key}: {e}")))?;
-    let reply = replies
-        .recv()
-        .map_err(|_| NodeError::Zenoh(format!("no reply on {key} within {:.1} s", timeout.as_secs_f64())))?;
-    match reply.result() {
-        Ok(s) => Ok(s.payload().to_bytes().into_owned()),
-        Err(e) => Err(NodeError::Zenoh(format!("{key}: error reply ({} bytes)", e.payload().len()))),
+    const RETRY: std::time::Duration = std::time::Duration::from_millis(50);
+    let deadline = std::time::Instant::now() + timeout;
+    loop {
+        let remaining = deadline.saturating_duration_since(std::time::Instant::now());
+        let mut get = session.get(key).timeout(remaining);
+        if let Some(p) = &payload {
+            get = get.payload(p.clone());
+        }
+        let replies = get.wait().map_err(|e| NodeError::Zenoh(format!("query {key}: {e}")))?;
+        match replies.recv() {
+            Ok(reply) => {
+                return match reply.result() {
+                    Ok(s) => Ok(s.payload().to_bytes().into_owned()),
+                    Err(e) => {
+                        Err(NodeError::Zenoh(format!("{key}: error reply ({} bytes)", e.payload().len())))
+                    }
+                };
+            }
+            Err(_) if std::time::Instant::now() + RETRY < deadline => std::thread::sleep(RETRY),
+            Err(_) => {
+                return Err(NodeError::Zenoh(format!(
+                    "no reply on {key} within {:.1} s",
+                    timeout.as_secs_f64()
+                )));
+            }
+        }
     }
 }
 
