@@ -84,3 +84,40 @@ fn the_method_in_use_is_the_configured_one() {
         }
     }
 }
+
+/// The drop's state-only event values (contact gaps, slip velocities, the film's and the
+/// housing's eccentricity thresholds) equal what `event_values` reads after a full evaluation at
+/// the same point, at every step of the first 0.15 s of I-3 (flight, impacts, slip and roll), and
+/// cover the events that fire most.
+#[test]
+fn state_only_event_values_equal_the_evaluated_ones() {
+    use flywheel_hil::model::flywheel::{ev, N, NE};
+    use flywheel_hil::sim::drop::DropSim;
+    use flywheel_hil::sim::ode::HybridSystem;
+    let p = config::load(None, &[]).unwrap();
+    let mut sim = DropSim::new(config::with_case(&p, "I-3", &[]).unwrap()).unwrap();
+    let mut compared = [0u32; NE];
+    let mut dy = [0.0; N];
+    let mut g = [0.0; NE];
+    sim.integrator
+        .advance_to(&mut sim.model, 0.15, |v, m| {
+            m.rhs(v.t_end, v.y_end, &v.modes_during, &mut dy);
+            m.event_values(&v.modes_during, &mut g);
+            for i in 0..NE {
+                if let Some(s) = m.state_event_value(v.t_end, v.y_end, &v.modes_during, i) {
+                    assert_eq!(s.to_bits(), g[i].to_bits(), "event {i} at t = {}: {s} vs {}", v.t_end, g[i]);
+                    compared[i] += 1;
+                }
+            }
+        })
+        .unwrap();
+    let st = sim.integrator.stats;
+    for i in
+        [ev::RADIAL_CONTACT[0], ev::RADIAL_CONTACT[1], ev::AXIAL_CONTACT, ev::FILM_CUTOFF[1], ev::HOUSING[1]]
+    {
+        assert!(compared[i] as u64 >= st.accepted_steps, "event {i} compared {} times", compared[i]);
+    }
+    // Slip velocities are state-only while slipping; a stuck contact's margin needs the forces.
+    assert!(compared[ev::RADIAL_FRICTION[1]] > 1000, "{compared:?}");
+    assert!(st.events > 100 && st.location_evaluations < st.events, "{st:?}");
+}

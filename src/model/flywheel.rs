@@ -126,6 +126,23 @@ pub mod ev {
     pub const HOUSING: [usize; 2] = [8, 9];
 }
 
+/// Rotor/inner-race kinematics of one catcher bearing (see `FlywheelModel::radial_kinematics`).
+struct RadialKinematics {
+    z: f64,
+    pr: [f64; 2],
+    pv: [f64; 2],
+    b: [f64; 2],
+    bv: [f64; 2],
+    dv: [f64; 2],
+    delta: f64,
+    n: [f64; 2],
+    t: [f64; 2],
+    /// Penetration (m, > 0 in contact).
+    s: f64,
+    /// Tangential slip velocity of the journal on the bore (m/s).
+    v_rel: f64,
+}
+
 /// The discrete state of the hybrid system.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Modes {
@@ -463,6 +480,47 @@ impl FlywheelModel {
         )
     }
 
+    /// The rotor/inner-race geometry of catcher `j` at state `y`. [`FlywheelModel::eval`] and the
+    /// state-only event values ([`HybridSystem::state_event_value`]) both use it, so an event's
+    /// value is the same number whichever computed it.
+    #[inline]
+    fn radial_kinematics(&self, y: &[f64; N], j: usize) -> RadialKinematics {
+        let v = NQ;
+        let cb = &self.p.catcher;
+        let z = self.z_cb[j];
+        let (pr, pv) = Self::rotor_point(y, z);
+        let ii = ix::INNER[j];
+        let b = [y[ii], y[ii + 1]];
+        let bv = [y[v + ii], y[v + ii + 1]];
+        let d = [pr[0] - b[0], pr[1] - b[1]];
+        let dv = [pv[0] - bv[0], pv[1] - bv[1]];
+        let delta = (d[0] * d[0] + d[1] * d[1]).sqrt();
+        let n = if delta > 0.0 { [d[0] / delta, d[1] / delta] } else { [1.0, 0.0] };
+        let t = [-n[1], n[0]];
+        let v_rel = t[0] * dv[0] + t[1] * dv[1] + self.p.rotor.journal_radius_m * y[v + ix::PHR]
+            - cb.bore_radius_m * y[v + ix::SPIN[j]];
+        RadialKinematics { z, pr, pv, b, bv, dv, delta, n, t, s: delta - cb.radial_clearance_m, v_rel }
+    }
+
+    /// Penetration of the rotor shoulder into the bottom inner race's face (m, > 0 in contact).
+    #[inline]
+    fn axial_penetration_m(&self, y: &[f64; N]) -> f64 {
+        y[ix::ZR] - y[ix::ZI2] - self.p.catcher.axial_clearance_m
+    }
+
+    /// Slip velocity of the axial contact at its friction radius (m/s).
+    #[inline]
+    fn axial_relative_velocity_m_s(&self, y: &[f64; N]) -> f64 {
+        self.p.contact.axial_friction_radius_m * (y[NQ + ix::PHR] - y[NQ + ix::SPIN[1]])
+    }
+
+    /// Distance of catcher `j`'s outer race from the damper's centre (m).
+    #[inline]
+    fn outer_race_eccentricity_m(y: &[f64; N], j: usize) -> f64 {
+        let io = ix::OUTER[j];
+        (y[io] * y[io] + y[io + 1] * y[io + 1]).sqrt()
+    }
+
     /// Adds the acceleration increments of a friction force `f` at contact `k` to `a`
     /// (indexed like the coordinates). Radial: `−f t` on the rotor at the catcher plane and
     /// `+f t` on the inner race, torques `−R_r f` and `+R_b f`. Axial: torques `∓ R_a f`.
@@ -662,7 +720,7 @@ impl FlywheelModel {
         external += f_sl * y[v + ix::XR];
 
         // Axial contact at the bottom catcher bearing (rotor shoulder on the inner-race face).
-        let s_a = y[ix::ZR] - y[ix::ZI2] - cb.axial_clearance_m;
+        let s_a = self.axial_penetration_m(y);
         let sd_a = y[v + ix::ZR] - y[v + ix::ZI2];
         let (f_cz, f_cz_elastic) = if modes.axial_contact {
             hunt_crossley_force_n(
@@ -686,22 +744,13 @@ impl FlywheelModel {
         // Bearing stiffness and its speed derivative per catcher, looked up once per evaluation.
         let mut k_race = [(crate::model::bearing::PairStiffness::default(), [0.0; 2]); 2];
         for j in 0..2 {
-            let z = self.z_cb[j];
-            let (pr, pv) = Self::rotor_point(y, z);
+            let RadialKinematics { z, pr, pv, b, bv, dv, delta, n, t: tt, s, v_rel } =
+                self.radial_kinematics(y, j);
             let ii = ix::INNER[j];
             let io = ix::OUTER[j];
-            let b = [y[ii], y[ii + 1]];
-            let bv = [y[v + ii], y[v + ii + 1]];
-            let d = [pr[0] - b[0], pr[1] - b[1]];
-            let dv = [pv[0] - bv[0], pv[1] - bv[1]];
-            let delta = (d[0] * d[0] + d[1] * d[1]).sqrt();
-            let n = if delta > 0.0 { [d[0] / delta, d[1] / delta] } else { [1.0, 0.0] };
-            let tt = [-n[1], n[0]];
             self.geom[j] = RadialGeom { z, n, t: tt, delta, dv };
-            let s = delta - cb.radial_clearance_m;
             let sd = n[0] * dv[0] + n[1] * dv[1];
             let w_b = y[v + ix::SPIN[j]];
-            let v_rel = tt[0] * dv[0] + tt[1] * dv[1] + rp.journal_radius_m * spin - cb.bore_radius_m * w_b;
             let (f_n, f_n_elastic) = if modes.radial_contact[j] {
                 hunt_crossley_force_n(
                     ct.radial_stiffness_n_per_m_pow,
@@ -735,7 +784,7 @@ impl FlywheelModel {
 
             // Outer race support: o-ring, squeeze film, housing.
             let sf = &self.p.sfd;
-            let e = (o[0] * o[0] + o[1] * o[1]).sqrt();
+            let e = Self::outer_race_eccentricity_m(y, j);
             let mut fs = [
                 -sf.oring_stiffness_n_per_m * o[0] - sf.oring_damping_n_s_per_m * ov[0],
                 -sf.oring_stiffness_n_per_m * o[1] - sf.oring_damping_n_s_per_m * ov[1],
@@ -893,7 +942,7 @@ impl FlywheelModel {
             cstate[j].friction_force_n = ft[j];
             rub[j] = ft[j] * cstate[j].relative_velocity_m_s;
         }
-        let v_rel_a = ct.axial_friction_radius_m * (spin - y[v + ix::SPIN[1]]);
+        let v_rel_a = self.axial_relative_velocity_m_s(y);
         let rub_a = ft[FRICTION_AXIAL] * v_rel_a;
         cstate[0].rub_power_w = rub[0];
         cstate[1].rub_power_w = rub[1] + rub_a;
@@ -1142,6 +1191,44 @@ impl HybridSystem<N, NE> for FlywheelModel {
                 Friction::Stick => mu_s * a.force_n - a.friction_force_n.abs(),
             }
         };
+    }
+
+    fn state_event_value(&self, _t: f64, y: &[f64; N], m: &Modes, which: usize) -> Option<f64> {
+        // Each value as `event_values` forms it; a stuck contact's margin needs the forces.
+        let slip = |in_contact: bool, f: Friction, v_rel: &dyn Fn() -> f64| match (in_contact, f) {
+            (false, _) => Some(1.0),
+            (true, Friction::Slip(dir)) => Some(dir as f64 * v_rel()),
+            (true, Friction::Stick) => None,
+        };
+        for j in 0..2 {
+            if which == ev::RADIAL_CONTACT[j] {
+                let s = self.radial_kinematics(y, j).s;
+                return Some(if m.radial_contact[j] { s } else { -s });
+            }
+            if which == ev::RADIAL_FRICTION[j] {
+                return slip(m.radial_contact[j], m.radial_friction[j], &|| {
+                    self.radial_kinematics(y, j).v_rel
+                });
+            }
+            let eps = || Self::outer_race_eccentricity_m(y, j) / self.p.sfd.clearance_m;
+            if which == ev::FILM_CUTOFF[j] {
+                let cut = self.p.sfd.cutoff_eccentricity;
+                return Some(if m.film_on[j] { cut - eps() } else { eps() - cut });
+            }
+            if which == ev::HOUSING[j] {
+                return Some(if m.housing_contact[j] { eps() - 1.0 } else { 1.0 - eps() });
+            }
+        }
+        match which {
+            ev::AXIAL_CONTACT => {
+                let s = self.axial_penetration_m(y);
+                Some(if m.axial_contact { s } else { -s })
+            }
+            ev::AXIAL_FRICTION => {
+                slip(m.axial_contact, m.axial_friction, &|| self.axial_relative_velocity_m_s(y))
+            }
+            _ => None,
+        }
     }
 
     fn handle_event(&mut self, t: f64, y: &[f64; N], m: &mut Modes, which: usize) {

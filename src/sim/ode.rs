@@ -46,6 +46,14 @@ pub trait HybridSystem<const N: usize, const E: usize> {
     /// goes from ≥ 0 to < 0 across a step; inactive events return a positive constant.
     fn event_values(&self, modes: &Self::Modes, g: &mut [f64; E]);
 
+    /// Event `which`'s value at (t, y) in `modes` when it follows from the state alone (a gap, a
+    /// slip velocity), else `None`, the default. It must equal what [`HybridSystem::event_values`]
+    /// gives after `rhs` at the same point: event location then bisects on it without evaluating
+    /// the right-hand side.
+    fn state_event_value(&self, _t: f64, _y: &[f64; N], _modes: &Self::Modes, _which: usize) -> Option<f64> {
+        None
+    }
+
     /// Switches the mode for event `which`, at (t, y) just past its crossing.
     fn handle_event(&mut self, t: f64, y: &[f64; N], modes: &mut Self::Modes, which: usize);
 
@@ -152,6 +160,8 @@ pub struct Stats {
     /// Fixed steps only: accepted steps whose error estimate exceeded the tolerance, the
     /// accuracy monitor of a step that no longer adapts (an adaptive run has none).
     pub over_tolerance_steps: u64,
+    /// Right-hand-side evaluations spent locating events (included in `rhs_evaluations`).
+    pub location_evaluations: u64,
 }
 
 // Dormand–Prince 5(4) tableau (Dormand & Prince 1980; Hairer, Nørsett & Wanner, *Solving ODEs I*,
@@ -954,10 +964,17 @@ where
                 c = 0.5 * (a + b);
             }
             self.interpolate(c, &mut yq);
-            sys.rhs(self.t + c * h, &yq, &self.modes, &mut dq);
-            self.stats.rhs_evaluations += 1;
-            sys.event_values(&self.modes, &mut self.gtmp);
-            let gc = self.gtmp[i];
+            let tc = self.t + c * h;
+            let gc = match sys.state_event_value(tc, &yq, &self.modes, i) {
+                Some(g) => g,
+                None => {
+                    sys.rhs(tc, &yq, &self.modes, &mut dq);
+                    self.stats.rhs_evaluations += 1;
+                    self.stats.location_evaluations += 1;
+                    sys.event_values(&self.modes, &mut self.gtmp);
+                    self.gtmp[i]
+                }
+            };
             if gc < 0.0 {
                 b = c;
                 gb = gc;
@@ -1058,6 +1075,8 @@ mod tests {
     /// A ball falling under unit gravity, with the event "height crosses zero" located.
     struct Falling {
         last: [f64; 2],
+        /// Whether the event's value is offered from the state (`state_event_value`).
+        state_only: bool,
     }
     impl HybridSystem<2, 1> for Falling {
         type Modes = bool;
@@ -1068,6 +1087,9 @@ mod tests {
         }
         fn event_values(&self, m: &bool, g: &mut [f64; 1]) {
             g[0] = if *m { 1.0 } else { self.last[0] };
+        }
+        fn state_event_value(&self, _t: f64, y: &[f64; 2], m: &bool, _w: usize) -> Option<f64> {
+            self.state_only.then_some(if *m { 1.0 } else { y[0] })
         }
         fn handle_event(&mut self, _t: f64, _y: &[f64; 2], m: &mut bool, _w: usize) {
             *m = true;
@@ -1082,7 +1104,7 @@ mod tests {
     #[test]
     fn event_is_located_at_the_analytic_crossing() {
         for method in [Method::DormandPrince5, Method::KuttaMerson4] {
-            let mut s = Falling { last: [0.0; 2] };
+            let mut s = Falling { last: [0.0; 2], state_only: false };
             let tol = Tolerances { rtol: 1e-8, max_step_s: 0.5, method, ..tol() };
             let mut it: Integrator<2, 1, bool> = Integrator::new(&mut s, 0.0, [2.0, 0.0], false, tol, 0.1);
             let mut event_t = None;
@@ -1097,6 +1119,32 @@ mod tests {
             // y = 2 − t²/2 = 0 at t = 2.
             let te = event_t.unwrap();
             assert!((te - 2.0).abs() < 1e-9, "{method:?}: event at {te}");
+        }
+    }
+
+    /// An event value offered from the state is located at the same instant, bit for bit, as the
+    /// one read after a right-hand-side evaluation, and its location evaluates nothing.
+    #[test]
+    fn state_event_values_locate_without_evaluations() {
+        for method in [Method::DormandPrince5, Method::KuttaMerson4] {
+            let run = |state_only: bool| {
+                let mut s = Falling { last: [0.0; 2], state_only };
+                let tol = Tolerances { rtol: 1e-8, max_step_s: 0.5, method, ..tol() };
+                let mut it: Integrator<2, 1, bool> =
+                    Integrator::new(&mut s, 0.0, [2.0, 0.0], false, tol, 0.1);
+                let mut ends = Vec::new();
+                it.advance_to(&mut s, 5.0, |v, _: &mut Falling| ends.push(v.t_end)).unwrap();
+                assert_eq!(it.stats.events, 1);
+                (ends, it.y, it.stats)
+            };
+            let (t_rhs, y_rhs, st_rhs) = run(false);
+            let (t_state, y_state, st_state) = run(true);
+            // Every step end, the event's among them, and the final state.
+            assert_eq!(t_rhs, t_state, "{method:?}");
+            assert_eq!(y_rhs, y_state, "{method:?}");
+            assert!(st_rhs.location_evaluations > 3, "{method:?}: {st_rhs:?}");
+            assert_eq!(st_state.location_evaluations, 0, "{method:?}");
+            assert_eq!(st_rhs.rhs_evaluations - st_state.rhs_evaluations, st_rhs.location_evaluations);
         }
     }
 
@@ -1223,7 +1271,7 @@ mod tests {
             jacobian_max_age: 8,
             fixed_step_s: 0.0,
         };
-        let mut s = FallingBlock(Falling { last: [0.0; 2] });
+        let mut s = FallingBlock(Falling { last: [0.0; 2], state_only: false });
         let mut it: Integrator<2, 1, bool, 1> = Integrator::new(&mut s, 0.0, [2.0, 0.0], false, tol, 0.1);
         assert_eq!(it.method(), Method::RosenbrockW);
         let mut event_t = None;
@@ -1239,7 +1287,7 @@ mod tests {
         assert!((te - 2.0).abs() < 1e-9, "event at {te}");
         assert!((it.y[0] - (2.0 - 12.5)).abs() < 1e-9);
         // Asking for Rosenbrock-W without a declared block integrates explicitly.
-        let mut f = Falling { last: [0.0; 2] };
+        let mut f = Falling { last: [0.0; 2], state_only: false };
         let it: Integrator<2, 1, bool, 1> = Integrator::new(&mut f, 0.0, [2.0, 0.0], false, tol, 0.1);
         assert_eq!(it.method(), Method::DormandPrince5);
     }
@@ -1332,7 +1380,7 @@ mod tests {
 
         // An event inside a fixed step cuts it, and is located on the dense output.
         let fixed = Tolerances { method: Method::KuttaMerson4, fixed_step_s: 0.3, max_step_s: 0.1, ..tol() };
-        let mut f = Falling { last: [0.0; 2] };
+        let mut f = Falling { last: [0.0; 2], state_only: false };
         let mut it: Integrator<2, 1, bool> = Integrator::new(&mut f, 0.0, [2.0, 0.0], false, fixed, 1e-6);
         let mut ends = Vec::new();
         it.advance_to(&mut f, 3.0, |v, _| ends.push(v.t_end)).unwrap();
