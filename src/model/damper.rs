@@ -11,6 +11,7 @@
 //! The o-ring in parallel, the switch-off above the cut-off eccentricity and the hard contact with
 //! the housing are applied by the caller ([`crate::model::flywheel`]).
 
+use crate::model::planar_norm;
 use std::f64::consts::TAU;
 
 /// Film force on the journal and the power it dissipates.
@@ -134,10 +135,10 @@ impl FeFilms {
     /// bearings untouched) has nothing to bound, so it is not re-solved until it moves.
     pub fn due(&self, j: usize, t_s: f64, x: [f64; 2], v: [f64; 2]) -> bool {
         let h = &self.held[j];
-        if !h.valid || (x[0] - h.x[0]).hypot(x[1] - h.x[1]) > self.displacement_m {
+        if !h.valid || planar_norm(x[0] - h.x[0], x[1] - h.x[1]) > self.displacement_m {
             return true;
         }
-        let rest = |v: [f64; 2]| v[0].hypot(v[1]) < self.rest_velocity_m_s;
+        let rest = |v: [f64; 2]| planar_norm(v[0], v[1]) < self.rest_velocity_m_s;
         t_s - h.t_s >= self.interval_s && !(rest(v) && rest(h.v))
     }
 
@@ -156,7 +157,7 @@ impl FeFilms {
         let dv = [v[0] - h.v[0], v[1] - h.v[1]];
         let fx = h.f0[0] + h.b[0][0] * dv[0] + h.b[0][1] * dv[1];
         let fy = h.f0[1] + h.b[1][0] * dv[0] + h.b[1][1] * dv[1];
-        let e = x[0].hypot(x[1]);
+        let e = planar_norm(x[0], x[1]);
         let (rx, ry) = if e > 0.0 { (x[0] / e, x[1] / e) } else { (1.0, 0.0) };
         FilmForce {
             fx_n: fx,
@@ -212,7 +213,7 @@ mod tests {
         ] {
             let f = s.force(x, y, vx, vy, 0.0305);
             let (qx, qy) = quadrature(&s, x, y, vx, vy, 0.0305);
-            let scale = qx.hypot(qy);
+            let scale = planar_norm(qx, qy);
             assert!((f.fx_n - qx).abs() < 1e-6 * scale, "fx {} vs {}", f.fx_n, qx);
             assert!((f.fy_n - qy).abs() < 1e-6 * scale, "fy {} vs {}", f.fy_n, qy);
             assert!(f.power_w >= 0.0);

@@ -126,6 +126,18 @@ pub mod ev {
     pub const HOUSING: [usize; 2] = [8, 9];
 }
 
+/// The ball/raceway relative expansion (m) of Eqs. 18–21 for node temperature rises `rise_k` over
+/// the initial temperature: outer raceway growth (journal and outer race as one ring), inner
+/// raceway growth, ball growth, combined along the contact line of cosine `cos_contact_angle`.
+pub fn relative_expansion_of_rises_m(tp: &ThermalParams, rise_k: &[f64; NT], cos_contact_angle: f64) -> f64 {
+    let eps_i =
+        thermal::inner_race_expansion_m(tp, rise_k[thermal::INNER_RACE], rise_k[thermal::INNER_LUBRICANT]);
+    let eps_e =
+        thermal::outer_race_expansion_m(tp, rise_k[thermal::OUTER_LUBRICANT], rise_k[thermal::JOURNAL]);
+    let eps_b = thermal::ball_expansion_m(tp, rise_k[thermal::BALL]);
+    thermal::relative_expansion_m(eps_b, eps_i, eps_e, cos_contact_angle)
+}
+
 /// Rotor/inner-race kinematics of one catcher bearing (see `FlywheelModel::radial_kinematics`).
 struct RadialKinematics {
     z: f64,
@@ -301,7 +313,8 @@ pub struct FlywheelModel {
     z_mb: [f64; 2],
     /// cot of the nominal bearing contact angle (Palmgren's equivalent load).
     cot_contact_angle: f64,
-    cos_contact_angle: f64,
+    /// Relative ball/raceway expansion per kelvin of each node's rise (m/K), Eqs. 18–21.
+    induced_expansion_per_k: [f64; NT],
     bearing_speed_dependent: bool,
     /// The configured (eccentricity, phase) of the motor's and flywheel's unbalance.
     base_unbalance: [(f64, f64); 2],
@@ -380,6 +393,11 @@ impl FlywheelModel {
             (p.motor.unbalance_eccentricity_m, p.motor.unbalance_phase_deg),
             (p.flywheel.unbalance_eccentricity_m, p.flywheel.unbalance_phase_deg),
         ];
+        let induced_expansion_per_k = std::array::from_fn(|k| {
+            let mut unit = [0.0; NT];
+            unit[k] = 1.0;
+            relative_expansion_of_rises_m(&thermal_params, &unit, contact_angle_rad.cos())
+        });
         Ok(Self {
             p,
             bearing,
@@ -392,7 +410,7 @@ impl FlywheelModel {
             z_cb,
             z_mb,
             cot_contact_angle,
-            cos_contact_angle: contact_angle_rad.cos(),
+            induced_expansion_per_k,
             bearing_speed_dependent,
             unbalance_phase,
             base_unbalance,
@@ -441,22 +459,16 @@ impl FlywheelModel {
         )
     }
 
-    /// Thermally induced ball load (Eqs. 18–21) from node temperatures [N].
+    /// Thermally induced ball load (Eqs. 18–21) from node temperatures [N]. The relative
+    /// expansion is linear in the node rises (Eqs. 18–20 and the text after Eq. 21), so it is the
+    /// dot product of the rises with `induced_expansion_per_k`, the expansion each node's unit
+    /// rise gives (from [`relative_expansion_of_rises_m`], at construction).
     fn induced_load_n(&self, temps: &[f64; NT]) -> f64 {
         let t0 = self.p.scenario.initial_temperature_c;
-        let tp = &self.thermal_params;
-        let eps_i = thermal::inner_race_expansion_m(
-            tp,
-            temps[thermal::INNER_RACE] - t0,
-            temps[thermal::INNER_LUBRICANT] - t0,
-        );
-        let eps_e = thermal::outer_race_expansion_m(
-            tp,
-            temps[thermal::OUTER_LUBRICANT] - t0,
-            temps[thermal::JOURNAL] - t0,
-        );
-        let eps_b = thermal::ball_expansion_m(tp, temps[thermal::BALL] - t0);
-        let eps = thermal::relative_expansion_m(eps_b, eps_i, eps_e, self.cos_contact_angle);
+        let mut eps = 0.0;
+        for k in 0..NT {
+            eps += self.induced_expansion_per_k[k] * (temps[k] - t0);
+        }
         thermal::thermally_induced_load_n(self.induced_load_stiffness, eps)
     }
 
@@ -495,7 +507,12 @@ impl FlywheelModel {
         let d = [pr[0] - b[0], pr[1] - b[1]];
         let dv = [pv[0] - bv[0], pv[1] - bv[1]];
         let delta = (d[0] * d[0] + d[1] * d[1]).sqrt();
-        let n = if delta > 0.0 { [d[0] / delta, d[1] / delta] } else { [1.0, 0.0] };
+        let n = if delta > 0.0 {
+            let inv = 1.0 / delta;
+            [d[0] * inv, d[1] * inv]
+        } else {
+            [1.0, 0.0]
+        };
         let t = [-n[1], n[0]];
         let v_rel = t[0] * dv[0] + t[1] * dv[1] + self.p.rotor.journal_radius_m * y[v + ix::PHR]
             - cb.bore_radius_m * y[v + ix::SPIN[j]];
@@ -1333,5 +1350,34 @@ impl HybridSystem<N, NE> for FlywheelModel {
                 t.atol_temperature_c
             };
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The per-kelvin coefficients reproduce Eqs. 18–21 evaluated on the rises themselves, for
+    /// rises of either sign and very different sizes per node (the load's 1.5 power included).
+    #[test]
+    fn induced_load_from_coefficients_matches_the_expansion_formulas() {
+        let p = crate::config::load(None, &[]).unwrap();
+        let t0 = p.scenario.initial_temperature_c;
+        let m = FlywheelModel::new(p).unwrap();
+        let cos = m.p.bearing.geometry.contact_angle_deg.to_radians().cos();
+        let mut loaded = 0;
+        for case in 0..40u32 {
+            let rise: [f64; NT] = std::array::from_fn(|k| {
+                let x = ((case * 7 + k as u32 * 13) % 23) as f64 - 6.0;
+                x * (1.0 + k as f64) * 0.7
+            });
+            let temps: [f64; NT] = std::array::from_fn(|k| t0 + rise[k]);
+            let eps = relative_expansion_of_rises_m(&m.thermal_params, &rise, cos);
+            let want = thermal::thermally_induced_load_n(m.induced_load_stiffness, eps);
+            let got = m.induced_load_n(&temps);
+            assert!((got - want).abs() <= 1e-12 * want.abs() + 1e-9, "case {case}: {got} vs {want}");
+            loaded += (want > 1.0) as u32;
+        }
+        assert!(loaded > 5, "the cases must include loaded bearings: {loaded}");
     }
 }

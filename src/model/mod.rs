@@ -11,3 +11,10 @@ pub mod losses;
 pub mod params;
 pub mod sfd_fe;
 pub mod thermal;
+
+/// Length of the plane vector (x, y). `f64::hypot` guards against overflow and underflow that
+/// metre- and newton-sized quantities never approach, at 3–4× the cost of this on the hot path.
+#[inline]
+pub fn planar_norm(x: f64, y: f64) -> f64 {
+    (x * x + y * y).sqrt()
+}

@@ -43,6 +43,7 @@
 //!   but on a radial approach to ε = 0.85 it reaches ~47 %; [`RefactorCriterion::MinFilmRelative`]
 //!   at 1 % keeps both within ~2.5 % with fewer updates than the paper's rule on the whirl.
 
+use crate::model::planar_norm;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use thiserror::Error;
@@ -104,7 +105,7 @@ impl SfdGeometry {
 
 /// Eccentricity ratio |(x, y)| / c of a journal centre.
 pub fn eccentricity_ratio(geom: &SfdGeometry, x_m: f64, y_m: f64) -> f64 {
-    x_m.hypot(y_m) / geom.clearance_m
+    planar_norm(x_m, y_m) / geom.clearance_m
 }
 
 /// Mesh divisions of the half-film: `n_circ` around the circumference, `n_axial` over L/2.
@@ -739,7 +740,7 @@ struct Kinematics {
 
 impl Kinematics {
     fn new(c: f64, x: f64, y: f64, vx: f64, vy: f64) -> Self {
-        let e = x.hypot(y);
+        let e = planar_norm(x, y);
         let (cos_psi, sin_psi) = if e > 1e-12 * c { (x / e, y / e) } else { (1.0, 0.0) };
         let (cphi, sphi) = (-cos_psi, -sin_psi);
         Self { e_m: e, eps: e / c, cos_psi, sin_psi, va: vx * cphi + vy * sphi, vb: -vx * sphi + vy * cphi }
@@ -844,11 +845,11 @@ impl FeSfd {
     /// Re-assemble and fully re-factorise the cached matrix at (x, y) now (keeps the cavitated
     /// set). `force` does this by itself under the refactor rule; exposed for warm-up and timing.
     pub fn update_matrix(&mut self, x_m: f64, y_m: f64) -> bool {
-        let eps = (x_m.hypot(y_m) / self.geom.clearance_m).min(MAX_FILM_ECCENTRICITY_RATIO);
+        let eps = (planar_norm(x_m, y_m) / self.geom.clearance_m).min(MAX_FILM_ECCENTRICITY_RATIO);
         self.cached.assemble(&self.md, eps);
         self.cached.ref_x_m = x_m;
         self.cached.ref_y_m = y_m;
-        self.cached.ref_e_m = x_m.hypot(y_m);
+        self.cached.ref_e_m = planar_norm(x_m, y_m);
         self.counters.matrix_updates += 1;
         let nf = self.md.nf;
         self.cached.pending_from = None;
@@ -869,7 +870,7 @@ impl FeSfd {
         let c = self.geom.clearance_m;
         let f = self.opts.refactor_fraction;
         match self.opts.refactor_criterion {
-            RefactorCriterion::JournalDisplacement => (x - ws.ref_x_m).hypot(y - ws.ref_y_m) > f * c,
+            RefactorCriterion::JournalDisplacement => planar_norm(x - ws.ref_x_m, y - ws.ref_y_m) > f * c,
             RefactorCriterion::EccentricityChange => (k.e_m - ws.ref_e_m).abs() > f * c,
             RefactorCriterion::MinFilmRelative => {
                 let h_min = c * (1.0 - (ws.ref_e_m / c).min(MAX_FILM_ECCENTRICITY_RATIO));
@@ -882,7 +883,7 @@ impl FeSfd {
     /// Does not allocate. Non-finite input or viscosity ≤ 0 gives NaN outputs and leaves the cache.
     pub fn force(&mut self, x_m: f64, y_m: f64, vx_m_s: f64, vy_m_s: f64, viscosity_pa_s: f64) -> SfdForce {
         let c = self.geom.clearance_m;
-        let eps_given = x_m.hypot(y_m) / c;
+        let eps_given = planar_norm(x_m, y_m) / c;
         if ![x_m, y_m, vx_m_s, vy_m_s, viscosity_pa_s].iter().all(|v| v.is_finite()) || viscosity_pa_s <= 0.0
         {
             return SfdForce::nan(eps_given);
@@ -1009,7 +1010,7 @@ impl FeSfd {
         viscosity_pa_s: f64,
     ) -> SfdForce {
         let c = self.geom.clearance_m;
-        let eps_given = x_m.hypot(y_m) / c;
+        let eps_given = planar_norm(x_m, y_m) / c;
         if ![x_m, y_m, vx_m_s, vy_m_s, viscosity_pa_s].iter().all(|v| v.is_finite()) || viscosity_pa_s <= 0.0
         {
             return SfdForce::nan(eps_given);
@@ -1154,7 +1155,7 @@ fn short_bearing(
     extent: FilmExtent,
 ) -> (f64, f64) {
     let c = geom.clearance_m;
-    let e = x.hypot(y);
+    let e = planar_norm(x, y);
     let eps = e / c;
     if eps.is_nan() || eps >= 1.0 {
         return (f64::NAN, f64::NAN);
