@@ -809,13 +809,15 @@ where
     /// RMS of the local error estimate `e(i)` scaled by atol + rtol · max(|y|, |y_new|).
     #[inline]
     fn error_norm(&self, e: impl Fn(usize) -> f64) -> f64 {
-        let mut sum = 0.0;
+        // Four partial sums: one running sum is a chain of N dependent additions, which on the
+        // drop's 86 states cost more than the rest of the norm.
+        let mut sum = [0.0f64; 4];
         for i in 0..N {
             let sc = self.atol[i] + self.tol.rtol * self.y[i].abs().max(self.ynew[i].abs());
             let r = e(i) / sc;
-            sum += r * r;
+            sum[i % 4] += r * r;
         }
-        (sum / N as f64).sqrt()
+        (((sum[0] + sum[1]) + (sum[2] + sum[3])) / N as f64).sqrt()
     }
 
     /// Cubic Hermite dense output on (y, k₁) and (y_new, k₇), in the nested layout of
