@@ -2,11 +2,15 @@
 //! whole drop (a power-loss failure of all bearings) with the full detailed models, as a fraction
 //! of the tick period, with the bundled adaptive steps and with fixed 12.5 µs steps; with the
 //! machine's floor measured in the same run. `cargo bench --bench rig` (config overrides after
-//! `--`, e.g. `-- sfd.model=\"short_bearing\"`).
+//! `--`, e.g. `-- sfd.model=\"short_bearing\"`). The drop's ticks are then split by their TET
+//! (fastest 50%, 50–90%, 90–99%, slowest 1%) with what each band did on average: steps,
+//! evaluations, events, and the FE film's refreshes, factorisations, cavitated-set changes and
+//! matrix updates, so that the tail's cause is in every run's output.
 
 mod common;
 
 use flywheel_hil::config;
+use flywheel_hil::model::damper::FilmModel;
 use flywheel_hil::rig::clock::RealClock;
 use flywheel_hil::rig::controller::ReferenceController;
 use flywheel_hil::rig::faults::parse_fault;
@@ -21,6 +25,52 @@ fn report(label: &str, s: &LoopStats, period_us: f64) {
         100.0 * p99 / period_us,
         100.0 * max / period_us
     );
+}
+
+/// Cumulative work counters of the rig: integrator steps (accepted + rejected), evaluations,
+/// events, and over both FE films: refreshes, factorisations, set changes, matrix updates.
+fn work(rig: &Rig) -> [u64; 7] {
+    let s = rig.integrator.stats;
+    let mut w = [s.accepted_steps + s.rejected_steps, s.rhs_evaluations, s.events, 0, 0, 0, 0];
+    if let FilmModel::FiniteElement(fe) = &rig.model.film {
+        w[3] = fe.solves;
+        for j in 0..2 {
+            let k = fe.fe[j].counters();
+            w[4] += k.factorisations;
+            w[5] += k.cavitation_iterations;
+            w[6] += k.matrix_updates;
+        }
+    }
+    w
+}
+
+/// The drop's ticks in TET bands, with each band's mean TET and mean work per tick.
+fn tail_breakdown(s: &LoopStats, per_tick: &[[u64; 7]]) {
+    let mut order: Vec<usize> = (0..per_tick.len().min(s.tet_ns.len())).collect();
+    order.sort_by_key(|&i| s.tet_ns[i]);
+    let n = order.len();
+    println!("  ticks by TET     mean TET   steps   evals  events  refreshes  factorisations  set changes  matrix updates");
+    for (name, band) in [
+        ("fastest 50%", 0..n / 2),
+        ("50-90%", n / 2..n * 9 / 10),
+        ("90-99%", n * 9 / 10..n * 99 / 100),
+        ("slowest 1%", n * 99 / 100..n),
+    ] {
+        let m = band.len().max(1) as f64;
+        let mut sum = [0.0; 7];
+        let mut tet = 0.0;
+        for &i in &order[band] {
+            for (a, w) in sum.iter_mut().zip(per_tick[i]) {
+                *a += w as f64;
+            }
+            tet += s.tet_ns[i] as f64 / 1e3;
+        }
+        let [st, ev, evt, rf, fa, sc, mu] = sum.map(|v| v / m);
+        println!(
+            "  {name:<14} {:8.1} µs {st:7.1} {ev:7.1} {evt:7.2} {rf:10.2} {fa:15.2} {sc:12.2} {mu:15.2}",
+            tet / m
+        );
+    }
 }
 
 fn main() {
@@ -41,7 +91,15 @@ fn main() {
         report(&format!("{label}, levitated at 40,000 rev/min"), &lev, period_us);
         let (f, _) = parse_fault("mb:all:power_loss").unwrap();
         rig.inject(f, None);
-        let drop = run_loop(&mut rig, &mut ctl, &clock, LoopMode::Free, 5000, |_| {}).unwrap();
+        let mut last = work(&rig);
+        let mut per_tick = Vec::with_capacity(5000);
+        let drop = run_loop(&mut rig, &mut ctl, &clock, LoopMode::Free, 5000, |r| {
+            let now = work(r);
+            per_tick.push(std::array::from_fn(|k| now[k] - last[k]));
+            last = now;
+        })
+        .unwrap();
         report(&format!("{label}, drop (all bearings lose power; 0.5 s)"), &drop, period_us);
+        tail_breakdown(&drop, &per_tick);
     }
 }
