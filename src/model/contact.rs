@@ -24,7 +24,7 @@ pub fn hunt_crossley_force_n(
     if s_m <= 0.0 {
         return (0.0, 0.0);
     }
-    let elastic = stiffness_n_per_m_pow * s_m.powf(exponent);
+    let elastic = stiffness_n_per_m_pow * crate::model::pow_positive(s_m, exponent);
     ((elastic * (1.0 + 1.5 * alpha_s_per_m * s_dot_m_s)).max(0.0), elastic)
 }
 

@@ -6,6 +6,7 @@
 //! convert to Palmgren's units inside, and return N m.
 
 use crate::model::params::LossParams;
+use crate::model::pow_positive;
 
 /// Viscous (lubricant) drag torque of one bearing, Eq. 14 [N m].
 pub fn viscous_drag_torque_n_m(p: &LossParams, pitch_diameter_m: f64, speed_rad_s: f64) -> f64 {
@@ -13,8 +14,8 @@ pub fn viscous_drag_torque_n_m(p: &LossParams, pitch_diameter_m: f64, speed_rad_
     let n_rpm = speed_rad_s.abs() * 60.0 / std::f64::consts::TAU;
     let vn = p.lubricant_viscosity_cst * n_rpm;
     let t_nmm = if vn > 2000.0 {
-        // powf (glibc) rather than cbrt: Rust's cbrt is a slow software routine.
-        1e-7 * p.f0 * vn.powf(2.0 / 3.0) * d_mm.powi(3)
+        // Not cbrt: glibc's is slower than pow here.
+        1e-7 * p.f0 * pow_positive(vn, 2.0 / 3.0) * d_mm.powi(3)
     } else {
         160e-7 * p.f0 * d_mm.powi(3)
     };
@@ -28,7 +29,7 @@ pub fn load_drag_torque_n_m(p: &LossParams, pitch_diameter_m: f64, equivalent_lo
     if f == 0.0 {
         return 0.0;
     }
-    let f1 = p.f1_z * (f / p.static_load_rating_n).powf(p.f1_y);
+    let f1 = p.f1_z * pow_positive(f / p.static_load_rating_n, p.f1_y);
     f1 * f * pitch_diameter_m * 1e3 * 1e-3
 }
 
