@@ -828,6 +828,7 @@ impl ThermalNetwork {
 
     /// `dT/dt` of every node (C/s) (Eq. 17); returns the heat convected to ambient (W), the same
     /// as [`Self::convected_power_w`], from the same two convection evaluations. No allocation.
+    #[inline]
     pub fn derivatives(
         &self,
         temps_c: &[f64; NODES],
