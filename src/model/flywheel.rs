@@ -495,7 +495,7 @@ impl FlywheelModel {
     /// The rotor/inner-race geometry of catcher `j` at state `y`. [`FlywheelModel::eval`] and the
     /// state-only event values ([`HybridSystem::state_event_value`]) both use it, so an event's
     /// value is the same number whichever computed it.
-    #[inline]
+    #[inline(always)]
     fn radial_kinematics(&self, y: &[f64; N], j: usize) -> RadialKinematics {
         let v = NQ;
         let cb = &self.p.catcher;
