@@ -811,11 +811,23 @@ where
     fn error_norm(&self, e: impl Fn(usize) -> f64) -> f64 {
         // Four partial sums: one running sum is a chain of N dependent additions, which on the
         // drop's 86 states cost more than the rest of the norm.
-        let mut sum = [0.0f64; 4];
-        for i in 0..N {
+        // The squares first, in a loop of independent lanes; component i then goes to sum i mod 4.
+        let mut sq = [0.0f64; N];
+        for (i, q) in sq.iter_mut().enumerate() {
             let sc = self.atol[i] + self.tol.rtol * self.y[i].abs().max(self.ynew[i].abs());
             let r = e(i) / sc;
-            sum[i % 4] += r * r;
+            *q = r * r;
+        }
+        let mut sum = [0.0f64; 4];
+        let chunks = sq.chunks_exact(4);
+        let rest = chunks.remainder();
+        for c in chunks {
+            for (a, q) in sum.iter_mut().zip(c) {
+                *a += q;
+            }
+        }
+        for (a, q) in sum.iter_mut().zip(rest) {
+            *a += q;
         }
         (((sum[0] + sum[1]) + (sum[2] + sum[3])) / N as f64).sqrt()
     }
