@@ -73,12 +73,12 @@ fn the_method_in_use_is_the_configured_one() {
         // Only the implicit method evaluates block Jacobians; the drop has touched down by 10 ms.
         assert_eq!(sim.integrator.stats.jacobians > 0, m == Method::RosenbrockW, "{name}");
         assert!(sim.integrator.stats.events > 0);
-        // Evaluations per attempted step: 5 (Kutta–Merson) or 6 (Dormand–Prince), plus the
-        // events' and the film refreshes' few.
+        // Evaluations per attempted step: 5 (Kutta–Merson; 4 for a rejected step) or 6
+        // (Dormand–Prince), plus the events' and the film refreshes' few.
         let st = sim.integrator.stats;
         let per_step = st.rhs_evaluations as f64 / (st.accepted_steps + st.rejected_steps) as f64;
         match m {
-            Method::KuttaMerson4 => assert!((5.0..5.7).contains(&per_step), "{name}: {per_step}"),
+            Method::KuttaMerson4 => assert!((4.9..5.7).contains(&per_step), "{name}: {per_step}"),
             Method::DormandPrince5 => assert!((6.0..6.7).contains(&per_step), "{name}: {per_step}"),
             Method::RosenbrockW => {}
         }

@@ -852,7 +852,7 @@ where
     /// y + h (k₁ − 3k₃ + 4k₄)/2 (the argument of k₅). Stability function
     /// 1 + z + z²/2 + z³/6 + z⁴/24 + z⁵/144. Stages k₂…k₅ here, plus k₇ = f(t + h, y₁) for the
     /// events and the dense output, which an accepted step hands on as the next k₁: five
-    /// evaluations per step.
+    /// evaluations per accepted step, four per rejected one (k₇ only once the step is accepted).
     fn try_step_merson<S: HybridSystem<N, E, Modes = M>>(&mut self, sys: &mut S, h: f64) -> f64 {
         let t = self.t;
         let y = &self.y;
@@ -876,12 +876,14 @@ where
         for i in 0..N {
             self.ynew[i] = y[i] + h * (1.0 / 6.0) * (self.k1[i] + 4.0 * self.k4[i] + self.k5[i]);
         }
-        sys.rhs(t + h, &self.ynew, &m, &mut self.k7);
-        self.stats.rhs_evaluations += 5;
+        self.stats.rhs_evaluations += 4;
         let err = self.error_norm(|i| {
             h * (1.0 / 30.0) * (2.0 * self.k1[i] - 9.0 * self.k3[i] + 8.0 * self.k4[i] - self.k5[i])
         });
+        // The estimate needs no k₇: a rejected step is left after four evaluations.
         if self.accepts(err) {
+            sys.rhs(t + h, &self.ynew, &m, &mut self.k7);
+            self.stats.rhs_evaluations += 1;
             self.hermite_dense_output(h);
         }
         err
@@ -1322,9 +1324,10 @@ mod tests {
             assert!((it.y[0] - t.cos()).abs() < 3e-8, "x at {t}");
             assert!((it.y[1] + t.sin()).abs() < 3e-8, "v at {t}");
         }
-        // Five evaluations per step: k₁ is handed on from the previous step's end.
+        // Five evaluations per accepted step (k₁ is handed on from the previous step's end), four
+        // per rejected one (no k₇), one to start.
         let st = it.stats;
-        assert_eq!(st.rhs_evaluations, 5 * (st.accepted_steps + st.rejected_steps) + 1, "{st:?}");
+        assert_eq!(st.rhs_evaluations, 5 * st.accepted_steps + 4 * st.rejected_steps + 1, "{st:?}");
         // Local error O(h⁵): halving the step divides one step's error by ≈ 32.
         let local = |h: f64| {
             let mut s = Bouncer { bounces: 0 };
