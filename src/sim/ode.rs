@@ -550,14 +550,26 @@ where
                     }
                     last_event_t = t_event;
                     // Events whose crossing coincides with the first are handled together.
+                    // One evaluation at the event point serves every value the state cannot give,
+                    // and, when it was needed, the diagnostics `handle_event` reads.
                     let mut handled = [false; E];
                     handled[which] = true;
+                    let mut evaluated_at_event = false;
                     for i in 0..E {
                         if i != which && self.g0[i] >= 0.0 && self.g1[i] < 0.0 {
-                            sys.rhs(t_event, &y_event, &self.modes, &mut self.ytmp);
-                            self.stats.rhs_evaluations += 1;
-                            sys.event_values(&self.modes, &mut self.gtmp);
-                            if self.gtmp[i] < 0.0 {
+                            let g = match sys.state_event_value(t_event, &y_event, &self.modes, i) {
+                                Some(g) => g,
+                                None => {
+                                    if !evaluated_at_event {
+                                        sys.rhs(t_event, &y_event, &self.modes, &mut self.ytmp);
+                                        self.stats.rhs_evaluations += 1;
+                                        sys.event_values(&self.modes, &mut self.gtmp);
+                                        evaluated_at_event = true;
+                                    }
+                                    self.gtmp[i]
+                                }
+                            };
+                            if g < 0.0 {
                                 handled[i] = true;
                             }
                         }
@@ -566,8 +578,10 @@ where
                     let modes_during = self.modes;
                     self.t = t_event.min(t_target);
                     self.y = y_event;
-                    sys.rhs(self.t, &self.y, &self.modes, &mut self.ytmp);
-                    self.stats.rhs_evaluations += 1;
+                    if !(evaluated_at_event && self.t == t_event) {
+                        sys.rhs(self.t, &self.y, &self.modes, &mut self.ytmp);
+                        self.stats.rhs_evaluations += 1;
+                    }
                     for (i, &h_i) in handled.iter().enumerate() {
                         if h_i {
                             sys.handle_event(self.t, &self.y, &mut self.modes, i);
