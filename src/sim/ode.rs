@@ -1063,18 +1063,24 @@ mod tests {
         }
     }
 
-    #[test]
-    fn oscillator_matches_closed_form_and_lands_on_target() {
+    /// Integrates the unit oscillator to 100 targets 0.137 s apart, asserting that each is landed
+    /// on exactly and that x and v stay within `bound` of cos t and −sin t; returns the integrator.
+    fn oscillator_landing_on_targets(tol: Tolerances, bound: f64) -> Integrator<2, 1, NoModes> {
         let mut s = Bouncer { bounces: 0 };
-        let mut it: Integrator<2, 1, NoModes> =
-            Integrator::new(&mut s, 0.0, [1.0, 0.0], NoModes, tol(), 1e-3);
+        let mut it: Integrator<2, 1, NoModes> = Integrator::new(&mut s, 0.0, [1.0, 0.0], NoModes, tol, 1e-3);
         for k in 1..=100 {
             let t = k as f64 * 0.137;
             it.advance_to(&mut s, t, |_, _| {}).unwrap();
             assert_eq!(it.t, t);
-            assert!((it.y[0] - t.cos()).abs() < 1e-8, "x at {t}");
-            assert!((it.y[1] + t.sin()).abs() < 1e-8, "v at {t}");
+            assert!((it.y[0] - t.cos()).abs() < bound, "x at {t}");
+            assert!((it.y[1] + t.sin()).abs() < bound, "v at {t}");
         }
+        it
+    }
+
+    #[test]
+    fn oscillator_matches_closed_form_and_lands_on_target() {
+        oscillator_landing_on_targets(tol(), 1e-8);
     }
 
     #[test]
@@ -1325,19 +1331,11 @@ mod tests {
     #[test]
     fn kutta_merson_converges_at_fourth_order_and_lands_on_target() {
         let tol = Tolerances { method: Method::KuttaMerson4, ..tol() };
-        let mut s = Bouncer { bounces: 0 };
-        let mut it: Integrator<2, 1, NoModes> = Integrator::new(&mut s, 0.0, [1.0, 0.0], NoModes, tol, 1e-3);
+        // Merson's estimate tracks the propagated solution's own local error (≤ rtol per step)
+        // and its global error grows with the number of steps: 1.04e-8 after 2.2 periods, where
+        // Dormand–Prince's more conservative estimate keeps below 1e-8.
+        let it = oscillator_landing_on_targets(tol, 3e-8);
         assert_eq!(it.method(), Method::KuttaMerson4);
-        for k in 1..=100 {
-            let t = k as f64 * 0.137;
-            it.advance_to(&mut s, t, |_, _| {}).unwrap();
-            assert_eq!(it.t, t);
-            // Merson's estimate tracks the propagated solution's own local error (≤ rtol per
-            // step) and its global error grows with the number of steps: 1.04e-8 after 2.2
-            // periods, where Dormand–Prince's more conservative estimate keeps below 1e-8.
-            assert!((it.y[0] - t.cos()).abs() < 3e-8, "x at {t}");
-            assert!((it.y[1] + t.sin()).abs() < 3e-8, "v at {t}");
-        }
         // Five evaluations per accepted step (k₁ is handed on from the previous step's end), four
         // per rejected one (no k₇), one to start.
         let st = it.stats;
