@@ -34,6 +34,7 @@ use crate::model::damper::{FeFilms, FilmModel, ShortBearingSfd};
 use crate::model::losses;
 use crate::model::params::DamperModelKind;
 use crate::model::params::{HubParams, RigParams};
+use crate::model::planar_norm;
 use crate::model::sfd_fe::{FeSfd, FeSfdOptions, Mesh, SfdError};
 use crate::model::thermal::{self, HeatInputs, ThermalError, ThermalNetwork, ThermalParams};
 use crate::sim::ode::{HybridSystem, StiffCoordinate};
@@ -506,7 +507,7 @@ impl FlywheelModel {
         let bv = [y[v + ii], y[v + ii + 1]];
         let d = [pr[0] - b[0], pr[1] - b[1]];
         let dv = [pv[0] - bv[0], pv[1] - bv[1]];
-        let delta = (d[0] * d[0] + d[1] * d[1]).sqrt();
+        let delta = planar_norm(d[0], d[1]);
         let n = if delta > 0.0 {
             let inv = 1.0 / delta;
             [d[0] * inv, d[1] * inv]
@@ -535,7 +536,7 @@ impl FlywheelModel {
     #[inline]
     fn outer_race_eccentricity_m(y: &[f64; N], j: usize) -> f64 {
         let io = ix::OUTER[j];
-        (y[io] * y[io] + y[io + 1] * y[io + 1]).sqrt()
+        planar_norm(y[io], y[io + 1])
     }
 
     /// Adds the acceleration increments of a friction force `f` at contact `k` to `a`
