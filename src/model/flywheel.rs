@@ -758,7 +758,6 @@ impl FlywheelModel {
         let mut rub = [0.0_f64; 2];
         let mut drag = [0.0_f64; 2];
         let mut film_power = 0.0;
-        let mut cstate = [CatcherState::default(); 2];
         // Bearing stiffness and its speed derivative per catcher, looked up once per evaluation.
         let mut k_race = [(crate::model::bearing::PairStiffness::default(), [0.0; 2]); 2];
         for j in 0..2 {
@@ -860,7 +859,7 @@ impl FlywheelModel {
             dy[v + io + 1] = (fb[1] + fs[1]) / mo;
             dy[v + ix::SPIN[j]] = -t_d / cb.inner_race_polar_moi_kg_m2;
 
-            cstate[j] = CatcherState {
+            self.diag.catcher[j] = CatcherState {
                 penetration_m: s,
                 penetration_rate_m_s: sd,
                 normal_force_n: f_n,
@@ -908,7 +907,7 @@ impl FlywheelModel {
         // relative tangential accelerations at zero.
         let in_contact = [modes.radial_contact[0], modes.radial_contact[1], modes.axial_contact];
         let friction = [modes.radial_friction[0], modes.radial_friction[1], modes.axial_friction];
-        let normal = [cstate[0].normal_force_n, cstate[1].normal_force_n, f_cz];
+        let normal = [self.diag.catcher[0].normal_force_n, self.diag.catcher[1].normal_force_n, f_cz];
         let mut ft = [0.0_f64; 3];
         let mut stick = [false; 3];
         for k in 0..3 {
@@ -957,20 +956,20 @@ impl FlywheelModel {
 
         // Rub power F_t V_rel (Eq. 15) and bookkeeping.
         for j in 0..2 {
-            cstate[j].friction_force_n = ft[j];
-            rub[j] = ft[j] * cstate[j].relative_velocity_m_s;
+            self.diag.catcher[j].friction_force_n = ft[j];
+            rub[j] = ft[j] * self.diag.catcher[j].relative_velocity_m_s;
         }
         let v_rel_a = self.axial_relative_velocity_m_s(y);
         let rub_a = ft[FRICTION_AXIAL] * v_rel_a;
-        cstate[0].rub_power_w = rub[0];
-        cstate[1].rub_power_w = rub[1] + rub_a;
+        self.diag.catcher[0].rub_power_w = rub[0];
+        self.diag.catcher[1].rub_power_w = rub[1] + rub_a;
 
         dy[acc::RUB[0]] = rub[0];
         dy[acc::RUB[1]] = rub[1] + rub_a;
         dy[acc::DRAG[0]] = drag[0];
         dy[acc::DRAG[1]] = drag[1];
-        dy[acc::IMPULSE[0]] = cstate[0].normal_force_n;
-        dy[acc::IMPULSE[1]] = cstate[1].normal_force_n;
+        dy[acc::IMPULSE[0]] = self.diag.catcher[0].normal_force_n;
+        dy[acc::IMPULSE[1]] = self.diag.catcher[1].normal_force_n;
         dy[acc::FILM] = film_power;
         dy[acc::CONTACT_DAMPING] = contact_damping;
         dy[acc::STRUCTURAL_DAMPING] = structural;
@@ -998,9 +997,9 @@ impl FlywheelModel {
         for j in 0..2 {
             let temps = Self::temperatures(y, j);
             let inputs = HeatInputs {
-                rub_power_w: cstate[j].rub_power_w,
+                rub_power_w: self.diag.catcher[j].rub_power_w,
                 drag_power_w: drag[j],
-                damper_power_w: cstate[j].film_power_w,
+                damper_power_w: self.diag.catcher[j].film_power_w,
             };
             let touching = modes.radial_contact[j] || (j == 1 && modes.axial_contact);
             let mut dt = [0.0; NT];
@@ -1009,18 +1008,16 @@ impl FlywheelModel {
         }
         dy[acc::CONVECTED] = convected;
 
-        self.diag = Diagnostics {
-            time_s: t,
-            catcher: cstate,
-            axial: AxialState {
-                penetration_m: s_a,
-                penetration_rate_m_s: sd_a,
-                force_n: f_cz,
-                friction_force_n: ft[FRICTION_AXIAL],
-                relative_velocity_m_s: v_rel_a,
-                rub_power_w: rub_a,
-            },
-            rotor_speed_rad_s: spin,
+        // The catcher states were written in place; the rest of the by-products now.
+        self.diag.time_s = t;
+        self.diag.rotor_speed_rad_s = spin;
+        self.diag.axial = AxialState {
+            penetration_m: s_a,
+            penetration_rate_m_s: sd_a,
+            force_n: f_cz,
+            friction_force_n: ft[FRICTION_AXIAL],
+            relative_velocity_m_s: v_rel_a,
+            rub_power_w: rub_a,
         };
     }
 
