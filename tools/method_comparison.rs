@@ -39,7 +39,7 @@ struct Run {
 fn run(p: &RigParams) -> Result<Run> {
     let mut sim = DropSim::new(p.clone())?;
     let start = Instant::now();
-    let r = sim.run(p.scenario.output_interval_s, |_| {})?;
+    let r = sim.run_pis()?;
     Ok(Run {
         pis: serde_json::to_value(&r.pis)?,
         wall_s: start.elapsed().as_secs_f64(),

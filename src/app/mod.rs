@@ -70,12 +70,7 @@ pub fn run_case(
     let mut sim = DropSim::new(p).with_context(|| format!("building the rig for case {case}"))?;
     let mut samples = Vec::new();
     let start = Instant::now();
-    let result = sim
-        .run(interval, |s| {
-            if keep_samples {
-                samples.push(*s)
-            }
-        })
+    let result = if keep_samples { sim.run(interval, |s| samples.push(*s)) } else { sim.run_pis() }
         .with_context(|| format!("case {case}"))?;
     Ok((result, samples, start.elapsed().as_secs_f64()))
 }

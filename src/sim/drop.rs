@@ -51,7 +51,7 @@ pub struct Sample {
 pub fn sample_at(model: &mut FlywheelModel, t: f64, y: &[f64; N], modes: &Modes) -> Sample {
     let mut dy = [0.0; N];
     model.eval(t, y, modes, &mut dy);
-    let d = *model.diagnostics();
+    let d = model.diagnostics();
     let rpm = 60.0 / std::f64::consts::TAU;
     let whirl_at = |c: usize| {
         let (p, v) = (d.catcher[c].rotor_position_m, d.catcher[c].rotor_velocity_m_s);
@@ -250,6 +250,18 @@ impl DropSim {
                 sink(&sample_at(m, t, &y, &v.modes_during));
                 k += 1;
             }
+        })?;
+        Ok(self.result())
+    }
+
+    /// Runs to the end without output samples: the PIs only, which is all the parametric study
+    /// and the method comparison use. Each sample is an evaluation of the model at an
+    /// interpolated state (12,500 of I-3's ≈ 293,000), and nothing else depends on them, so the
+    /// PIs are the same bits as [`Self::run`]'s.
+    pub fn run_pis(&mut self) -> Result<DropResult, IntegrationError> {
+        let tracker = &mut self.tracker;
+        self.integrator.advance_to(&mut self.model, self.duration_s, |v, m: &mut FlywheelModel| {
+            tracker.observe(v.t_end, v.y_end, m.diagnostics());
         })?;
         Ok(self.result())
     }
