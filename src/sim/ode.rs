@@ -327,6 +327,8 @@ where
     ytmp: [f64; N],
     ynew: [f64; N],
     dense: [[f64; N]; 5],
+    /// Whether `dense[4]` holds a quartic term (Dormand–Prince) that a cubic must clear.
+    dense_quartic: bool,
     g0: [f64; E],
     g1: [f64; E],
     gtmp: [f64; E],
@@ -373,6 +375,7 @@ where
             ytmp: [0.0; N],
             ynew: [0.0; N],
             dense: [[0.0; N]; 5],
+            dense_quartic: false,
             g0: [0.0; E],
             g1: [0.0; E],
             gtmp: [0.0; E],
@@ -856,7 +859,10 @@ where
             self.dense[1][i] = dy;
             self.dense[2][i] = d2;
             self.dense[3][i] = dy - h * self.k7[i] - d2;
-            self.dense[4][i] = 0.0;
+        }
+        if self.dense_quartic {
+            self.dense[4] = [0.0; N];
+            self.dense_quartic = false;
         }
     }
 
@@ -952,6 +958,7 @@ where
                 + E7 * self.k7[i])
         });
         if self.accepts(err) {
+            self.dense_quartic = true;
             for i in 0..N {
                 let dy = self.ynew[i] - y[i];
                 let bspl = h * self.k1[i] - dy;
