@@ -46,12 +46,15 @@ fn main() {
     let dopri = with("integrator.method=dormand_prince5");
     let implicit = with("integrator.method=rosenbrock_w");
     let fixed = with("integrator.fixed_step_s=1.25e-5");
-    for (case, label, base) in [
-        ("I-3", "I-3", &base),
-        ("I-5", "I-5", &base),
-        ("I-3", "I-3 (Dormand–Prince)", &dopri),
-        ("I-3", "I-3 (Rosenbrock-W)", &implicit),
-        ("I-3", "I-3 (fixed 12.5 µs Kutta–Merson steps)", &fixed),
+    // Each with the paper's 40 µs output samples (`drop`'s time series); I-3 also as the
+    // parametric study runs it, PIs only (`DropSim::run_pis`).
+    for (case, label, base, samples) in [
+        ("I-3", "I-3", &base, true),
+        ("I-3", "I-3 (PIs only, no time series)", &base, false),
+        ("I-5", "I-5", &base, true),
+        ("I-3", "I-3 (Dormand–Prince)", &dopri, true),
+        ("I-3", "I-3 (Rosenbrock-W)", &implicit, true),
+        ("I-3", "I-3 (fixed 12.5 µs Kutta–Merson steps)", &fixed, true),
     ] {
         let p = config::with_case(base, case, &[]).unwrap();
         let mut walls = Vec::new();
@@ -59,9 +62,13 @@ fn main() {
         for _ in 0..reps {
             let mut sim = DropSim::new(p.clone()).unwrap();
             let start = Instant::now();
-            let r = sim.run(p.scenario.output_interval_s, |s| {
-                black_box(s);
-            });
+            let r = if samples {
+                sim.run(p.scenario.output_interval_s, |s| {
+                    black_box(s);
+                })
+            } else {
+                sim.run_pis()
+            };
             walls.push(start.elapsed().as_secs_f64());
             last = Some(r.expect("drop runs"));
         }

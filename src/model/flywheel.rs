@@ -1306,17 +1306,22 @@ impl HybridSystem<N, NE> for FlywheelModel {
     }
 
     fn after_step(&mut self, t: f64, y: &[f64; N], modes: &Modes) -> bool {
-        let mu = [self.film_viscosity_pa_s(y, 0), self.film_viscosity_pa_s(y, 1)];
-        let FilmModel::FiniteElement(f) = &mut self.film else {
-            return false;
-        };
         let mut changed = false;
         for j in 0..2 {
+            let FilmModel::FiniteElement(f) = &self.film else {
+                return false;
+            };
             let io = ix::OUTER[j];
             let o = [y[io], y[io + 1]];
             let v = [y[NQ + io], y[NQ + io + 1]];
-            if modes.film_on[j] && f.due(j, t, o, v) {
-                f.refresh(j, t, o, v, mu[j]);
+            if !(modes.film_on[j] && f.due(j, t, o, v)) {
+                continue;
+            }
+            // The viscosity (an exponential of the oil's rise) only when a solve is due: most
+            // steps need none.
+            let mu = self.film_viscosity_pa_s(y, j);
+            if let FilmModel::FiniteElement(f) = &mut self.film {
+                f.refresh(j, t, o, v, mu);
                 changed = true;
             }
         }

@@ -118,7 +118,7 @@ impl PiTracker {
         self.max_fa = self.max_fa.max(d.axial.force_n);
         for &z in &self.mb_planes_m {
             let (p, _) = FlywheelModel::rotor_point(y, z);
-            self.max_mb_excursion_m = self.max_mb_excursion_m.max(p[0].hypot(p[1]));
+            self.max_mb_excursion_m = self.max_mb_excursion_m.max(crate::model::planar_norm(p[0], p[1]));
         }
         let drag = d.catcher[0].drag_power_w + d.catcher[1].drag_power_w;
         let rub = d.catcher[0].rub_power_w + d.catcher[1].rub_power_w;
