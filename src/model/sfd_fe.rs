@@ -439,10 +439,13 @@ struct Workspace {
     /// Lower band of K̂_ff (row-major, width b+1, diagonal last), then Σ_D K̂_{i,D} per free node,
     /// then one dump slot for Dirichlet–Dirichlet pairs. Never modified by cavitation.
     asm: Vec<f64>,
-    /// Cholesky factor (same layout as the band) of K̂_ff with cavitated rows/cols replaced by
-    /// identity; `dinv` holds the reciprocal diagonal.
+    /// Cholesky factor of K̂_ff with cavitated rows/cols replaced by identity: row k holds
+    /// columns k − b..=k + b at `k·(2b + 1) + col + b − k`, the factor in the lower part
+    /// (through the diagonal) and scratch above it; `dinv` holds the reciprocal diagonal.
     l: Vec<f64>,
     dinv: Vec<f64>,
+    /// Three column buffers of b + 1 for the factorisation.
+    colbuf: Vec<f64>,
     /// Cavitated set the factor was built for.
     cav: Vec<bool>,
     rhs: Vec<f64>,
@@ -498,7 +501,8 @@ impl Workspace {
         let w = md.w();
         Self {
             asm: vec![0.0; nf * w + nf + 1],
-            l: vec![0.0; nf * w],
+            l: vec![0.0; nf * (2 * md.b + 1)],
+            colbuf: vec![0.0; 3 * (md.b + 1)],
             dinv: vec![0.0; nf],
             cav: vec![false; nf],
             rhs: vec![0.0; nf],
@@ -532,46 +536,162 @@ impl Workspace {
 
     /// Banded Cholesky of the masked matrix from row `k0` on; rows above are unaffected by any
     /// change at or after `k0`. Returns false on a non-positive pivot.
+    ///
+    /// Right-looking, two columns at a time: after columns j and j + 1 are factorised, every row
+    /// below is updated by both in one pass (a rank-2 update), so each row segment is loaded and
+    /// stored once per two columns. Row k is stored over columns k − b..=k + b (see `l`), so an
+    /// update may run past the diagonal into scratch: the lengths are rounded up to whole
+    /// groups of four, which keeps the loops short, regular and vectorised (variable lengths cost
+    /// a mispredicted loop exit per row). Half the time of the left-looking inner-product form
+    /// (`cargo bench --bench sfd`).
     fn factor_from(&mut self, md: &MeshData, k0: usize) -> bool {
         self.resp_valid = false;
         let (b, w, nf) = (md.b, md.w(), md.nf);
-        let a = &self.asm[..nf * w];
-        let l = &mut self.l;
-        for i in k0..nf {
-            let row = i * w;
-            if self.cav[i] {
-                l[row..row + w].fill(0.0);
-                l[row + b] = 1.0;
-                self.dinv[i] = 1.0;
+        let lw = 2 * b + 1;
+        let at = |k: usize, c: usize| k * lw + c + b - k;
+        let (l, cav, asm) = (&mut self.l, &self.cav, &self.asm);
+        let (c0, rest) = self.colbuf.split_at_mut(b + 1);
+        let (c1, a0) = rest.split_at_mut(b + 1);
+        // Rows k0.. from the assembled band, cavitated rows and columns masked to identity.
+        // (Only the lower part: what lies above the diagonal is scratch, written and never read.)
+        for k in k0..nf {
+            let row = &mut l[k * lw..k * lw + w];
+            if cav[k] {
+                row.fill(0.0);
+                row[b] = 1.0;
                 continue;
             }
-            let lo = i.saturating_sub(b);
-            for j in lo..i {
-                let off = row + j + b - i;
-                if self.cav[j] {
-                    l[off] = 0.0;
+            // Columns before 0 are zero in the assembled band too.
+            row.copy_from_slice(&asm[k * w..(k + 1) * w]);
+            let lo = k.saturating_sub(b);
+            for (v, &cv) in row[lo + b - k..b].iter_mut().zip(&cav[lo..k]) {
+                *v = if cv { 0.0 } else { *v };
+            }
+        }
+        // Rounded update length for the t-th row below a column: t + 1 entries are needed.
+        let len = |t: usize| ((t + 4) & !3).min(b);
+        // Row k's segment from column c, length n: x −= u·p (+ v·q).
+        fn update1(row: &mut [f64], u: f64, p: &[f64]) {
+            let mut chunks = row.chunks_exact_mut(4);
+            for (d, pc) in (&mut chunks).zip(p.chunks_exact(4)) {
+                for r in 0..4 {
+                    d[r] -= u * pc[r];
+                }
+            }
+            let n4 = row.len() & !3;
+            for (d, pv) in row[n4..].iter_mut().zip(&p[n4..]) {
+                *d -= u * pv;
+            }
+        }
+        fn update2(row: &mut [f64], u: f64, p: &[f64], v: f64, q: &[f64]) {
+            let mut chunks = row.chunks_exact_mut(4);
+            for ((d, pc), qc) in (&mut chunks).zip(p.chunks_exact(4)).zip(q.chunks_exact(4)) {
+                for r in 0..4 {
+                    d[r] -= u * pc[r] + v * qc[r];
+                }
+            }
+            let n4 = row.len() & !3;
+            for ((d, pv), qv) in row[n4..].iter_mut().zip(&p[n4..]).zip(&q[n4..]) {
+                *d -= u * pv + v * qv;
+            }
+        }
+        // Columns before k0 that reach rows ≥ k0, applied to those rows only (rows above k0 keep
+        // their factor; their entries in these columns are final).
+        for j in k0.saturating_sub(b)..k0 {
+            if cav[j] {
+                continue;
+            }
+            let kmax = (j + b).min(nf - 1);
+            c0[..b].fill(0.0);
+            for k in j + 1..=kmax {
+                let p = at(k, j);
+                if k >= k0 {
+                    l[p] *= self.dinv[j];
+                }
+                c0[k - j - 1] = l[p];
+            }
+            for k in k0..=kmax {
+                if cav[k] {
                     continue;
                 }
-                let jrow = j * w;
-                let s = a[off] - dot(&l[row + lo + b - i..off], &l[jrow + lo + b - j..jrow + b]);
-                l[off] = s * self.dinv[j];
+                let t = k - j - 1;
+                let base = at(k, j + 1);
+                let n = len(t);
+                update1(&mut l[base..base + n], c0[t], &c0[..n]);
             }
-            let li = &l[row + lo + b - i..row + b];
-            let d = a[row + b] - dot(li, li);
+        }
+        // Factorises column j (its pending diagonal and entries), gathers it into `col`.
+        let factor_column = |l: &mut [f64], dinv: &mut [f64], col: &mut [f64], j: usize| -> bool {
+            let d = l[at(j, j)];
             // NaN or non-positive pivot: not SPD (cannot happen for H > 0; guard anyway).
             if d.is_nan() || d <= 0.0 {
                 return false;
             }
             let r = d.sqrt();
-            l[row + b] = r;
-            self.dinv[i] = 1.0 / r;
+            l[at(j, j)] = r;
+            let inv = 1.0 / r;
+            dinv[j] = inv;
+            let kmax = (j + b).min(nf - 1);
+            for k in j + 1..=kmax {
+                let p = at(k, j);
+                l[p] *= inv;
+                col[k - j - 1] = l[p];
+            }
+            col[kmax - j..b].fill(0.0);
+            true
+        };
+        let mut j = k0;
+        while j < nf {
+            if cav[j] {
+                self.dinv[j] = 1.0;
+                j += 1;
+                continue;
+            }
+            if !factor_column(l, &mut self.dinv, c0, j) {
+                return false;
+            }
+            let kmax = (j + b).min(nf - 1);
+            if j + 1 < nf && !cav[j + 1] {
+                // Column j + 1 takes column j's update first, then is factorised itself.
+                let l10 = c0[0];
+                for k in j + 1..=kmax {
+                    l[at(k, j + 1)] -= c0[k - j - 1] * l10;
+                }
+                if !factor_column(l, &mut self.dinv, c1, j + 1) {
+                    return false;
+                }
+                // Rows j + 2..: both columns at once. a0 is column j from row j + 2 on.
+                a0[..b].copy_from_slice(&c0[1..=b]);
+                for k in j + 2..=(j + 1 + b).min(nf - 1) {
+                    if cav[k] {
+                        continue;
+                    }
+                    let t = k - j - 2;
+                    let base = at(k, j + 2);
+                    let n = len(t);
+                    update2(&mut l[base..base + n], a0[t], &a0[..n], c1[t], &c1[..n]);
+                }
+                j += 2;
+            } else {
+                for k in j + 1..=kmax {
+                    if cav[k] {
+                        continue;
+                    }
+                    let t = k - j - 1;
+                    let base = at(k, j + 1);
+                    let n = len(t);
+                    update1(&mut l[base..base + n], c0[t], &c0[..n]);
+                }
+                j += 1;
+            }
         }
         true
     }
 
     /// x ← (masked K̂)⁻¹ x.
     fn solve_in_place(&mut self, md: &MeshData) {
-        let (b, w, nf) = (md.b, md.w(), md.nf);
+        let (b, nf) = (md.b, md.nf);
+        let lw = 2 * b + 1;
         let (l, x, cav) = (&self.l, &mut self.x, &self.cav);
         // Cavitated rows are identity rows with zero right-hand side and zero columns below, so
         // their unknowns stay 0 in both sweeps: skip them.
@@ -580,8 +700,8 @@ impl Workspace {
                 continue;
             }
             let lo = i.saturating_sub(b);
-            let row = i * w;
-            let s = x[i] - dot(&l[row + lo + b - i..row + b], &x[lo..i]);
+            let row = i * lw + b - i;
+            let s = x[i] - dot(&l[row + lo..row + i], &x[lo..i]);
             x[i] = s * self.dinv[i];
         }
         for i in (0..nf).rev() {
@@ -591,8 +711,8 @@ impl Workspace {
             let xi = x[i] * self.dinv[i];
             x[i] = xi;
             let lo = i.saturating_sub(b);
-            let row = i * w;
-            for (xk, lk) in x[lo..i].iter_mut().zip(&l[row + lo + b - i..row + b]) {
+            let row = i * lw + b - i;
+            for (xk, lk) in x[lo..i].iter_mut().zip(&l[row + lo..row + i]) {
                 *xk -= lk * xi;
             }
         }
