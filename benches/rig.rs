@@ -71,6 +71,11 @@ fn tail_breakdown(s: &LoopStats, per_tick: &[[u64; 7]]) {
             tet / m
         );
     }
+    let with_factorisation = order.iter().filter(|&&i| per_tick[i][4] > 0).count();
+    println!(
+        "  ticks with at least one factorisation: {with_factorisation} of {n} ({:.1}%)",
+        100.0 * with_factorisation as f64 / n.max(1) as f64
+    );
 }
 
 fn main() {
