@@ -595,6 +595,18 @@ impl Workspace {
                 *d -= u * pv + v * qv;
             }
         }
+        // Rows from..=kmax (uncavitated) take the rank-1 update of column j, gathered in `col`.
+        let rank1_rows = |l: &mut [f64], col: &[f64], j: usize, from: usize, kmax: usize| {
+            for k in from..=kmax {
+                if cav[k] {
+                    continue;
+                }
+                let t = k - j - 1;
+                let base = at(k, j + 1);
+                let n = len(t);
+                update1(&mut l[base..base + n], col[t], &col[..n]);
+            }
+        };
         // Columns before k0 that reach rows ≥ k0, applied to those rows only (rows above k0 keep
         // their factor; their entries in these columns are final).
         for j in k0.saturating_sub(b)..k0 {
@@ -610,15 +622,7 @@ impl Workspace {
                 }
                 c0[k - j - 1] = l[p];
             }
-            for k in k0..=kmax {
-                if cav[k] {
-                    continue;
-                }
-                let t = k - j - 1;
-                let base = at(k, j + 1);
-                let n = len(t);
-                update1(&mut l[base..base + n], c0[t], &c0[..n]);
-            }
+            rank1_rows(l, c0, j, k0, kmax);
         }
         // Factorises column j (its pending diagonal and entries), gathers it into `col`.
         let factor_column = |l: &mut [f64], dinv: &mut [f64], col: &mut [f64], j: usize| -> bool {
@@ -673,15 +677,7 @@ impl Workspace {
                 }
                 j += 2;
             } else {
-                for k in j + 1..=kmax {
-                    if cav[k] {
-                        continue;
-                    }
-                    let t = k - j - 1;
-                    let base = at(k, j + 1);
-                    let n = len(t);
-                    update1(&mut l[base..base + n], c0[t], &c0[..n]);
-                }
+                rank1_rows(l, c0, j, j + 1, kmax);
                 j += 1;
             }
         }
