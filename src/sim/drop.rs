@@ -10,7 +10,7 @@ use serde::Serialize;
 
 use crate::model::flywheel::{ix, FlywheelModel, ModelError, Modes, SystemIntegrator, N, NQ, NT, TEMP};
 use crate::model::params::{BodyParams, RigParams};
-use crate::sim::ode::{HybridSystem, IntegrationError, Integrator, Stats, Tolerances};
+use crate::sim::ode::{HybridSystem, IntegrationError, Integrator, Stats, StepView, Tolerances};
 use crate::sim::pis::{Extras, PerformanceIndices, PiTracker};
 
 /// One output sample: the main signals of the drop.
@@ -237,21 +237,16 @@ impl DropSim {
         sink(&self.sample());
         let mut k = 1u64;
         let mut y = [0.0; N];
-        let tracker = &mut self.tracker;
         let duration = self.duration_s;
-        self.integrator.advance_to(&mut self.model, duration, |v, m: &mut FlywheelModel| {
-            tracker.observe(v.t_end, v.y_end, m.diagnostics());
-            loop {
-                let t = k as f64 * output_interval_s;
-                if t > v.t_end * (1.0 + 1e-12) || t > duration * (1.0 + 1e-12) {
-                    break;
-                }
-                v.interpolate(t, &mut y);
-                sink(&sample_at(m, t, &y, &v.modes_during));
-                k += 1;
+        self.run_observing(|v, m| loop {
+            let t = k as f64 * output_interval_s;
+            if t > v.t_end * (1.0 + 1e-12) || t > duration * (1.0 + 1e-12) {
+                break;
             }
-        })?;
-        Ok(self.result())
+            v.interpolate(t, &mut y);
+            sink(&sample_at(m, t, &y, &v.modes_during));
+            k += 1;
+        })
     }
 
     /// Runs to the end without output samples: the PIs only, which is all the parametric study
@@ -259,9 +254,18 @@ impl DropSim {
     /// interpolated state (12,500 of I-3's ≈ 293,000), and nothing else depends on them, so the
     /// PIs are the same bits as [`Self::run`]'s.
     pub fn run_pis(&mut self) -> Result<DropResult, IntegrationError> {
+        self.run_observing(|_, _| {})
+    }
+
+    /// Runs to the end, the PI tracker observing every step before `after` sees it.
+    fn run_observing(
+        &mut self,
+        mut after: impl FnMut(&StepView<'_, N, Modes>, &mut FlywheelModel),
+    ) -> Result<DropResult, IntegrationError> {
         let tracker = &mut self.tracker;
         self.integrator.advance_to(&mut self.model, self.duration_s, |v, m: &mut FlywheelModel| {
             tracker.observe(v.t_end, v.y_end, m.diagnostics());
+            after(v, m);
         })?;
         Ok(self.result())
     }
