@@ -444,7 +444,8 @@ struct Workspace {
     /// (through the diagonal) and scratch above it; `dinv` holds the reciprocal diagonal.
     l: Vec<f64>,
     dinv: Vec<f64>,
-    /// Three column buffers of b + 1 for the factorisation.
+    /// Three column buffers of b + 1 for the factorisation (the last entry of each stays 0, so
+    /// a column shifted by one row still reads b values).
     colbuf: Vec<f64>,
     /// Cavitated set the factor was built for.
     cav: Vec<bool>,
@@ -541,9 +542,10 @@ impl Workspace {
     /// below is updated by both in one pass (a rank-2 update), so each row segment is loaded and
     /// stored once per two columns. Row k is stored over columns k − b..=k + b (see `l`), so an
     /// update may run past the diagonal into scratch: the lengths are rounded up to whole
-    /// groups of four, which keeps the loops short, regular and vectorised (variable lengths cost
-    /// a mispredicted loop exit per row). Half the time of the left-looking inner-product form
-    /// (`cargo bench --bench sfd`).
+    /// groups of four, which keeps the loops short, regular and vectorised. Against the
+    /// left-looking inner-product form it replaced: 48.3 → 43.6 µs a re-factorisation with a
+    /// third of the film cavitated, 77 → 65 µs uncavitated (`cargo bench --bench sfd`, session 7;
+    /// the kernel alone, on a plain band, takes half the time).
     fn factor_from(&mut self, md: &MeshData, k0: usize) -> bool {
         self.resp_valid = false;
         let (b, w, nf) = (md.b, md.w(), md.nf);
