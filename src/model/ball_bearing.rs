@@ -1499,37 +1499,37 @@ impl StiffnessTable {
 }
 
 impl StiffnessTable {
-    /// [`StiffnessTable::lookup`] and the derivative of the radial and axial stiffness with
-    /// respect to the (signed) speed [N/m per rad/s], from the same interval's cubic: one lookup
-    /// for a caller that needs both every step.
-    pub fn lookup_with_speed_derivative(&self, speed_rad_s: f64) -> (PairStiffness, [f64; 2]) {
+    /// The radial and axial stiffness of [`StiffnessTable::lookup`] (the same bits) and their
+    /// derivatives with respect to the (signed) speed [N/m per rad/s], from the same interval's
+    /// cubic: the two channels of four that every right-hand side needs (computing all four and
+    /// dividing by the width was 3.7% of a drop).
+    #[inline]
+    pub fn radial_axial_with_speed_derivative(&self, speed_rad_s: f64) -> ([f64; 2], [f64; 2]) {
         let s = speed_rad_s.abs();
         let n = self.speeds_rad_s.len();
         let first = self.speeds_rad_s[0];
         if !(s > first) || s >= self.speeds_rad_s[n - 1] {
-            return (self.lookup(speed_rad_s), [0.0; 2]);
+            let k = self.lookup(speed_rad_s);
+            return ([k.radial_n_per_m, k.axial_n_per_m], [0.0; 2]);
         }
-        let (i, t, width) = match self.uniform_inv_step {
+        let (i, t, inv_width) = match self.uniform_inv_step {
             Some(inv) => {
                 let u = (s - first) * inv;
                 let i = (u as usize).min(n - 2);
-                (i, u - i as f64, 1.0 / inv)
+                (i, u - i as f64, inv)
             }
             None => {
                 let i = self.speeds_rad_s.partition_point(|&x| x <= s) - 1;
                 let x0 = self.speeds_rad_s[i];
                 let w = self.speeds_rad_s[i + 1] - x0;
-                (i, (s - x0) / w, w)
+                (i, (s - x0) / w, 1.0 / w)
             }
         };
         let c = &self.cubics[i];
-        let mut out = [0.0; CHANNELS];
-        for (o, k) in out.iter_mut().zip(c.iter()) {
-            *o = k[0] + t * (k[1] + t * (k[2] + t * k[3]));
-        }
-        let sign = speed_rad_s.signum();
-        let d = |k: &[f64; 4]| sign * (k[1] + t * (2.0 * k[2] + 3.0 * t * k[3])) / width;
-        (to_stiffness(&out), [d(&c[0]), d(&c[1])])
+        let value = |k: &[f64; 4]| k[0] + t * (k[1] + t * (k[2] + t * k[3]));
+        let slope = speed_rad_s.signum() * inv_width;
+        let d = |k: &[f64; 4]| slope * (k[1] + t * (2.0 * k[2] + 3.0 * t * k[3]));
+        ([value(&c[0]), value(&c[1])], [d(&c[0]), d(&c[1])])
     }
 }
 

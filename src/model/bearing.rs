@@ -46,14 +46,15 @@ impl BearingStiffness {
         }
     }
 
-    /// The stiffness and its derivative with respect to speed [N/m per rad/s]. A
+    /// The radial and axial stiffness [N/m] and their derivatives with respect to speed
+    /// [N/m per rad/s]. A
     /// speed-dependent stiffness changes the elastic energy ½ k(ω) δ² without any force doing
     /// work on the races; the energy bookkeeping needs this rate.
     #[inline]
-    pub fn at_with_speed_derivative(&self, speed_rad_s: f64) -> (PairStiffness, [f64; 2]) {
+    pub fn at_with_speed_derivative(&self, speed_rad_s: f64) -> ([f64; 2], [f64; 2]) {
         match self {
-            BearingStiffness::Constant(k) => (*k, [0.0, 0.0]),
-            BearingStiffness::Table(t) => t.lookup_with_speed_derivative(speed_rad_s),
+            BearingStiffness::Constant(k) => ([k.radial_n_per_m, k.axial_n_per_m], [0.0, 0.0]),
+            BearingStiffness::Table(t) => t.radial_axial_with_speed_derivative(speed_rad_s),
         }
     }
 }
@@ -68,7 +69,7 @@ mod tests {
         let m = BearingStiffness::from_params(&p.bearing).unwrap();
         for w in [-3500.0, 150.0, 1234.5, 2500.0, 4100.0] {
             let (k, dk) = m.at_with_speed_derivative(w);
-            assert_eq!(k, m.at(w));
+            assert_eq!(k, [m.at(w).radial_n_per_m, m.at(w).axial_n_per_m]);
             let h = 0.01;
             let fd = [
                 (m.at(w + h).radial_n_per_m - m.at(w - h).radial_n_per_m) / (2.0 * h),

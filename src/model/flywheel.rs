@@ -636,7 +636,7 @@ impl FlywheelModel {
         let ct = &self.p.contact;
         let g_acc = self.p.scenario.gravity_m_s2;
         let spin = y[v + ix::PHR];
-        let (sin_phi, cos_phi) = y[ix::PHR].sin_cos();
+        let (sin_phi, cos_phi) = crate::model::spin_sin_cos(y[ix::PHR]);
 
         // Forces and moments on the rotor, summed as we go.
         let mut fr = [0.0_f64; 3];
@@ -759,7 +759,7 @@ impl FlywheelModel {
         let mut drag = [0.0_f64; 2];
         let mut film_power = 0.0;
         // Bearing stiffness and its speed derivative per catcher, looked up once per evaluation.
-        let mut k_race = [(crate::model::bearing::PairStiffness::default(), [0.0; 2]); 2];
+        let mut k_race = [([0.0; 2], [0.0; 2]); 2];
         for j in 0..2 {
             let RadialKinematics { z, pr, pv, b, bv, dv, delta, n, t: tt, s, v_rel } =
                 self.radial_kinematics(y, j);
@@ -790,14 +790,15 @@ impl FlywheelModel {
             // Bearing between the races.
             let (k, dk) = self.bearing.at_with_speed_derivative(w_b);
             k_race[j] = (k, dk);
+            let k_r = k[0];
             let o = [y[io], y[io + 1]];
             let ov = [y[v + io], y[v + io + 1]];
             let dio = [b[0] - o[0], b[1] - o[1]];
             let dvio = [bv[0] - ov[0], bv[1] - ov[1]];
             let c_b = cb.bearing_damping_n_s_per_m;
-            let fb = [k.radial_n_per_m * dio[0] + c_b * dvio[0], k.radial_n_per_m * dio[1] + c_b * dvio[1]];
+            let fb = [k_r * dio[0] + c_b * dvio[0], k_r * dio[1] + c_b * dvio[1]];
             structural += c_b * (dvio[0] * dvio[0] + dvio[1] * dvio[1]);
-            let bearing_load = k.radial_n_per_m * (dio[0] * dio[0] + dio[1] * dio[1]).sqrt();
+            let bearing_load = k_r * (dio[0] * dio[0] + dio[1] * dio[1]).sqrt();
 
             // Outer race support: o-ring, squeeze film, housing.
             let sf = &self.p.sfd;
@@ -882,7 +883,7 @@ impl FlywheelModel {
         }
 
         // Axial bearing and support of the bottom catcher (the top one carries no thrust).
-        let k_a = k_race[1].0.axial_n_per_m;
+        let k_a = k_race[1].0[1];
         let dzio = y[ix::ZI2] - y[ix::ZO2];
         let dvzio = y[v + ix::ZI2] - y[v + ix::ZO2];
         let f_ba = k_a * dzio + cb.bearing_axial_damping_n_s_per_m * dvzio;

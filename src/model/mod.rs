@@ -29,9 +29,66 @@ pub fn pow_positive(x: f64, a: f64) -> f64 {
     (a * x.log2()).exp2()
 }
 
+/// Stations of the sine/cosine table of [`spin_sin_cos`] over one turn.
+const SIN_COS_STATIONS: usize = 256;
+
+static SIN_COS_TABLE: std::sync::LazyLock<[[f64; 2]; SIN_COS_STATIONS]> = std::sync::LazyLock::new(|| {
+    let mut t = [[0.0; 2]; SIN_COS_STATIONS];
+    for (k, e) in t.iter_mut().enumerate() {
+        let (s, c) = (std::f64::consts::TAU * k as f64 / SIN_COS_STATIONS as f64).sin_cos();
+        *e = [s, c];
+    }
+    t
+});
+
+/// (sin x, cos x) for the rotor's spin angle, which grows to thousands of radians in a drop:
+/// the nearest of 256 table stations k·2π/256, then the angle-addition formulas with the
+/// remainder |d| ≤ π/256 by its Taylor series (sin to d⁷, cos to d⁶; the next terms are below
+/// 1e-20). The reduction subtracts k·2π/256 in three parts (Cody–Waite) of which the first two
+/// have 20 significant bits, so that k times each is exact up to 2³³ stations (13 hours at
+/// 40,000 rev/min; beyond, the library's `sin_cos`). Within 1e-15 of `f64::sin_cos` (unit test)
+/// at a fraction of its cost: it runs in every right-hand side (1.7% of a drop).
+#[inline]
+pub fn spin_sin_cos(x: f64) -> (f64, f64) {
+    // 2π/256 = HI + MID + LO (from 60 digits of π).
+    const HI: f64 = 0.024543672800064087;
+    const MID: f64 = 1.980609454221849e-08;
+    const LO: f64 = 1.1630542938260349e-14;
+    let k = (x * (SIN_COS_STATIONS as f64 / std::f64::consts::TAU)).round();
+    if !(k.abs() < (1u64 << 33) as f64) {
+        return x.sin_cos();
+    }
+    let d = ((x - k * HI) - k * MID) - k * LO;
+    let d2 = d * d;
+    let sd = d * (1.0 - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0) * (1.0 - d2 * (1.0 / 42.0))));
+    let cd = 1.0 - d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0) * (1.0 - d2 * (1.0 / 30.0)));
+    let [sk, ck] = SIN_COS_TABLE[(k as i64).rem_euclid(SIN_COS_STATIONS as i64) as usize];
+    (sk * cd + ck * sd, ck * cd - sk * sd)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn spin_sin_cos_agrees_with_the_library() {
+        let mut worst = 0.0f64;
+        // From rest to seven hours at 40,000 rev/min (1e8 rad), both signs.
+        let mut x = 1e-9;
+        while x < 1e8 {
+            for xx in [x, -x] {
+                let (s, c) = spin_sin_cos(xx);
+                let (s0, c0) = xx.sin_cos();
+                worst = worst.max((s - s0).abs()).max((c - c0).abs());
+            }
+            x *= 1.000_37;
+        }
+        assert!(worst < 1e-15, "worst absolute error {worst:e}");
+        assert_eq!(spin_sin_cos(0.0), (0.0, 1.0));
+        let (s, c) = spin_sin_cos(f64::NAN);
+        assert!(s.is_nan() && c.is_nan());
+        assert_eq!(spin_sin_cos(1e30), 1e30f64.sin_cos());
+    }
 
     #[test]
     fn pow_positive_agrees_with_powf() {

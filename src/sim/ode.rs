@@ -332,7 +332,8 @@ where
     g0: [f64; E],
     g1: [f64; E],
     gtmp: [f64; E],
-    err_old: f64,
+    /// log₂ of the previous accepted step's scaled error (the Lund term of the controller).
+    log2_err_old: f64,
     block: Option<Box<StiffBlockState<N, B>>>,
     pub stats: Stats,
 }
@@ -379,7 +380,7 @@ where
             g0: [0.0; E],
             g1: [0.0; E],
             gtmp: [0.0; E],
-            err_old: 1e-4,
+            log2_err_old: 1e-4f64.log2(),
             block: None,
             stats: Stats::default(),
         };
@@ -481,15 +482,17 @@ where
             if err > 1.0 {
                 self.stats.over_tolerance_steps += 1;
             }
-            let err_c = err.max(1e-10);
+            // err^(−α) err_old^β as one exp2 of logarithms, the old one kept: two `powf` a step
+            // were 1.4% of a drop (glibc's pow carries a double-word logarithm).
+            let log2_err = err.max(1e-10).log2();
             let fac = match self.block.as_mut() {
                 // Step-size proposal with Lund stabilisation (Hairer's DOPRI5 controller:
                 // α = 1/q − 0.75 β for an error estimate of order q, β = 0.04 for q = 5; for
                 // Merson's q = 4, β = 0.05).
                 None if self.tol.method == Method::KuttaMerson4 => {
-                    (0.9 * err_c.powf(-0.2125) * self.err_old.powf(0.05)).clamp(0.2, 5.0)
+                    (0.9 * (0.05 * self.log2_err_old - 0.2125 * log2_err).exp2()).clamp(0.2, 5.0)
                 }
-                None => (0.9 * err_c.powf(-0.17) * self.err_old.powf(0.04)).clamp(0.2, 5.0),
+                None => (0.9 * (0.04 * self.log2_err_old - 0.17 * log2_err).exp2()).clamp(0.2, 5.0),
                 // The elementary controller for a local error of order h³ (the embedded
                 // solution is of order 2).
                 Some(b) => {
@@ -497,10 +500,10 @@ where
                     if b.age >= self.tol.jacobian_max_age {
                         b.valid = false;
                     }
-                    (0.9 * err_c.powf(-1.0 / 3.0)).clamp(0.2, 5.0)
+                    (0.9 * (-log2_err / 3.0).exp2()).clamp(0.2, 5.0)
                 }
             };
-            self.err_old = err_c;
+            self.log2_err_old = log2_err;
             let h_next = if fixed {
                 self.tol.fixed_step_s
             } else {

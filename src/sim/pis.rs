@@ -80,7 +80,22 @@ pub struct PiTracker {
     first_contact_s: Option<f64>,
     whirl_angle: Option<(f64, f64, f64)>, // (t_start, unwrapped angle at start, current unwrapped)
     last_angle: f64,
-    last: Option<(f64, [f64; N], Diagnostics)>,
+    last: Option<LastPoint>,
+}
+
+/// What [`PiTracker::finish`] reads from the last observed point: a few values, not the whole
+/// state and diagnostics (copying those at every observation was 0.7% of a drop).
+#[derive(Debug, Clone, Copy, Default)]
+struct LastPoint {
+    t_s: f64,
+    drag_heat_j: f64,
+    rub_heat_j: f64,
+    impulse_n_s: [f64; 2],
+    axial_impulse_n_s: f64,
+    /// Bottom catcher: inner race, inner lubricant, ball, outer lubricant [°C].
+    temps_c: [f64; 4],
+    rotor_speed_rad_s: f64,
+    race_speed_rad_s: [f64; 2],
 }
 
 impl PiTracker {
@@ -126,9 +141,9 @@ impl PiTracker {
         self.max_rub_w = self.max_rub_w.max(rub);
         self.max_total_w = self.max_total_w.max(drag + rub);
 
-        let p = d.catcher[1].rotor_position_m;
-        let ang = p[1].atan2(p[0]);
         if t >= self.whirl_start_s {
+            let p = d.catcher[1].rotor_position_m;
+            let ang = p[1].atan2(p[0]);
             match &mut self.whirl_angle {
                 None => self.whirl_angle = Some((t, ang, ang)),
                 Some((_, _, cur)) => {
@@ -137,28 +152,42 @@ impl PiTracker {
                     *cur += da;
                 }
             }
+            self.last_angle = ang;
         }
-        self.last_angle = ang;
-        self.last = Some((t, *y, *d));
+        let b = TEMP[1];
+        self.last = Some(LastPoint {
+            t_s: t,
+            drag_heat_j: y[acc::DRAG[0]] + y[acc::DRAG[1]],
+            rub_heat_j: y[acc::RUB[0]] + y[acc::RUB[1]],
+            impulse_n_s: [y[acc::IMPULSE[0]], y[acc::IMPULSE[1]]],
+            axial_impulse_n_s: y[acc::AXIAL_IMPULSE],
+            temps_c: [
+                y[b + thermal::INNER_RACE],
+                y[b + thermal::INNER_LUBRICANT],
+                y[b + thermal::BALL],
+                y[b + thermal::OUTER_LUBRICANT],
+            ],
+            rotor_speed_rad_s: d.rotor_speed_rad_s,
+            race_speed_rad_s: [d.catcher[0].race_speed_rad_s, d.catcher[1].race_speed_rad_s],
+        });
     }
 
     /// The PIs of the run so far (final values use the last observed point).
     pub fn finish(&self) -> (PerformanceIndices, Extras) {
-        let (t_end, y, d) = match &self.last {
-            Some((t, y, d)) => (*t, *y, *d),
-            None => (0.0, [0.0; N], Diagnostics::default()),
+        let (t_end, last) = match &self.last {
+            Some(l) => (l.t_s, *l),
+            None => (0.0, LastPoint { temps_c: [self.initial_temperature_c; 4], ..LastPoint::default() }),
         };
         let whirl = match self.whirl_angle {
             Some((t0, a0, a1)) if t_end > t0 => (a1 - a0) / (t_end - t0) * 60.0 / std::f64::consts::TAU,
             _ => 0.0,
         };
-        let drag = y[acc::DRAG[0]] + y[acc::DRAG[1]];
-        let rub = y[acc::RUB[0]] + y[acc::RUB[1]];
+        let (drag, rub) = (last.drag_heat_j, last.rub_heat_j);
         let rpm = 60.0 / std::f64::consts::TAU;
         (
             PerformanceIndices {
                 peak_normal_force_n: self.max_fn[0].max(self.max_fn[1]),
-                peak_impulse_n_s: y[acc::IMPULSE[0]].max(y[acc::IMPULSE[1]]),
+                peak_impulse_n_s: last.impulse_n_s[0].max(last.impulse_n_s[1]),
                 min_mb_air_gap_mm: (self.mb_gap_m - self.max_mb_excursion_m) * 1e3,
                 final_whirl_rev_per_min: whirl,
                 max_drag_power_w: self.max_drag_w,
@@ -167,21 +196,21 @@ impl PiTracker {
                 drag_heat_j: drag,
                 rub_heat_j: rub,
                 total_heat_j: drag + rub,
-                dt_inner_race_c: y[TEMP[1] + thermal::INNER_RACE] - self.initial_temperature_c,
-                dt_inner_lubricant_c: y[TEMP[1] + thermal::INNER_LUBRICANT] - self.initial_temperature_c,
-                dt_ball_c: y[TEMP[1] + thermal::BALL] - self.initial_temperature_c,
-                dt_outer_lubricant_c: y[TEMP[1] + thermal::OUTER_LUBRICANT] - self.initial_temperature_c,
+                dt_inner_race_c: last.temps_c[0] - self.initial_temperature_c,
+                dt_inner_lubricant_c: last.temps_c[1] - self.initial_temperature_c,
+                dt_ball_c: last.temps_c[2] - self.initial_temperature_c,
+                dt_outer_lubricant_c: last.temps_c[3] - self.initial_temperature_c,
             },
             Extras {
                 peak_axial_force_n: self.max_fa,
-                axial_impulse_n_s: y[acc::AXIAL_IMPULSE],
+                axial_impulse_n_s: last.axial_impulse_n_s,
                 peak_normal_force_top_n: self.max_fn[0],
                 peak_normal_force_bottom_n: self.max_fn[1],
                 first_contact_s: self.first_contact_s,
-                final_rotor_speed_rev_per_min: d.rotor_speed_rad_s * rpm,
+                final_rotor_speed_rev_per_min: last.rotor_speed_rad_s * rpm,
                 final_race_speed_rev_per_min: [
-                    d.catcher[0].race_speed_rad_s * rpm,
-                    d.catcher[1].race_speed_rad_s * rpm,
+                    last.race_speed_rad_s[0] * rpm,
+                    last.race_speed_rad_s[1] * rpm,
                 ],
                 max_eccentricity_ratio: self.max_ecc,
             },
