@@ -44,13 +44,22 @@ fn main() {
     ] {
         let p = config::load(None, &sets).unwrap();
         let p = config::with_case(&p, "I-3", &sets).unwrap();
-        let mut sim = DropSim::new(p.clone()).unwrap();
-        let start = Instant::now();
-        let r = sim.run(p.scenario.output_interval_s, |s| {
-            black_box(s);
-        });
-        let wall = start.elapsed().as_secs_f64();
-        let r = r.unwrap();
+        // Best and median of five runs, as `benches/drop.rs`: this machine's speed drifts by a
+        // few per cent between runs, and a single run cannot tell 1.97 from 2.03.
+        let mut walls = Vec::new();
+        let mut last = None;
+        for _ in 0..5 {
+            let mut sim = DropSim::new(p.clone()).unwrap();
+            let start = Instant::now();
+            let r = sim.run(p.scenario.output_interval_s, |s| {
+                black_box(s);
+            });
+            walls.push(start.elapsed().as_secs_f64());
+            last = Some((sim, r.unwrap()));
+        }
+        let (sim, r) = last.unwrap();
+        walls.sort_by(f64::total_cmp);
+        let (best, median) = (walls[0], walls[walls.len() / 2]);
         let (solves, updates, rows) = match &sim.model.film {
             flywheel_hil::model::damper::FilmModel::FiniteElement(f) => {
                 let c = [f.fe[0].counters(), f.fe[1].counters()];
@@ -63,9 +72,10 @@ fn main() {
             _ => (0, 0, 0),
         };
         println!(
-            "case I-3 with {label}: {:.3} s simulated in {wall:.3} s, real-time factor {:.2}; {solves} FE solves, {updates} matrix re-assemblies, {rows} rows factorised",
+            "case I-3 with {label} (with its time series): {:.3} s simulated, wall best {best:.3} s, median {median:.3} s; real-time factor best {:.2}, median {:.2}; {solves} FE solves, {updates} matrix re-assemblies, {rows} rows factorised",
             r.simulated_time_s,
-            r.simulated_time_s / wall,
+            r.simulated_time_s / best,
+            r.simulated_time_s / median,
         );
     }
 }
