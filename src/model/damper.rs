@@ -91,10 +91,12 @@ impl ShortBearingSfd {
 /// The finite-element films of both catcher bearings, each held between solves as its
 /// linearisation in the journal velocity.
 ///
-/// Why: one FE solve costs ≈ 10 µs, the dynamics take ≈ 7 right-hand-side evaluations per
-/// ≈ 8 µs step. Between solves the film force is F₀ + B (v − v₀), with B = ∂F/∂v at the last
-/// solve, with its cavitated set held (two back-substitutions; exact while the set does not
-/// change, because the Reynolds equation is linear in ḣ). The solve is repeated at least every `interval_s` and
+/// Why: an FE solve costs ≈ 0.5 µs while its cavitated set holds and 15–65 µs when it must
+/// re-factorise (32 × 10, `cargo bench --bench sfd`), and a drop makes ≈ 300,000 right-hand-side
+/// evaluations a simulated half second (five an integration step). Between solves the film
+/// force is F₀ + B (v − v₀), with B = ∂F/∂v at the last solve and its cavitated set held (exact
+/// while the set does not change, because the Reynolds equation is linear in ḣ). The solve is
+/// repeated at least every `interval_s` and
 /// whenever the journal has moved `displacement_m` since the last one; the repeat happens at a
 /// step boundary, so each integration step sees one smooth right-hand side.
 pub struct FeFilms {
