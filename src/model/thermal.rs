@@ -843,14 +843,23 @@ impl ThermalNetwork {
         let (g_sa, g_h) = self.ambient_conductances(dt_s, dt_h);
         net[SHAFT] -= g_sa * dt_s;
         net[HOUSING] -= g_h * dt_h;
+        // The link flows first, then each node's balance from its two links: the same operations
+        // in the same order per node as flowing link by link, without the chain of dependent
+        // additions through the nodes that made this a third of the call.
         let first = if rotor_contact { 0 } else { 1 };
+        let mut q = [0.0; NODES - 1];
         for k in first..NODES - 1 {
-            let q = self.g_link[k] * (temps_c[k] - temps_c[k + 1]);
-            net[k] -= q;
-            net[k + 1] += q;
+            q[k] = self.g_link[k] * (temps_c[k] - temps_c[k + 1]);
         }
         for k in 0..NODES {
-            dtemps_c_per_s[k] = net[k] * self.inv_capacity[k];
+            let mut n = net[k];
+            if k > first {
+                n += q[k - 1];
+            }
+            if k >= first && k < NODES - 1 {
+                n -= q[k];
+            }
+            dtemps_c_per_s[k] = n * self.inv_capacity[k];
         }
         g_sa * dt_s + g_h * dt_h
     }
