@@ -821,8 +821,9 @@ impl Workspace {
     /// free pressure below −tol and no cavitated reaction below −tol · max_diag, the tolerances
     /// of [`Workspace::solve_cavitation`]. One pass of 3 multiply-adds a node replaces the
     /// combination, the set check with its sparse row products, and the force and power loops
-    /// (2.5 µs → ≈ 0.4 µs a call at 32 × 10). None: a factorisation is pending, the responses
-    /// are stale, or the set would change — the caller takes the full path.
+    /// (3.2 → 0.5 µs a call at 32 × 10, `cargo bench --bench sfd`). None: a factorisation is
+    /// pending, the responses are stale, or the set would change — the caller takes the full
+    /// path.
     fn held_set_force(&self, md: &MeshData, coef: [f64; 3], va: f64, vb: f64, p_a: f64) -> Option<NodeSums> {
         if self.pending_from.is_some() || !self.resp_valid {
             return None;
