@@ -47,9 +47,8 @@ impl BearingStiffness {
     }
 
     /// The radial and axial stiffness [N/m] and their derivatives with respect to speed
-    /// [N/m per rad/s]. A
-    /// speed-dependent stiffness changes the elastic energy ½ k(ω) δ² without any force doing
-    /// work on the races; the energy bookkeeping needs this rate.
+    /// [N/m per rad/s]. A speed-dependent stiffness changes the elastic energy ½ k(ω) δ² without
+    /// any force doing work on the races; the energy bookkeeping needs this rate.
     #[inline]
     pub fn at_with_speed_derivative(&self, speed_rad_s: f64) -> ([f64; 2], [f64; 2]) {
         match self {

@@ -798,7 +798,7 @@ impl FlywheelModel {
             let c_b = cb.bearing_damping_n_s_per_m;
             let fb = [k_r * dio[0] + c_b * dvio[0], k_r * dio[1] + c_b * dvio[1]];
             structural += c_b * (dvio[0] * dvio[0] + dvio[1] * dvio[1]);
-            let bearing_load = k_r * (dio[0] * dio[0] + dio[1] * dio[1]).sqrt();
+            let bearing_load = k_r * planar_norm(dio[0], dio[1]);
 
             // Outer race support: o-ring, squeeze film, housing.
             let sf = &self.p.sfd;

@@ -1302,7 +1302,7 @@ impl FeSfd {
         if let Some(sums) = coef.and_then(|cf| ws.held_set_force(md, cf, k.va, k.vb, p_a)) {
             // The held set still holds: the nodal pressures are built only if asked for.
             *p_pending = coef;
-            let st = LoopStats { converged: true, sum_kp_cav: sums.sum_kp_cav, ..LoopStats::default() };
+            let st = LoopStats { converged: true, ..LoopStats::default() };
             return Some((Self::film_force(md, k, p_a, scale, &sums, None), st));
         }
         *p_pending = None;
