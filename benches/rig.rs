@@ -76,6 +76,11 @@ fn tail_breakdown(s: &LoopStats, per_tick: &[[u64; 7]]) {
         "  ticks with at least one factorisation: {with_factorisation} of {n} ({:.1}%)",
         100.0 * with_factorisation as f64 / n.max(1) as f64
     );
+    let with_update = order.iter().filter(|&&i| per_tick[i][6] > 0).count();
+    println!(
+        "  ticks with at least one matrix update: {with_update} of {n} ({:.1}%)",
+        100.0 * with_update as f64 / n.max(1) as f64
+    );
 }
 
 fn main() {

@@ -44,6 +44,7 @@
 //!   at 1 % keeps both within ~2.5 % with fewer updates than the paper's rule on the whirl.
 
 use crate::model::planar_norm;
+use nalgebra::{Const, DimMin, SMatrix, SVector, ToTypenum};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use thiserror::Error;
@@ -447,8 +448,12 @@ struct Workspace {
     /// Three column buffers of b + 1 for the factorisation (the last entry of each stays 0, so
     /// a column shifted by one row still reads b values).
     colbuf: Vec<f64>,
-    /// Cavitated set the factor was built for.
+    /// The current cavitated set.
     cav: Vec<bool>,
+    /// The set the factor was built for; on the cached path `cav` may differ from it in the
+    /// nodes of `lr.delta`, which the low-rank correction takes care of.
+    fcav: Vec<bool>,
+    lr: LowRank,
     rhs: Vec<f64>,
     x: Vec<f64>,
     /// (masked K̂)⁻¹ applied to the three right-hand-side shapes, gc, gs and the open-end
@@ -471,6 +476,98 @@ struct Workspace {
     ref_y_m: f64,
     ref_e_m: f64,
     max_diag: f64,
+}
+
+/// Most nodes by which the current cavitated set may differ from the factor's before the rows are
+/// re-factorised (the capacitance system is at most this size).
+const LR_MAX_DELTA: usize = 16;
+/// Columns held for one factor: nodes that have differed from its set since it was built.
+const LR_COLUMNS: usize = 32;
+const NO_SLOT: u16 = u16::MAX;
+
+/// A cavitated set that differs from the factor's in a few nodes, solved with the factor and a
+/// small capacitance system instead of re-factorising (the Sherman–Morrison–Woodbury idea in its
+/// bordered form). For the factor's set C₀ (free set F₀) and matrix M₀, and a set that differs in
+/// D = D₊ ∪ D₋ (D₊: free in C₀, cavitated now; D₋: cavitated in C₀, free now):
+///
+/// * a node of D₊ is held at zero by a multiplier λ at its row: column z = M₀⁻¹ eᵢ;
+/// * a node of D₋ borders the system with its row of K̂ over F₀, a = K̂[F₀, j]: column w = M₀⁻¹ a;
+///
+/// so that x_F₀ = y + Σ₊ λ z − Σ₋ xⱼ w with y = M₀⁻¹ b_F₀, and the |D| unknowns (λ, xⱼ) solve
+/// the conditions x_D₊ = 0 and the D₋ rows of K̂ x = b. Each column costs one banded solve and is
+/// kept for as long as the factor is, so a set that toggles a few boundary nodes back and forth
+/// (the usual case inside a step sequence) costs no solve at all after the first time; the
+/// responses for a new set are then 3 |D| n multiply-adds. More than `LR_MAX_DELTA` differing
+/// nodes, or more than `LR_COLUMNS` columns held, re-factorise from the first differing row.
+struct LowRank {
+    /// Nodes where `cav` and `fcav` differ, ascending.
+    delta: Vec<usize>,
+    /// Column slot of each node (NO_SLOT: none yet).
+    slot_of: Vec<u16>,
+    /// LR_COLUMNS columns of nf, zero at the factor's cavitated rows.
+    cols: Vec<f64>,
+    n_cols: usize,
+    /// The factor's own responses (`resp` for the set `fcav`).
+    base_resp: Vec<f64>,
+    base_resp_valid: bool,
+    /// The capacitance matrix (row-major, LR_MAX_DELTA wide) and three right-hand sides.
+    s: Vec<f64>,
+    u: [[f64; LR_MAX_DELTA]; 3],
+}
+
+impl LowRank {
+    fn new(nf: usize) -> Self {
+        Self {
+            delta: Vec::with_capacity(LR_MAX_DELTA),
+            slot_of: vec![NO_SLOT; nf],
+            cols: vec![0.0; LR_COLUMNS * nf],
+            n_cols: 0,
+            base_resp: vec![0.0; 3 * nf],
+            base_resp_valid: false,
+            s: vec![0.0; LR_MAX_DELTA * LR_MAX_DELTA],
+            u: [[0.0; LR_MAX_DELTA]; 3],
+        }
+    }
+
+    /// Forget the columns and responses (a new factor).
+    fn reset(&mut self) {
+        self.delta.clear();
+        self.slot_of.fill(NO_SLOT);
+        self.n_cols = 0;
+        self.base_resp_valid = false;
+    }
+}
+
+/// Solves the k × k system `s` (row-major, LR_MAX_DELTA wide) for the three right-hand sides in
+/// `u`, in place, padded to N × N with the identity. False if singular.
+fn solve_capacitance<const N: usize>(k: usize, s: &[f64], u: &mut [[f64; LR_MAX_DELTA]; 3]) -> bool
+where
+    Const<N>: DimMin<Const<N>, Output = Const<N>> + ToTypenum,
+{
+    let mut m = SMatrix::<f64, N, N>::identity();
+    for i in 0..k {
+        for j in 0..k {
+            m[(i, j)] = s[i * LR_MAX_DELTA + j];
+        }
+    }
+    let lu = m.lu();
+    for rhs in u.iter_mut() {
+        let mut v = SVector::<f64, N>::zeros();
+        for i in 0..k {
+            v[i] = rhs[i];
+        }
+        if !lu.solve_mut(&mut v) || !v.iter().all(|x| x.is_finite()) {
+            return false;
+        }
+        rhs[..k].copy_from_slice(&v.as_slice()[..k]);
+    }
+    true
+}
+
+/// K̂_{ij} of the unmodified matrix (0 off the sparsity pattern).
+fn entry(md: &MeshData, asm: &[f64], i: usize, j: usize) -> f64 {
+    let (lo, hi) = (md.row_ptr[i], md.row_ptr[i + 1]);
+    md.col[lo..hi].iter().position(|&c| c == j).map_or(0.0, |p| asm[md.band_pos[lo + p]])
 }
 
 #[derive(Default)]
@@ -547,6 +644,8 @@ impl Workspace {
             colbuf: vec![0.0; 3 * (md.b + 1)],
             dinv: vec![0.0; nf],
             cav: vec![false; nf],
+            fcav: vec![false; nf],
+            lr: LowRank::new(nf),
             rhs: vec![0.0; nf],
             x: vec![0.0; nf],
             resp: vec![0.0; 3 * nf],
@@ -595,7 +694,7 @@ impl Workspace {
         let (b, w, nf) = (md.b, md.w(), md.nf);
         let lw = 2 * b + 1;
         let at = |k: usize, c: usize| k * lw + c + b - k;
-        let (l, cav, asm) = (&mut self.l, &self.cav, &self.asm);
+        let (l, cav, asm) = (&mut self.l, &self.fcav, &self.asm);
         let (c0, rest) = self.colbuf.split_at_mut(b + 1);
         let (c1, a0) = rest.split_at_mut(b + 1);
         // Rows k0.. from the assembled band, cavitated rows and columns masked to identity.
@@ -730,11 +829,11 @@ impl Workspace {
         true
     }
 
-    /// x ← (masked K̂)⁻¹ x.
+    /// x ← (masked K̂)⁻¹ x, masked by the factor's set `fcav` (x must be 0 on its rows).
     fn solve_in_place(&mut self, md: &MeshData) {
         let (b, nf) = (md.b, md.nf);
         let lw = 2 * b + 1;
-        let (l, x, cav) = (&self.l, &mut self.x, &self.cav);
+        let (l, x, cav) = (&self.l, &mut self.x, &self.fcav);
         // Cavitated rows are identity rows with zero right-hand side and zero columns below, so
         // their unknowns stay 0 in both sweeps: skip them.
         for i in 0..nf {
@@ -760,24 +859,170 @@ impl Workspace {
         }
     }
 
-    /// Fills `resp` for the current factor and set: three banded solves.
-    fn compute_responses(&mut self, md: &MeshData) {
+    /// Re-factorises for the current set from row `k0` (or the first row where the set differs
+    /// from the factor's, if earlier); the new factor holds no columns yet. Returns the rows
+    /// factorised, None on a non-positive pivot.
+    fn refactor(&mut self, md: &MeshData, k0: usize) -> Option<usize> {
+        let nf = md.nf;
+        let first_diff = (0..nf).find(|&i| self.cav[i] != self.fcav[i]).unwrap_or(nf);
+        let k0 = k0.min(first_diff);
+        self.fcav.copy_from_slice(&self.cav);
+        self.lr.reset();
+        self.factor_from(md, k0).then_some(nf - k0)
+    }
+
+    /// Fills `resp` for the current factor and set: the factor's own responses (three banded
+    /// solves, once per factor), corrected by the low-rank layer if the set differs from the
+    /// factor's (one solve per column not held yet). Returns the solves made; None if the
+    /// capacitance system failed (then nothing is valid and the caller re-factorises).
+    fn compute_responses(&mut self, md: &MeshData) -> Option<u64> {
         let nf = md.nf;
         let coupling_base = nf * md.w();
-        for shape in 0..3 {
-            for i in 0..nf {
-                let g = match shape {
-                    0 => md.gc[i],
-                    1 => md.gs[i],
-                    _ => self.asm[coupling_base + i],
-                };
-                self.x[i] = if self.cav[i] { 0.0 } else { g };
+        let mut solves = 0;
+        if !self.lr.base_resp_valid {
+            for shape in 0..3 {
+                for i in 0..nf {
+                    let g = match shape {
+                        0 => md.gc[i],
+                        1 => md.gs[i],
+                        _ => self.asm[coupling_base + i],
+                    };
+                    self.x[i] = if self.fcav[i] { 0.0 } else { g };
+                }
+                self.solve_in_place(md);
+                self.lr.base_resp[shape * nf..(shape + 1) * nf].copy_from_slice(&self.x);
             }
-            self.solve_in_place(md);
-            self.resp[shape * nf..(shape + 1) * nf].copy_from_slice(&self.x);
+            self.lr.base_resp_valid = true;
+            solves += 3;
+        }
+        if self.lr.delta.is_empty() {
+            self.resp.copy_from_slice(&self.lr.base_resp);
+        } else {
+            solves += self.low_rank_responses(md)?;
         }
         self.held_sums(md);
         self.resp_valid = true;
+        Some(solves)
+    }
+
+    /// Recomputes `lr.delta` from the current set; false if the set is too far from the
+    /// factor's for the low-rank layer (too many nodes, or too many new columns).
+    fn update_delta(&mut self, md: &MeshData) -> bool {
+        let lr = &mut self.lr;
+        lr.delta.clear();
+        let mut new_cols = 0;
+        for i in 0..md.nf {
+            if self.cav[i] != self.fcav[i] {
+                if lr.delta.len() == LR_MAX_DELTA {
+                    return false;
+                }
+                lr.delta.push(i);
+                new_cols += usize::from(lr.slot_of[i] == NO_SLOT);
+            }
+        }
+        lr.n_cols + new_cols <= LR_COLUMNS
+    }
+
+    /// The responses for the current set from the factor's (see [`LowRank`]); the solves made.
+    fn low_rank_responses(&mut self, md: &MeshData) -> Option<u64> {
+        let nf = md.nf;
+        let coupling_base = nf * md.w();
+        let mut solves = 0;
+        // Columns not held yet.
+        for t in 0..self.lr.delta.len() {
+            let d = self.lr.delta[t];
+            if self.lr.slot_of[d] != NO_SLOT {
+                continue;
+            }
+            self.x.fill(0.0);
+            if self.fcav[d] {
+                // D₋: K̂'s column d over the factor's free rows.
+                for e in md.row_ptr[d]..md.row_ptr[d + 1] {
+                    let m = md.col[e];
+                    if m != d && !self.fcav[m] {
+                        self.x[m] = self.asm[md.band_pos[e]];
+                    }
+                }
+            } else {
+                self.x[d] = 1.0;
+            }
+            self.solve_in_place(md);
+            let slot = self.lr.n_cols;
+            self.lr.cols[slot * nf..(slot + 1) * nf].copy_from_slice(&self.x);
+            self.lr.slot_of[d] = slot as u16;
+            self.lr.n_cols += 1;
+            solves += 1;
+        }
+        let (asm, fcav) = (&self.asm, &self.fcav);
+        let LowRank { delta, slot_of, cols, base_resp, s: cap, u, .. } = &mut self.lr;
+        let (delta, slot_of, cols, base_resp) = (&*delta, &*slot_of, &*cols, &*base_resp);
+        let k = delta.len();
+        // Scaled so that every entry is O(1): the multipliers λ = ks λ' and the D₋ rows / ks.
+        let ks = self.max_diag;
+        let col = |c: usize| {
+            let s = slot_of[delta[c]] as usize;
+            &cols[s * nf..(s + 1) * nf]
+        };
+        for r in 0..k {
+            let d = delta[r];
+            for c in 0..k {
+                let dc = delta[c];
+                let v = if !fcav[d] {
+                    // Row of x_d = 0: Σ₊ λ z_d − Σ₋ x w_d.
+                    if fcav[dc] {
+                        -col(c)[d]
+                    } else {
+                        ks * col(c)[d]
+                    }
+                } else {
+                    // Row d of K̂ x = b: a_d·x_F₀ + Σ₋ K̂_{d,j} xⱼ (a_d · column = row d of K̂
+                    // times it, the column being 0 at d and at the factor's cavitated rows).
+                    let a_col = row_times(md, asm, col(c), d);
+                    if fcav[dc] {
+                        (entry(md, asm, d, dc) - a_col) / ks
+                    } else {
+                        a_col
+                    }
+                };
+                cap[r * LR_MAX_DELTA + c] = v;
+            }
+            for shape in 0..3 {
+                let y = &base_resp[shape * nf..(shape + 1) * nf];
+                u[shape][r] = if !fcav[d] {
+                    -y[d]
+                } else {
+                    let g = match shape {
+                        0 => md.gc[d],
+                        1 => md.gs[d],
+                        _ => asm[coupling_base + d],
+                    };
+                    (g - row_times(md, asm, y, d)) / ks
+                };
+            }
+        }
+        let ok = match k {
+            0..=4 => solve_capacitance::<4>(k, cap, u),
+            5..=8 => solve_capacitance::<8>(k, cap, u),
+            _ => solve_capacitance::<LR_MAX_DELTA>(k, cap, u),
+        };
+        if !ok {
+            return None;
+        }
+        for shape in 0..3 {
+            let resp = &mut self.resp[shape * nf..(shape + 1) * nf];
+            resp.copy_from_slice(&base_resp[shape * nf..(shape + 1) * nf]);
+            for (c, &dc) in delta.iter().enumerate() {
+                // x_F₀ += λ z (λ = ks u) for D₊, −xⱼ w for D₋.
+                let coef = if fcav[dc] { -u[shape][c] } else { ks * u[shape][c] };
+                for (x, z) in resp.iter_mut().zip(col(c)) {
+                    *x += coef * z;
+                }
+            }
+            for (c, &dc) in delta.iter().enumerate() {
+                resp[dc] = if fcav[dc] { u[shape][c] } else { 0.0 };
+            }
+        }
+        Some(solves)
     }
 
     /// Fills `chk`, `free_mask` and `sums` from the responses (≈ 25 nf operations, against the
@@ -882,20 +1127,27 @@ impl Workspace {
         let mut passes = 0u32;
         loop {
             if let Some(k0) = self.pending_from.take() {
-                if !self.factor_from(md, k0) {
+                let Some(rows) = self.refactor(md, k0) else {
                     self.has_matrix = false;
                     return None;
-                }
+                };
                 st.factorisations += 1;
-                st.factorised_rows += (nf - k0) as u64;
+                st.factorised_rows += rows as u64;
             }
-            // Responses pay off only for a set that lasts: after a change inside this loop the
-            // pass solves directly, and the responses wait for the next call (or the Jacobian).
-            match coef.filter(|_| passes == 0 || self.resp_valid) {
+            // Responses pay off only for a set that lasts: after a re-factorisation inside this
+            // loop the pass solves directly (one solve against the responses' three), and the
+            // responses wait for the next call (or the Jacobian). A set the low-rank layer
+            // covers takes them from the factor's (a direct solve would need the factor's set),
+            // which once they are held is cheaper than a solve.
+            let low_rank = !self.lr.delta.is_empty();
+            match coef.filter(|_| passes == 0 || self.resp_valid || self.lr.base_resp_valid || low_rank) {
                 Some([a, b, c]) => {
                     if !self.resp_valid {
-                        self.compute_responses(md);
-                        st.solves += 3;
+                        let Some(solves) = self.compute_responses(md) else {
+                            self.pending_from = Some(nf);
+                            continue;
+                        };
+                        st.solves += solves;
                     }
                     let (uc, rest) = self.resp.split_at(nf);
                     let (us, up) = rest.split_at(nf);
@@ -905,6 +1157,7 @@ impl Workspace {
                     }
                 }
                 None => {
+                    debug_assert!(self.cav == self.fcav, "a direct solve needs the factor's own set");
                     for i in 0..nf {
                         self.x[i] = if self.cav[i] { 0.0 } else { self.rhs[i] };
                     }
@@ -953,7 +1206,12 @@ impl Workspace {
                 return Some(st);
             }
             st.set_changes += 1;
-            self.pending_from = Some(first_change);
+            // With the responses' coefficients the low-rank layer takes a set close to the
+            // factor's; otherwise (or too far) the rows re-factorise from the first change.
+            self.resp_valid = false;
+            if coef.is_none() || !self.update_delta(md) {
+                self.pending_from = Some(first_change);
+            }
         }
     }
 }
@@ -1100,7 +1358,7 @@ impl FeSfd {
         self.counters.matrix_updates += 1;
         let nf = self.md.nf;
         self.cached.pending_from = None;
-        let ok = self.cached.factor_from(&self.md, 0);
+        let ok = self.cached.refactor(&self.md, 0).is_some();
         self.counters.factorisations += 1;
         self.counters.factorised_rows += nf as u64;
         if !ok {
@@ -1200,15 +1458,26 @@ impl FeSfd {
         let md = &self.md;
         let ws = &mut self.cached;
         // An unconverged cavitation loop may leave a set change unfactorised.
-        if let Some(k0) = ws.pending_from.take() {
-            if !ws.factor_from(md, k0) {
-                ws.has_matrix = false;
-                return (f, [[0.0; 2]; 2]);
+        for _ in 0..2 {
+            if let Some(k0) = ws.pending_from.take() {
+                let Some(rows) = ws.refactor(md, k0) else {
+                    ws.has_matrix = false;
+                    return (f, [[0.0; 2]; 2]);
+                };
+                self.counters.factorisations += 1;
+                self.counters.factorised_rows += rows as u64;
+            }
+            if ws.resp_valid {
+                break;
+            }
+            match ws.compute_responses(md) {
+                Some(n) => self.counters.solves += n,
+                // The capacitance system failed: re-factorise for the set (no low-rank layer then).
+                None => ws.pending_from = Some(md.nf),
             }
         }
         if !ws.resp_valid {
-            ws.compute_responses(md);
-            self.counters.solves += 3;
+            return (f, [[0.0; 2]; 2]);
         }
         let c = self.geom.clearance_m;
         let scale = viscosity_pa_s / (c * c * c);
@@ -1532,7 +1801,7 @@ mod tests {
         let nf = md.nf;
         let rhs: Vec<f64> = (0..nf).map(|i| ((i * 7919) % 13) as f64 - 6.0).collect();
         let check = |ws: &mut Workspace, k0: usize| {
-            assert!(ws.factor_from(&md, k0));
+            assert_eq!(ws.refactor(&md, k0), Some(nf - k0));
             let masked_rhs: Vec<f64> = (0..nf).map(|i| if ws.cav[i] { 0.0 } else { rhs[i] }).collect();
             ws.x.copy_from_slice(&masked_rhs);
             ws.solve_in_place(&md);
@@ -1581,10 +1850,10 @@ mod tests {
             assert!((held.power_loss_w - direct.power_loss_w).abs() < 1e-8 * direct.power_loss_w.abs());
             assert!((held.cavitated_fraction - direct.cavitated_fraction).abs() < 1e-12);
         }
-        // Repeats of one call: the first after a set change computes the responses (three
-        // solves), the next solves nothing.
-        assert_eq!(solves[6] - solves[5], 3, "solves per call: {solves:?}");
-        assert_eq!(solves[7], solves[6], "solves per call: {solves:?}");
+        // Repeats of one call: once the first has its responses (from a factor of its own, or
+        // through the low-rank layer), the next solve nothing.
+        assert_eq!(solves[6], solves[5], "solves per call: {solves:?}");
+        assert_eq!(solves[7], solves[5], "solves per call: {solves:?}");
         assert_eq!(fe.counters().matrix_updates, 1);
 
         // A call that keeps the set skips the nodes; the pressures asked for afterwards are
@@ -1601,6 +1870,62 @@ mod tests {
         for (a, b) in held.iter().zip(direct) {
             assert!((a - b).abs() < 1e-9 * top, "{a} vs {b}");
         }
+    }
+
+    /// A set that differs from the factor's in a few nodes, both ways (held at zero and
+    /// released), gets from the low-rank layer the responses a factor of its own gives.
+    #[test]
+    fn low_rank_responses_match_a_factor_of_the_set() {
+        let geom = SfdGeometry::paper_table2();
+        let md = MeshData::new(&geom, Mesh::default());
+        let nf = md.nf;
+        let mut base = Workspace::new(&md);
+        base.assemble(&md, 0.55);
+        // The factor's set: a block of the film cavitated.
+        for i in (nf / 3..2 * nf / 3).filter(|i| i % 4 != 1) {
+            base.cav[i] = true;
+        }
+        base.pending_from = None;
+        assert!(base.refactor(&md, 0).is_some());
+        assert_eq!(base.compute_responses(&md), Some(3));
+        let mut own = Workspace::new(&md);
+        own.assemble(&md, 0.55);
+        let mut changed = Vec::new();
+        // D₊ and D₋ nodes spread over the ordering, added in rounds.
+        for (round, nodes) in [vec![3usize], vec![nf / 3 + 2, 200], vec![nf / 3, 17, 2 * nf / 3 - 1, 301]]
+            .into_iter()
+            .enumerate()
+        {
+            for &d in &nodes {
+                base.cav[d] = !base.cav[d];
+                changed.push(d);
+            }
+            assert!(base.update_delta(&md), "round {round}");
+            assert_eq!(base.lr.delta.len(), changed.len());
+            let solves = base.compute_responses(&md).expect("capacitance system");
+            assert_eq!(solves, nodes.len() as u64, "round {round}: one solve per new column");
+            own.cav.copy_from_slice(&base.cav);
+            assert!(own.refactor(&md, 0).is_some());
+            own.lr.base_resp_valid = false;
+            assert_eq!(own.compute_responses(&md), Some(3));
+            let top = own.resp.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (i, (a, b)) in base.resp.iter().zip(&own.resp).enumerate() {
+                assert!((a - b).abs() < 1e-10 * top, "round {round}, entry {i}: {a} vs {b}");
+            }
+            assert!(base.cav != base.fcav, "the base factor was kept");
+        }
+        // Back to the factor's set: no solve, the factor's own responses.
+        for &d in &changed {
+            base.cav[d] = !base.cav[d];
+        }
+        assert!(base.update_delta(&md) && base.lr.delta.is_empty());
+        assert_eq!(base.compute_responses(&md), Some(0));
+        assert_eq!(base.resp, base.lr.base_resp);
+        // Too many differing nodes: the layer declines.
+        for d in (0..nf).step_by(nf / (LR_MAX_DELTA + 2)).take(LR_MAX_DELTA + 1) {
+            base.cav[d] = !base.cav[d];
+        }
+        assert!(!base.update_delta(&md));
     }
 
     #[test]
