@@ -29,9 +29,9 @@ fn report(label: &str, s: &LoopStats, period_us: f64) {
 
 /// Cumulative work counters of the rig: integrator steps (accepted + rejected), evaluations,
 /// events, and over both FE films: refreshes, factorisations, set changes, matrix updates.
-fn work(rig: &Rig) -> [u64; 7] {
+fn work(rig: &Rig) -> [u64; 9] {
     let s = rig.integrator.stats;
-    let mut w = [s.accepted_steps + s.rejected_steps, s.rhs_evaluations, s.events, 0, 0, 0, 0];
+    let mut w = [s.accepted_steps + s.rejected_steps, s.rhs_evaluations, s.events, 0, 0, 0, 0, 0, 0];
     if let FilmModel::FiniteElement(fe) = &rig.model.film {
         w[3] = fe.solves;
         for j in 0..2 {
@@ -39,17 +39,21 @@ fn work(rig: &Rig) -> [u64; 7] {
             w[4] += k.factorisations;
             w[5] += k.cavitation_iterations;
             w[6] += k.matrix_updates;
+            w[7] += k.prepared_adoptions;
+            w[8] += k.solves;
         }
     }
     w
 }
 
 /// The drop's ticks in TET bands, with each band's mean TET and mean work per tick.
-fn tail_breakdown(s: &LoopStats, per_tick: &[[u64; 7]]) {
+fn tail_breakdown(s: &LoopStats, per_tick: &[[u64; 9]]) {
     let mut order: Vec<usize> = (0..per_tick.len().min(s.tet_ns.len())).collect();
     order.sort_by_key(|&i| s.tet_ns[i]);
     let n = order.len();
-    println!("  ticks by TET     mean TET   steps   evals  events  refreshes  factorisations  set changes  matrix updates");
+    println!(
+        "  ticks by TET     mean TET   steps   evals  events  refreshes  factorisations  set changes  matrix updates  prepared  solves"
+    );
     for (name, band) in [
         ("fastest 50%", 0..n / 2),
         ("50-90%", n / 2..n * 9 / 10),
@@ -57,7 +61,7 @@ fn tail_breakdown(s: &LoopStats, per_tick: &[[u64; 7]]) {
         ("slowest 1%", n * 99 / 100..n),
     ] {
         let m = band.len().max(1) as f64;
-        let mut sum = [0.0; 7];
+        let mut sum = [0.0; 9];
         let mut tet = 0.0;
         for &i in &order[band] {
             for (a, w) in sum.iter_mut().zip(per_tick[i]) {
@@ -65,9 +69,9 @@ fn tail_breakdown(s: &LoopStats, per_tick: &[[u64; 7]]) {
             }
             tet += s.tet_ns[i] as f64 / 1e3;
         }
-        let [st, ev, evt, rf, fa, sc, mu] = sum.map(|v| v / m);
+        let [st, ev, evt, rf, fa, sc, mu, pa, so] = sum.map(|v| v / m);
         println!(
-            "  {name:<14} {:8.1} µs {st:7.1} {ev:7.1} {evt:7.2} {rf:10.2} {fa:15.2} {sc:12.2} {mu:15.2}",
+            "  {name:<14} {:8.1} µs {st:7.1} {ev:7.1} {evt:7.2} {rf:10.2} {fa:15.2} {sc:12.2} {mu:15.2} {pa:9.2} {so:7.2}",
             tet / m
         );
     }

@@ -30,14 +30,18 @@
 //! * Cavitation: active-set iteration on the discrete complementarity problem
 //!   P ≥ 0, r = K P − f ≥ 0, P·r = 0 at non-Dirichlet nodes (see [`CavitationRule`]), warm-started
 //!   from the previous call's cavitated set. Cavitated nodes are Dirichlet P = 0 rows (identity
-//!   rows) inside the same band, so a set change only re-factorises from the first changed row on.
+//!   rows) inside the same band. A set within 16 nodes of the factor's is solved with that factor
+//!   and a small capacitance system ([`LowRank`]); a set further away re-factorises from its first
+//!   changed row on.
 //! * Linear algebra: banded Cholesky written here. The circumferential wrap is absorbed by a
 //!   zig-zag ordering of the stations (s₀, s₀−1, s₀+1, s₀−2, …) so neighbours are at most two
 //!   stations apart: half-bandwidth 2·n_axial + 1.
 //! * Economy of the paper's Section 3: K is re-assembled and re-factorised only when the journal
 //!   has moved more than a fraction (5 % default) of the clearance since the last update; between
 //!   updates only the right-hand side changes, and the mesh is still turned to the current
-//!   attitude. `force` does not allocate.
+//!   attitude. Under the |e| criterion the matrix is assembled at levels of |e|, and
+//!   [`FeSfd::prepare`] (the rig calls it at each tick's end) factorises the next level ahead of
+//!   need. `force` does not allocate.
 //! * Caveat measured in the tests: the stale-matrix error is set by the change of |e|, not by the
 //!   displacement. On a whirl orbit the paper's 5 % rule stays within 0.6 % of the fresh solution,
 //!   but on a radial approach to ε = 0.85 it reaches ~47 %; [`RefactorCriterion::MinFilmRelative`]
@@ -230,6 +234,12 @@ pub struct SfdCounters {
     pub cavitation_iterations: u64,
     /// Calls that hit `max_cavitation_iterations` without a consistent set.
     pub unconverged_calls: u64,
+    /// Matrix updates that took a factor prepared ahead by [`FeSfd::prepare`] (counted in
+    /// `matrix_updates`; their rows are not in `factorisations` and `factorised_rows` unless a
+    /// call had to finish them).
+    pub prepared_adoptions: u64,
+    /// Rows factorised by `prepare`, adopted or not.
+    pub prepared_rows: u64,
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -634,6 +644,61 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     s
 }
 
+/// Row k of the factor stores columns k − b..=k + b: where column c of row k sits.
+#[inline]
+fn band_at(b: usize, k: usize, c: usize) -> usize {
+    k * (2 * b + 1) + c + b - k
+}
+
+/// Rounded update length for the t-th row below a column (t + 1 entries are needed; whole groups
+/// of four keep the loops short, regular and vectorised).
+#[inline]
+fn update_len(b: usize, t: usize) -> usize {
+    ((t + 4) & !3).min(b)
+}
+
+/// Row segment x −= u·p.
+fn update1(row: &mut [f64], u: f64, p: &[f64]) {
+    let mut chunks = row.chunks_exact_mut(4);
+    for (d, pc) in (&mut chunks).zip(p.chunks_exact(4)) {
+        for r in 0..4 {
+            d[r] -= u * pc[r];
+        }
+    }
+    let n4 = row.len() & !3;
+    for (d, pv) in row[n4..].iter_mut().zip(&p[n4..]) {
+        *d -= u * pv;
+    }
+}
+
+/// Row segment x −= u·p + v·q.
+fn update2(row: &mut [f64], u: f64, p: &[f64], v: f64, q: &[f64]) {
+    let mut chunks = row.chunks_exact_mut(4);
+    for ((d, pc), qc) in (&mut chunks).zip(p.chunks_exact(4)).zip(q.chunks_exact(4)) {
+        for r in 0..4 {
+            d[r] -= u * pc[r] + v * qc[r];
+        }
+    }
+    let n4 = row.len() & !3;
+    for ((d, pv), qv) in row[n4..].iter_mut().zip(&p[n4..]).zip(&q[n4..]) {
+        *d -= u * pv + v * qv;
+    }
+}
+
+/// Rows from..=kmax (uncavitated) of the factor take the rank-1 update of column j, gathered in
+/// `col`.
+fn rank1_rows(l: &mut [f64], cav: &[bool], b: usize, col: &[f64], j: usize, from: usize, kmax: usize) {
+    for k in from..=kmax {
+        if cav[k] {
+            continue;
+        }
+        let t = k - j - 1;
+        let base = band_at(b, k, j + 1);
+        let n = update_len(b, t);
+        update1(&mut l[base..base + n], col[t], &col[..n]);
+    }
+}
+
 impl Workspace {
     fn new(md: &MeshData) -> Self {
         let nf = md.nf;
@@ -690,14 +755,18 @@ impl Workspace {
     /// third of the film cavitated, 77 → 65 µs uncavitated (`cargo bench --bench sfd`, session 7;
     /// the kernel alone, on a plain band, takes half the time).
     fn factor_from(&mut self, md: &MeshData, k0: usize) -> bool {
+        self.factor_begin(md, k0);
+        self.factor_columns(md, k0, md.nf).is_some()
+    }
+
+    /// The first part of [`Workspace::factor_from`]: rows `k0..` from the assembled band,
+    /// cavitated rows and columns masked to identity, and the columns before `k0` applied to them.
+    fn factor_begin(&mut self, md: &MeshData, k0: usize) {
         self.resp_valid = false;
         let (b, w, nf) = (md.b, md.w(), md.nf);
         let lw = 2 * b + 1;
-        let at = |k: usize, c: usize| k * lw + c + b - k;
         let (l, cav, asm) = (&mut self.l, &self.fcav, &self.asm);
-        let (c0, rest) = self.colbuf.split_at_mut(b + 1);
-        let (c1, a0) = rest.split_at_mut(b + 1);
-        // Rows k0.. from the assembled band, cavitated rows and columns masked to identity.
+        let c0 = &mut self.colbuf[..b + 1];
         // (Only the lower part: what lies above the diagonal is scratch, written and never read.)
         for k in k0..nf {
             let row = &mut l[k * lw..k * lw + w];
@@ -713,45 +782,6 @@ impl Workspace {
                 *v = if cv { 0.0 } else { *v };
             }
         }
-        // Rounded update length for the t-th row below a column: t + 1 entries are needed.
-        let len = |t: usize| ((t + 4) & !3).min(b);
-        // Row k's segment from column c, length n: x −= u·p (+ v·q).
-        fn update1(row: &mut [f64], u: f64, p: &[f64]) {
-            let mut chunks = row.chunks_exact_mut(4);
-            for (d, pc) in (&mut chunks).zip(p.chunks_exact(4)) {
-                for r in 0..4 {
-                    d[r] -= u * pc[r];
-                }
-            }
-            let n4 = row.len() & !3;
-            for (d, pv) in row[n4..].iter_mut().zip(&p[n4..]) {
-                *d -= u * pv;
-            }
-        }
-        fn update2(row: &mut [f64], u: f64, p: &[f64], v: f64, q: &[f64]) {
-            let mut chunks = row.chunks_exact_mut(4);
-            for ((d, pc), qc) in (&mut chunks).zip(p.chunks_exact(4)).zip(q.chunks_exact(4)) {
-                for r in 0..4 {
-                    d[r] -= u * pc[r] + v * qc[r];
-                }
-            }
-            let n4 = row.len() & !3;
-            for ((d, pv), qv) in row[n4..].iter_mut().zip(&p[n4..]).zip(&q[n4..]) {
-                *d -= u * pv + v * qv;
-            }
-        }
-        // Rows from..=kmax (uncavitated) take the rank-1 update of column j, gathered in `col`.
-        let rank1_rows = |l: &mut [f64], col: &[f64], j: usize, from: usize, kmax: usize| {
-            for k in from..=kmax {
-                if cav[k] {
-                    continue;
-                }
-                let t = k - j - 1;
-                let base = at(k, j + 1);
-                let n = len(t);
-                update1(&mut l[base..base + n], col[t], &col[..n]);
-            }
-        };
         // Columns before k0 that reach rows ≥ k0, applied to those rows only (rows above k0 keep
         // their factor; their entries in these columns are final).
         for j in k0.saturating_sub(b)..k0 {
@@ -761,53 +791,65 @@ impl Workspace {
             let kmax = (j + b).min(nf - 1);
             c0[..b].fill(0.0);
             for k in j + 1..=kmax {
-                let p = at(k, j);
+                let p = band_at(b, k, j);
                 if k >= k0 {
                     l[p] *= self.dinv[j];
                 }
                 c0[k - j - 1] = l[p];
             }
-            rank1_rows(l, c0, j, k0, kmax);
+            rank1_rows(l, cav, b, c0, j, k0, kmax);
         }
+    }
+
+    /// The columns of [`Workspace::factor_from`] from `j0` until at least `j_stop` (a pair of
+    /// columns may run one past it), after [`Workspace::factor_begin`]; the columns can be taken
+    /// in any number of such calls with the same result. Returns the next column to factorise,
+    /// None on a non-positive pivot.
+    fn factor_columns(&mut self, md: &MeshData, j0: usize, j_stop: usize) -> Option<usize> {
+        self.resp_valid = false;
+        let (b, nf) = (md.b, md.nf);
+        let (l, cav) = (&mut self.l, &self.fcav);
+        let (c0, rest) = self.colbuf.split_at_mut(b + 1);
+        let (c1, a0) = rest.split_at_mut(b + 1);
         // Factorises column j (its pending diagonal and entries), gathers it into `col`.
         let factor_column = |l: &mut [f64], dinv: &mut [f64], col: &mut [f64], j: usize| -> bool {
-            let d = l[at(j, j)];
+            let d = l[band_at(b, j, j)];
             // NaN or non-positive pivot: not SPD (cannot happen for H > 0; guard anyway).
             if d.is_nan() || d <= 0.0 {
                 return false;
             }
             let r = d.sqrt();
-            l[at(j, j)] = r;
+            l[band_at(b, j, j)] = r;
             let inv = 1.0 / r;
             dinv[j] = inv;
             let kmax = (j + b).min(nf - 1);
             for k in j + 1..=kmax {
-                let p = at(k, j);
+                let p = band_at(b, k, j);
                 l[p] *= inv;
                 col[k - j - 1] = l[p];
             }
             col[kmax - j..b].fill(0.0);
             true
         };
-        let mut j = k0;
-        while j < nf {
+        let mut j = j0;
+        while j < j_stop.min(nf) {
             if cav[j] {
                 self.dinv[j] = 1.0;
                 j += 1;
                 continue;
             }
             if !factor_column(l, &mut self.dinv, c0, j) {
-                return false;
+                return None;
             }
             let kmax = (j + b).min(nf - 1);
             if j + 1 < nf && !cav[j + 1] {
                 // Column j + 1 takes column j's update first, then is factorised itself.
                 let l10 = c0[0];
                 for k in j + 1..=kmax {
-                    l[at(k, j + 1)] -= c0[k - j - 1] * l10;
+                    l[band_at(b, k, j + 1)] -= c0[k - j - 1] * l10;
                 }
                 if !factor_column(l, &mut self.dinv, c1, j + 1) {
-                    return false;
+                    return None;
                 }
                 // Rows j + 2..: both columns at once. a0 is column j from row j + 2 on.
                 a0[..b].copy_from_slice(&c0[1..=b]);
@@ -816,17 +858,17 @@ impl Workspace {
                         continue;
                     }
                     let t = k - j - 2;
-                    let base = at(k, j + 2);
-                    let n = len(t);
+                    let base = band_at(b, k, j + 2);
+                    let n = update_len(b, t);
                     update2(&mut l[base..base + n], a0[t], &a0[..n], c1[t], &c1[..n]);
                 }
                 j += 2;
             } else {
-                rank1_rows(l, c0, j, j + 1, kmax);
+                rank1_rows(l, cav, b, c0, j, j + 1, kmax);
                 j += 1;
             }
         }
-        true
+        Some(j)
     }
 
     /// x ← (masked K̂)⁻¹ x, masked by the factor's set `fcav` (x must be 0 on its rows).
@@ -876,21 +918,10 @@ impl Workspace {
     /// factor's (one solve per column not held yet). Returns the solves made; None if the
     /// capacitance system failed (then nothing is valid and the caller re-factorises).
     fn compute_responses(&mut self, md: &MeshData) -> Option<u64> {
-        let nf = md.nf;
-        let coupling_base = nf * md.w();
         let mut solves = 0;
         if !self.lr.base_resp_valid {
             for shape in 0..3 {
-                for i in 0..nf {
-                    let g = match shape {
-                        0 => md.gc[i],
-                        1 => md.gs[i],
-                        _ => self.asm[coupling_base + i],
-                    };
-                    self.x[i] = if self.fcav[i] { 0.0 } else { g };
-                }
-                self.solve_in_place(md);
-                self.lr.base_resp[shape * nf..(shape + 1) * nf].copy_from_slice(&self.x);
+                self.base_response(md, shape);
             }
             self.lr.base_resp_valid = true;
             solves += 3;
@@ -903,6 +934,22 @@ impl Workspace {
         self.held_sums(md);
         self.resp_valid = true;
         Some(solves)
+    }
+
+    /// The factor's own response to right-hand-side shape `shape` (gc, gs, coupling): one solve.
+    fn base_response(&mut self, md: &MeshData, shape: usize) {
+        let nf = md.nf;
+        let coupling_base = nf * md.w();
+        for i in 0..nf {
+            let g = match shape {
+                0 => md.gc[i],
+                1 => md.gs[i],
+                _ => self.asm[coupling_base + i],
+            };
+            self.x[i] = if self.fcav[i] { 0.0 } else { g };
+        }
+        self.solve_in_place(md);
+        self.lr.base_resp[shape * nf..(shape + 1) * nf].copy_from_slice(&self.x);
     }
 
     /// Recomputes `lr.delta` from the current set; false if the set is too far from the
@@ -1240,6 +1287,18 @@ impl Kinematics {
     }
 }
 
+/// A factor for the next eccentricity level, built ahead of need a few rows per
+/// [`FeSfd::prepare`] call.
+struct Prepared {
+    ws: Workspace,
+    /// The level it is for; None: nothing under way.
+    level: Option<i64>,
+    /// Next column to factorise (nf: the factor is complete).
+    next_col: usize,
+    /// The factor's own responses done (three shapes).
+    shapes_done: usize,
+}
+
 /// Finite-element squeeze-film damper with cached factorisation and warm-started cavitation.
 pub struct FeSfd {
     geom: SfdGeometry,
@@ -1255,6 +1314,11 @@ pub struct FeSfd {
     p_pending: Option<[f64; 3]>,
     last_cos_phi: f64,
     last_sin_phi: f64,
+    /// |e| of the last call, which `prepare` reads for the direction of motion.
+    last_e_m: f64,
+    /// Level of the cached matrix (EccentricityChange: its |e| is level · fraction · c).
+    level: i64,
+    prepared: Prepared,
     counters: SfdCounters,
 }
 
@@ -1279,6 +1343,7 @@ impl FeSfd {
         let md = MeshData::new(&geom, opts.mesh);
         let cached = Workspace::new(&md);
         let fresh = Workspace::new(&md);
+        let prepared = Prepared { ws: Workspace::new(&md), level: None, next_col: 0, shapes_done: 0 };
         let p_nodes = vec![geom.supply_pressure_pa; n_circ * (n_axial + 1)];
         Ok(Self {
             geom,
@@ -1290,6 +1355,9 @@ impl FeSfd {
             p_pending: None,
             last_cos_phi: -1.0,
             last_sin_phi: 0.0,
+            last_e_m: 0.0,
+            level: 0,
+            prepared,
             counters: SfdCounters::default(),
         })
     }
@@ -1325,6 +1393,7 @@ impl FeSfd {
         self.cached.has_matrix = false;
         self.cached.cav.fill(false);
         self.cached.pending_from = None;
+        self.prepared.level = None;
     }
 
     /// Absolute nodal pressures (Pa) of the most recent `force`/`force_fresh` call, half-film,
@@ -1367,6 +1436,107 @@ impl FeSfd {
         ok
     }
 
+    /// Under [`RefactorCriterion::EccentricityChange`] the matrix is assembled at a level of |e|,
+    /// a whole number of steps `fraction · c` (the level nearest |e| when an update falls due;
+    /// the update still falls due when |e| is more than one step from the held level, so the
+    /// matrix is never staler than under the plain rule). Levels are what lets [`FeSfd::prepare`]
+    /// know the next matrix before it is needed. None under the other criteria.
+    fn level_of(&self, e_m: f64) -> Option<i64> {
+        let step = self.opts.refactor_fraction * self.geom.clearance_m;
+        (self.opts.refactor_criterion == RefactorCriterion::EccentricityChange && step > 0.0)
+            .then(|| (e_m / step).round() as i64)
+    }
+
+    fn level_e_m(&self, level: i64) -> f64 {
+        level as f64 * self.opts.refactor_fraction * self.geom.clearance_m
+    }
+
+    /// Work between calls (a real-time loop's spare time, at a tick's end): builds the factor for
+    /// the next level of |e| in the direction the journal last moved, with the current cavitated
+    /// set, `budget_rows` rows of factorisation per call (a solve of the factor's responses
+    /// counts as `4 nf / b` rows: 2 b nf multiply-adds against ≈ b²/2 a row). The matrix update
+    /// that reaches that level then takes it instead of factorising inside the call; the set as
+    /// it is by then is reached through the low-rank layer ([`LowRank`]). Deterministic: the same
+    /// calls give the same factor, whenever they are made. A no-op without levels (the criterion
+    /// is not [`RefactorCriterion::EccentricityChange`]), under [`CavitationRule::ClipNegative`],
+    /// or before the first call.
+    pub fn prepare(&mut self, budget_rows: usize) {
+        if budget_rows == 0
+            || !self.cached.has_matrix
+            || self.opts.cavitation_rule != CavitationRule::Complementarity
+            || self.level_of(0.0).is_none()
+        {
+            return;
+        }
+        let held = self.level;
+        let target = if self.last_e_m >= self.level_e_m(held) { held + 1 } else { held - 1 };
+        if target < 0 || self.level_e_m(target) / self.geom.clearance_m > MAX_FILM_ECCENTRICITY_RATIO {
+            return;
+        }
+        let eps = (self.level_e_m(target) / self.geom.clearance_m).min(MAX_FILM_ECCENTRICITY_RATIO);
+        let (md, p) = (&self.md, &mut self.prepared);
+        if p.level != Some(target) {
+            // Start over for this level (a reversal drops the other's work).
+            p.ws.assemble(md, eps);
+            p.ws.pending_from = None;
+            p.ws.cav.copy_from_slice(&self.cached.cav);
+            p.ws.fcav.copy_from_slice(&self.cached.cav);
+            p.ws.lr.reset();
+            p.ws.factor_begin(md, 0);
+            p.level = Some(target);
+            p.next_col = 0;
+            p.shapes_done = 0;
+        }
+        let mut budget = budget_rows;
+        if p.next_col < md.nf {
+            let stop = (p.next_col + budget).min(md.nf);
+            let Some(j) = p.ws.factor_columns(md, p.next_col, stop) else {
+                p.level = None;
+                return;
+            };
+            self.counters.prepared_rows += (j - p.next_col) as u64;
+            budget = budget.saturating_sub(j - p.next_col);
+            p.next_col = j;
+        }
+        let solve_rows = (4 * md.nf).div_ceil(md.b);
+        while p.next_col >= md.nf && p.shapes_done < 3 && budget > 0 {
+            p.ws.base_response(md, p.shapes_done);
+            p.shapes_done += 1;
+            budget = budget.saturating_sub(solve_rows);
+        }
+        if p.shapes_done == 3 {
+            p.ws.lr.base_resp_valid = true;
+        }
+    }
+
+    /// Makes the prepared factor the cached one, finishing what `prepare` left; the current set
+    /// carries over through the low-rank layer (or re-factorises from its first difference at
+    /// the next solve). False if the factor failed (the caller assembles and factorises).
+    fn adopt_prepared(&mut self) -> bool {
+        let (md, p) = (&self.md, &mut self.prepared);
+        p.level = None;
+        if p.next_col < md.nf {
+            let Some(j) = p.ws.factor_columns(md, p.next_col, md.nf) else {
+                return false;
+            };
+            self.counters.factorisations += 1;
+            self.counters.factorised_rows += (j - p.next_col) as u64;
+        }
+        for shape in p.shapes_done..3 {
+            p.ws.base_response(md, shape);
+            self.counters.solves += 1;
+        }
+        p.ws.lr.base_resp_valid = true;
+        std::mem::swap(&mut self.cached, &mut p.ws);
+        let ws = &mut self.cached;
+        ws.cav.copy_from_slice(&p.ws.cav);
+        ws.resp_valid = false;
+        ws.has_matrix = true;
+        ws.pending_from = if ws.update_delta(md) { None } else { Some(md.nf) };
+        self.counters.prepared_adoptions += 1;
+        true
+    }
+
     fn needs_update(&self, k: &Kinematics, x: f64, y: f64) -> bool {
         let ws = &self.cached;
         if !ws.has_matrix {
@@ -1395,12 +1565,18 @@ impl FeSfd {
         }
         self.counters.calls += 1;
         let k = Kinematics::new(c, x_m, y_m, vx_m_s, vy_m_s);
+        self.last_e_m = k.e_m;
         if self.needs_update(&k, x_m, y_m) {
-            self.cached.assemble(&self.md, k.eps.min(MAX_FILM_ECCENTRICITY_RATIO));
+            self.counters.matrix_updates += 1;
+            let level = self.level_of(k.e_m);
+            let e_ref = level.map_or(k.e_m, |l| self.level_e_m(l));
+            if !(level.is_some() && level == self.prepared.level && self.adopt_prepared()) {
+                self.cached.assemble(&self.md, (e_ref / c).min(MAX_FILM_ECCENTRICITY_RATIO));
+            }
             self.cached.ref_x_m = x_m;
             self.cached.ref_y_m = y_m;
-            self.cached.ref_e_m = k.e_m;
-            self.counters.matrix_updates += 1;
+            self.cached.ref_e_m = e_ref;
+            self.level = level.unwrap_or(0);
         }
         if self.opts.cavitation_rule == CavitationRule::ClipNegative {
             // Cold start: un-cavitate everything; only rows from the first released one change.
@@ -1926,6 +2102,53 @@ mod tests {
             base.cav[d] = !base.cav[d];
         }
         assert!(!base.update_delta(&md));
+    }
+
+    /// A journal path that crosses many levels of |e| both ways, with cavitation: the damper
+    /// that prepares factors between calls takes most of its matrix updates from them, and gives
+    /// the forces of the one that does not to round-off, the same bits on a second run.
+    #[test]
+    fn prepared_factors_are_adopted_and_change_only_round_off() {
+        let geom = SfdGeometry::paper_table2();
+        let c = geom.clearance_m;
+        let opts = FeSfdOptions {
+            refactor_fraction: 0.01,
+            refactor_criterion: RefactorCriterion::EccentricityChange,
+            ..FeSfdOptions::default()
+        };
+        let run = |budget: usize| {
+            let mut fe = FeSfd::with_options(geom, opts).unwrap();
+            let mut out = Vec::new();
+            for n in 0..3000 {
+                let t = n as f64 * 2e-5;
+                // Whirl at 300 Hz with |e| swinging between 0.15 c and 0.75 c at 20 Hz.
+                let (w, r) = (2.0 * PI * 300.0, c * (0.45 + 0.3 * (2.0 * PI * 20.0 * t).sin()));
+                let rdot = c * 0.3 * 2.0 * PI * 20.0 * (2.0 * PI * 20.0 * t).cos();
+                let (cs, sn) = ((w * t).cos(), (w * t).sin());
+                let (x, y) = (r * cs, r * sn);
+                let (vx, vy) = (rdot * cs - r * w * sn, rdot * sn + r * w * cs);
+                let f = fe.force(x, y, vx, vy, 0.0305);
+                out.push((f.fx_n, f.fy_n, f.power_loss_w));
+                fe.prepare(budget);
+            }
+            (out, fe.counters())
+        };
+        let (plain, kp) = run(0);
+        let (prep, kq) = run(96);
+        assert_eq!(kp.prepared_adoptions, 0);
+        assert_eq!(kq.matrix_updates, kp.matrix_updates, "the levels do not depend on preparing");
+        assert!(kp.matrix_updates > 100, "{kp:?}");
+        assert!(kq.prepared_adoptions * 10 > kq.matrix_updates * 8, "most updates prepared: {kq:?}");
+        assert!(kq.factorised_rows * 3 < kp.factorised_rows, "{kq:?} against {kp:?}");
+        let top = plain.iter().fold(0.0f64, |m, f| m.max(f.0.hypot(f.1)));
+        for (n, (a, b)) in plain.iter().zip(&prep).enumerate() {
+            assert!(
+                (a.0 - b.0).abs() < 1e-8 * top && (a.1 - b.1).abs() < 1e-8 * top,
+                "call {n}: {a:?} {b:?}"
+            );
+            assert!((a.2 - b.2).abs() < 1e-7 * a.2.abs().max(1.0), "call {n}: {a:?} {b:?}");
+        }
+        assert_eq!(run(96).0, prep, "preparing is deterministic");
     }
 
     #[test]

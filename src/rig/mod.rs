@@ -19,6 +19,7 @@ pub mod sensors;
 use serde::{Deserialize, Serialize};
 
 use crate::model::amb::{self, AmbParams, AmplifierMode, CoilState};
+use crate::model::damper::FilmModel;
 use crate::model::flywheel::{
     amb_axis, ix, AmbActuators, FlywheelModel, ModelError, Modes, SystemIntegrator, NQ,
 };
@@ -91,6 +92,10 @@ pub struct RigConfig {
     pub watchdog_policy: WatchdogPolicy,
     /// Ground truth is recorded every this many ticks.
     pub ground_truth_decimation: u32,
+    /// Rows of the FE film's next factor built at each tick's end, per damper
+    /// ([`crate::model::sfd_fe::FeSfd::prepare`]); 0: none, every matrix update factorises
+    /// inside the tick.
+    pub film_prepare_rows_per_tick: u32,
     pub motor: MotorParams,
     pub amb: AmbParams,
     pub sensors: SensorParams,
@@ -550,6 +555,14 @@ impl Rig {
             }
         })?;
         self.tick += 1;
+        // The film's next factor, a slice a tick, after the physics (deterministic: it depends
+        // only on the tick sequence).
+        let rows = self.cfg.film_prepare_rows_per_tick as usize;
+        if let (FilmModel::FiniteElement(films), true) = (&mut self.model.film, rows > 0) {
+            for fe in &mut films.fe {
+                fe.prepare(rows);
+            }
+        }
 
         // Orbit while healthy.
         let y = &self.integrator.y;
