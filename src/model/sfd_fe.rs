@@ -441,6 +441,11 @@ impl MeshData {
     fn w(&self) -> usize {
         self.b + 1
     }
+
+    /// A banded solve's cost in rows of factorisation: 2 b nf multiply-adds against ≈ b²/2 a row.
+    fn solve_rows(&self) -> usize {
+        (4 * self.nf).div_ceil(self.b)
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -967,7 +972,11 @@ impl Workspace {
                 new_cols += usize::from(lr.slot_of[i] == NO_SLOT);
             }
         }
+        // The new columns against re-factorising from the first difference (and the factor's
+        // three responses), in rows of factorisation.
+        let first = lr.delta.first().map_or(md.nf, |&d| d);
         lr.n_cols + new_cols <= LR_COLUMNS
+            && new_cols * md.solve_rows() <= md.nf - first + 3 * md.solve_rows()
     }
 
     /// The responses for the current set from the factor's (see [`LowRank`]); the solves made.
@@ -1498,7 +1507,7 @@ impl FeSfd {
             budget = budget.saturating_sub(j - p.next_col);
             p.next_col = j;
         }
-        let solve_rows = (4 * md.nf).div_ceil(md.b);
+        let solve_rows = md.solve_rows();
         while p.next_col >= md.nf && p.shapes_done < 3 && budget > 0 {
             p.ws.base_response(md, p.shapes_done);
             p.shapes_done += 1;
