@@ -328,3 +328,36 @@ fn a_levitated_rotor_leaves_the_fe_films_at_rest_and_a_drop_wakes_them() {
     let after = film_solves(&r) - settled;
     assert!(after > 50, "{after} film solves through the drop");
 }
+
+fn prepared_adoptions(r: &Rig) -> u64 {
+    match &r.model.film {
+        flywheel_hil::model::damper::FilmModel::FiniteElement(f) => {
+            f.fe.iter().map(|fe| fe.counters().prepared_adoptions).sum()
+        }
+        flywheel_hil::model::damper::FilmModel::Short(_) => panic!("the default film is the FE one"),
+    }
+}
+
+/// The FE film's next factor built on a thread of its own or a slice a tick gives the same bits
+/// through a drop, whatever the thread's timing; and the drop's matrix updates do take them.
+#[test]
+fn film_factors_prepared_on_a_thread_or_a_slice_a_tick_give_the_same_bits() {
+    let trace = |extra: &[&str]| {
+        let mut s = Stepper::new(extra);
+        let (fault, at) = parse_fault("mb:all:power_loss@0.005").unwrap();
+        s.rig.inject(fault, at);
+        let mut out = Vec::new();
+        for _ in 0..600 {
+            let o = s.step();
+            out.extend(o.probe_v.iter().map(|v| v.to_bits()));
+        }
+        assert!(s.rig.first_contact_s().is_some(), "the rotor must have dropped");
+        (out, s.rig.integrator.y.map(f64::to_bits), prepared_adoptions(&s.rig))
+    };
+    let (a, ya, na) = trace(&["rig.film_prepare_thread=true"]);
+    let (b, yb, nb) = trace(&["rig.film_prepare_thread=false"]);
+    assert!(na > 5, "{na} prepared factors taken");
+    assert_eq!(na, nb);
+    assert_eq!(a, b);
+    assert_eq!(ya, yb);
+}

@@ -51,6 +51,8 @@ use crate::model::planar_norm;
 use nalgebra::{Const, DimMin, SMatrix, SVector, ToTypenum};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::thread::JoinHandle;
 use thiserror::Error;
 
 /// Film eccentricity ratio used in the film thickness is clamped to this value so the film stays
@@ -1308,11 +1310,88 @@ struct Prepared {
     shapes_done: usize,
 }
 
+/// Builds the factor for one level from scratch: the matrix at `eps`, the set in `ws.cav`, the
+/// factor's three responses. The same operations as a prepared factor built a slice at a time
+/// (`factor_columns` never splits a pair of columns), so either gives the same bits.
+fn build_level(ws: &mut Workspace, md: &MeshData, eps: f64) -> bool {
+    ws.assemble(md, eps);
+    ws.pending_from = None;
+    ws.fcav.copy_from_slice(&ws.cav);
+    ws.lr.reset();
+    ws.factor_begin(md, 0);
+    if ws.factor_columns(md, 0, md.nf).is_none() {
+        return false;
+    }
+    for shape in 0..3 {
+        ws.base_response(md, shape);
+    }
+    ws.lr.base_resp_valid = true;
+    true
+}
+
+/// What the caller and the preparing thread share: the latest request and the thread's
+/// workspace. Requests are numbered; the caller consumes one by taking its result, waiting while
+/// the thread works on it, or building it itself if the thread has not started it.
+struct JobSlot {
+    /// Number of the latest request (0: none yet) and whether it is still wanted.
+    req_gen: u64,
+    req_active: bool,
+    req_level: i64,
+    req_eps: f64,
+    /// The cavitated set of the latest request.
+    req_cav: Vec<bool>,
+    /// The request the thread is building (0: none) and the last one it finished.
+    running_gen: u64,
+    done_gen: u64,
+    done_ok: bool,
+    /// The thread's workspace (None while it builds in it); after a finished request, its factor.
+    ws: Option<Box<Workspace>>,
+    shutdown: bool,
+}
+
+struct Worker {
+    slot: Arc<(Mutex<JobSlot>, Condvar)>,
+    handle: Option<JoinHandle<()>>,
+}
+
+fn lock(m: &Mutex<JobSlot>) -> MutexGuard<'_, JobSlot> {
+    // A panic on the other side leaves the slot consistent (every write is a plain store).
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn worker_loop(slot: Arc<(Mutex<JobSlot>, Condvar)>, md: Arc<MeshData>) {
+    let (m, cv) = &*slot;
+    let mut g = lock(m);
+    loop {
+        if g.shutdown {
+            return;
+        }
+        let wanted = g.req_active && g.req_gen > g.done_gen && g.running_gen != g.req_gen && g.ws.is_some();
+        if !wanted {
+            g = cv.wait(g).unwrap_or_else(|e| e.into_inner());
+            continue;
+        }
+        let gen = g.req_gen;
+        let eps = g.req_eps;
+        let Some(mut ws) = g.ws.take() else { continue };
+        ws.cav.copy_from_slice(&g.req_cav);
+        g.running_gen = gen;
+        drop(g);
+        let ok = build_level(&mut ws, &md, eps);
+        g = lock(m);
+        g.ws = Some(ws);
+        g.running_gen = 0;
+        g.done_gen = gen;
+        g.done_ok = ok;
+        cv.notify_all();
+    }
+}
+
 /// Finite-element squeeze-film damper with cached factorisation and warm-started cavitation.
 pub struct FeSfd {
     geom: SfdGeometry,
     opts: FeSfdOptions,
-    md: MeshData,
+    md: Arc<MeshData>,
     cached: Workspace,
     fresh: Workspace,
     /// Absolute nodal pressures of the last call, natural layout station · (n_axial+1) + j.
@@ -1328,7 +1407,21 @@ pub struct FeSfd {
     /// Level of the cached matrix (EccentricityChange: its |e| is level · fraction · c).
     level: i64,
     prepared: Prepared,
+    /// A thread that builds the prepared factors instead (see [`FeSfd::enable_prepare_thread`]).
+    worker: Option<Worker>,
     counters: SfdCounters,
+}
+
+impl Drop for FeSfd {
+    fn drop(&mut self) {
+        if let Some(mut w) = self.worker.take() {
+            lock(&w.slot.0).shutdown = true;
+            w.slot.1.notify_all();
+            if let Some(h) = w.handle.take() {
+                let _ = h.join();
+            }
+        }
+    }
 }
 
 impl FeSfd {
@@ -1349,7 +1442,7 @@ impl FeSfd {
         if opts.max_cavitation_iterations < 1 {
             return Err(SfdError::InvalidIterationLimit);
         }
-        let md = MeshData::new(&geom, opts.mesh);
+        let md = Arc::new(MeshData::new(&geom, opts.mesh));
         let cached = Workspace::new(&md);
         let fresh = Workspace::new(&md);
         let prepared = Prepared { ws: Workspace::new(&md), level: None, next_col: 0, shapes_done: 0 };
@@ -1367,6 +1460,7 @@ impl FeSfd {
             last_e_m: 0.0,
             level: 0,
             prepared,
+            worker: None,
             counters: SfdCounters::default(),
         })
     }
@@ -1403,6 +1497,9 @@ impl FeSfd {
         self.cached.cav.fill(false);
         self.cached.pending_from = None;
         self.prepared.level = None;
+        if let Some(w) = &self.worker {
+            lock(&w.slot.0).req_active = false;
+        }
     }
 
     /// Absolute nodal pressures (Pa) of the most recent `force`/`force_fresh` call, half-film,
@@ -1469,6 +1566,9 @@ impl FeSfd {
     /// calls give the same factor, whenever they are made. A no-op without levels (the criterion
     /// is not [`RefactorCriterion::EccentricityChange`]), under [`CavitationRule::ClipNegative`],
     /// or before the first call.
+    ///
+    /// With [`FeSfd::enable_prepare_thread`] the thread builds the factor whole and the budget
+    /// only has to be non-zero; the factor is the same either way, and so is every force.
     pub fn prepare(&mut self, budget_rows: usize) {
         if budget_rows == 0
             || !self.cached.has_matrix
@@ -1483,6 +1583,19 @@ impl FeSfd {
             return;
         }
         let eps = (self.level_e_m(target) / self.geom.clearance_m).min(MAX_FILM_ECCENTRICITY_RATIO);
+        if let Some(w) = &self.worker {
+            let (m, cv) = &*w.slot;
+            let mut g = lock(m);
+            if !(g.req_active && g.req_level == target) {
+                g.req_gen += 1;
+                g.req_active = true;
+                g.req_level = target;
+                g.req_eps = eps;
+                g.req_cav.copy_from_slice(&self.cached.cav);
+                cv.notify_all();
+            }
+            return;
+        }
         let (md, p) = (&self.md, &mut self.prepared);
         if p.level != Some(target) {
             // Start over for this level (a reversal drops the other's work).
@@ -1518,10 +1631,24 @@ impl FeSfd {
         }
     }
 
+    /// The level a prepared factor is (being) built for.
+    fn prepared_level(&self) -> Option<i64> {
+        match &self.worker {
+            Some(w) => {
+                let g = lock(&w.slot.0);
+                g.req_active.then_some(g.req_level)
+            }
+            None => self.prepared.level,
+        }
+    }
+
     /// Makes the prepared factor the cached one, finishing what `prepare` left; the current set
     /// carries over through the low-rank layer (or re-factorises from its first difference at
     /// the next solve). False if the factor failed (the caller assembles and factorises).
     fn adopt_prepared(&mut self) -> bool {
+        if self.worker.is_some() {
+            return self.adopt_from_thread();
+        }
         let (md, p) = (&self.md, &mut self.prepared);
         p.level = None;
         if p.next_col < md.nf {
@@ -1537,13 +1664,91 @@ impl FeSfd {
         }
         p.ws.lr.base_resp_valid = true;
         std::mem::swap(&mut self.cached, &mut p.ws);
-        let ws = &mut self.cached;
-        ws.cav.copy_from_slice(&p.ws.cav);
-        ws.resp_valid = false;
-        ws.has_matrix = true;
-        ws.pending_from = if ws.update_delta(md) { None } else { Some(md.nf) };
+        Self::carry_set_over(md, &mut self.cached, &p.ws);
         self.counters.prepared_adoptions += 1;
         true
+    }
+
+    /// After a prepared factor became `cached`: the current set (in `old`, the workspace it
+    /// replaced) carries over.
+    fn carry_set_over(md: &MeshData, cached: &mut Workspace, old: &Workspace) {
+        cached.cav.copy_from_slice(&old.cav);
+        cached.resp_valid = false;
+        cached.has_matrix = true;
+        cached.pending_from = if cached.update_delta(md) { None } else { Some(md.nf) };
+    }
+
+    /// [`FeSfd::adopt_prepared`] with the thread: the latest request if it is for the level due
+    /// (the caller knows it is), taken when finished, waited for while being built, or built here
+    /// if the thread has not started it.
+    fn adopt_from_thread(&mut self) -> bool {
+        let Some(w) = &self.worker else { return false };
+        let (m, cv) = &*w.slot;
+        let mut g = lock(m);
+        g.req_active = false;
+        let gen = g.req_gen;
+        loop {
+            if g.done_gen == gen {
+                let ok = g.done_ok;
+                let Some(ws) = g.ws.as_mut() else { return false };
+                if ok {
+                    std::mem::swap(&mut self.cached, &mut **ws);
+                    Self::carry_set_over(&self.md, &mut self.cached, ws);
+                    self.counters.prepared_adoptions += 1;
+                }
+                return ok;
+            }
+            if g.running_gen == gen {
+                g = cv.wait(g).unwrap_or_else(|e| e.into_inner());
+                continue;
+            }
+            break;
+        }
+        // Not started: build it here, the same way, in the reference workspace.
+        self.fresh.cav.copy_from_slice(&g.req_cav);
+        let eps = g.req_eps;
+        drop(g);
+        if !build_level(&mut self.fresh, &self.md, eps) {
+            return false;
+        }
+        self.counters.factorisations += 1;
+        self.counters.factorised_rows += self.md.nf as u64;
+        self.counters.solves += 3;
+        std::mem::swap(&mut self.cached, &mut self.fresh);
+        Self::carry_set_over(&self.md, &mut self.cached, &self.fresh);
+        self.counters.prepared_adoptions += 1;
+        true
+    }
+
+    /// Moves [`FeSfd::prepare`]'s work to a thread of its own, so that the caller's loop only
+    /// posts a request (a copy of the set) and later takes the factor. The forces are the same
+    /// bits as without the thread: the caller takes the request's result, waits for it, or
+    /// builds it itself, always from the same inputs. Only the levels need it (a no-op under the
+    /// other criteria). Errors if the thread cannot be started.
+    pub fn enable_prepare_thread(&mut self) -> std::io::Result<()> {
+        if self.worker.is_some() || self.level_of(0.0).is_none() {
+            return Ok(());
+        }
+        let slot = Arc::new((
+            Mutex::new(JobSlot {
+                req_gen: 0,
+                req_active: false,
+                req_level: 0,
+                req_eps: 0.0,
+                req_cav: vec![false; self.md.nf],
+                running_gen: 0,
+                done_gen: 0,
+                done_ok: false,
+                ws: Some(Box::new(Workspace::new(&self.md))),
+                shutdown: false,
+            }),
+            Condvar::new(),
+        ));
+        let (s2, md) = (Arc::clone(&slot), Arc::clone(&self.md));
+        let handle =
+            std::thread::Builder::new().name("fe-film-prepare".into()).spawn(move || worker_loop(s2, md))?;
+        self.worker = Some(Worker { slot, handle: Some(handle) });
+        Ok(())
     }
 
     fn needs_update(&self, k: &Kinematics, x: f64, y: f64) -> bool {
@@ -1579,7 +1784,7 @@ impl FeSfd {
             self.counters.matrix_updates += 1;
             let level = self.level_of(k.e_m);
             let e_ref = level.map_or(k.e_m, |l| self.level_e_m(l));
-            if !(level.is_some() && level == self.prepared.level && self.adopt_prepared()) {
+            if !(level.is_some() && level == self.prepared_level() && self.adopt_prepared()) {
                 self.cached.assemble(&self.md, (e_ref / c).min(MAX_FILM_ECCENTRICITY_RATIO));
             }
             self.cached.ref_x_m = x_m;

@@ -96,6 +96,9 @@ pub struct RigConfig {
     /// ([`crate::model::sfd_fe::FeSfd::prepare`]); 0: none, every matrix update factorises
     /// inside the tick.
     pub film_prepare_rows_per_tick: u32,
+    /// Build those factors whole on a thread of their own (one a damper) instead of a slice a
+    /// tick; the rows only have to be non-zero. The same bits either way.
+    pub film_prepare_thread: bool,
     pub motor: MotorParams,
     pub amb: AmbParams,
     pub sensors: SensorParams,
@@ -227,6 +230,13 @@ impl Rig {
         let mut y0 = initial_state(&p);
         let tol = tolerances(&p);
         let mut model = FlywheelModel::new(p)?;
+        if let (FilmModel::FiniteElement(films), true) = (&mut model.film, cfg.film_prepare_thread) {
+            for fe in &mut films.fe {
+                fe.enable_prepare_thread().map_err(|e| {
+                    RigError::Config(format!("rig.film_prepare_thread: cannot start it: {e}"))
+                })?;
+            }
+        }
         let a = &cfg.amb;
         // Start with the weight carried: the axial control current that balances it.
         let weight = (model.p.rotor.mass_kg + model.p.motor.mass_kg + model.p.flywheel.mass_kg)
