@@ -115,5 +115,16 @@ fn main() {
         .unwrap();
         report(&format!("{label}, drop (all bearings lose power; 0.5 s)"), &drop, period_us);
         tail_breakdown(&drop, &per_tick);
+        if let FilmModel::FiniteElement(fe) = &rig.model.film {
+            let k = [fe.fe[0].counters(), fe.fe[1].counters()];
+            let sum = |f: fn(&flywheel_hil::model::sfd_fe::SfdCounters) -> u64| f(&k[0]) + f(&k[1]);
+            println!(
+                "  matrix updates {}, of which prepared ahead {} (waited for the thread {}, built in the tick {})",
+                sum(|c| c.matrix_updates),
+                sum(|c| c.prepared_adoptions),
+                sum(|c| c.prepared_waits),
+                sum(|c| c.prepared_built_here)
+            );
+        }
     }
 }

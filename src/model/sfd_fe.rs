@@ -240,8 +240,12 @@ pub struct SfdCounters {
     /// `matrix_updates`; their rows are not in `factorisations` and `factorised_rows` unless a
     /// call had to finish them).
     pub prepared_adoptions: u64,
-    /// Rows factorised by `prepare`, adopted or not.
+    /// Rows factorised by `prepare`, adopted or not (on the caller's thread).
     pub prepared_rows: u64,
+    /// Adoptions that waited for the preparing thread, and that built the factor themselves
+    /// because the thread had not started it.
+    pub prepared_waits: u64,
+    pub prepared_built_here: u64,
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -880,12 +884,18 @@ impl Workspace {
 
     /// x ← (masked K̂)⁻¹ x, masked by the factor's set `fcav` (x must be 0 on its rows).
     fn solve_in_place(&mut self, md: &MeshData) {
+        self.solve_in_place_from(md, 0);
+    }
+
+    /// [`Workspace::solve_in_place`] for an x that is 0 before row `first`: the forward sweep
+    /// starts there (the rows before it would compute +0 from +0, so the bits are the same).
+    fn solve_in_place_from(&mut self, md: &MeshData, first: usize) {
         let (b, nf) = (md.b, md.nf);
         let lw = 2 * b + 1;
         let (l, x, cav) = (&self.l, &mut self.x, &self.fcav);
         // Cavitated rows are identity rows with zero right-hand side and zero columns below, so
         // their unknowns stay 0 in both sweeps: skip them.
-        for i in 0..nf {
+        for i in first..nf {
             if cav[i] {
                 continue;
             }
@@ -993,18 +1003,20 @@ impl Workspace {
                 continue;
             }
             self.x.fill(0.0);
+            let mut first = d;
             if self.fcav[d] {
                 // D₋: K̂'s column d over the factor's free rows.
                 for e in md.row_ptr[d]..md.row_ptr[d + 1] {
                     let m = md.col[e];
                     if m != d && !self.fcav[m] {
                         self.x[m] = self.asm[md.band_pos[e]];
+                        first = first.min(m);
                     }
                 }
             } else {
                 self.x[d] = 1.0;
             }
-            self.solve_in_place(md);
+            self.solve_in_place_from(md, first);
             let slot = self.lr.n_cols;
             self.lr.cols[slot * nf..(slot + 1) * nf].copy_from_slice(&self.x);
             self.lr.slot_of[d] = slot as u16;
@@ -1406,6 +1418,9 @@ pub struct FeSfd {
     last_e_m: f64,
     /// Level of the cached matrix (EccentricityChange: its |e| is level · fraction · c).
     level: i64,
+    /// Whether `prepare` has been called: from then on a matrix update also requests the next
+    /// level at once.
+    preparing: bool,
     prepared: Prepared,
     /// A thread that builds the prepared factors instead (see [`FeSfd::enable_prepare_thread`]).
     worker: Option<Worker>,
@@ -1459,6 +1474,7 @@ impl FeSfd {
             last_sin_phi: 0.0,
             last_e_m: 0.0,
             level: 0,
+            preparing: false,
             prepared,
             worker: None,
             counters: SfdCounters::default(),
@@ -1571,10 +1587,19 @@ impl FeSfd {
     /// only has to be non-zero; the factor is the same either way, and so is every force.
     pub fn prepare(&mut self, budget_rows: usize) {
         if budget_rows == 0
-            || !self.cached.has_matrix
             || self.opts.cavitation_rule != CavitationRule::Complementarity
             || self.level_of(0.0).is_none()
         {
+            return;
+        }
+        self.preparing = true;
+        self.prepare_next(budget_rows);
+    }
+
+    /// The next level in the direction of motion, requested (or started) if it is not yet, then
+    /// `budget_rows` rows of its factor (0: only the request).
+    fn prepare_next(&mut self, budget_rows: usize) {
+        if !self.cached.has_matrix {
             return;
         }
         let held = self.level;
@@ -1610,6 +1635,9 @@ impl FeSfd {
             p.shapes_done = 0;
         }
         let mut budget = budget_rows;
+        if budget == 0 {
+            return;
+        }
         if p.next_col < md.nf {
             let stop = (p.next_col + budget).min(md.nf);
             let Some(j) = p.ws.factor_columns(md, p.next_col, stop) else {
@@ -1687,6 +1715,7 @@ impl FeSfd {
         let mut g = lock(m);
         g.req_active = false;
         let gen = g.req_gen;
+        let mut waited = false;
         loop {
             if g.done_gen == gen {
                 let ok = g.done_ok;
@@ -1699,11 +1728,16 @@ impl FeSfd {
                 return ok;
             }
             if g.running_gen == gen {
+                if !waited {
+                    waited = true;
+                    self.counters.prepared_waits += 1;
+                }
                 g = cv.wait(g).unwrap_or_else(|e| e.into_inner());
                 continue;
             }
             break;
         }
+        self.counters.prepared_built_here += 1;
         // Not started: build it here, the same way, in the reference workspace.
         self.fresh.cav.copy_from_slice(&g.req_cav);
         let eps = g.req_eps;
@@ -1791,6 +1825,11 @@ impl FeSfd {
             self.cached.ref_y_m = y_m;
             self.cached.ref_e_m = e_ref;
             self.level = level.unwrap_or(0);
+            if self.preparing {
+                // The next level at once, not at the tick's end: a fast journal may need it
+                // within the same tick.
+                self.prepare_next(0);
+            }
         }
         if self.opts.cavitation_rule == CavitationRule::ClipNegative {
             // Cold start: un-cavitate everything; only rows from the first released one change.
