@@ -30,7 +30,7 @@
 //! * Cavitation: active-set iteration on the discrete complementarity problem
 //!   P ≥ 0, r = K P − f ≥ 0, P·r = 0 at non-Dirichlet nodes (see [`CavitationRule`]), warm-started
 //!   from the previous call's cavitated set. Cavitated nodes are Dirichlet P = 0 rows (identity
-//!   rows) inside the same band. A set within 16 nodes of the factor's is solved with that factor
+//!   rows) inside the same band. A set within 32 nodes of the factor's is solved with that factor
 //!   and a small capacitance system ([`LowRank`]); a set further away re-factorises from its first
 //!   changed row on.
 //! * Linear algebra: banded Cholesky written here. The circumferential wrap is absorbed by a
@@ -501,9 +501,9 @@ struct Workspace {
 
 /// Most nodes by which the current cavitated set may differ from the factor's before the rows are
 /// re-factorised (the capacitance system is at most this size).
-const LR_MAX_DELTA: usize = 16;
+const LR_MAX_DELTA: usize = 32;
 /// Columns held for one factor: nodes that have differed from its set since it was built.
-const LR_COLUMNS: usize = 32;
+const LR_COLUMNS: usize = 64;
 const NO_SLOT: u16 = u16::MAX;
 
 /// A cavitated set that differs from the factor's in a few nodes, solved with the factor and a
@@ -1073,6 +1073,7 @@ impl Workspace {
         let ok = match k {
             0..=4 => solve_capacitance::<4>(k, cap, u),
             5..=8 => solve_capacitance::<8>(k, cap, u),
+            9..=16 => solve_capacitance::<16>(k, cap, u),
             _ => solve_capacitance::<LR_MAX_DELTA>(k, cap, u),
         };
         if !ok {
