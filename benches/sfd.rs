@@ -38,6 +38,29 @@ fn main() {
         "FE film 32x10 at ε = 0.4 ({:.0}% cavitated): force evaluation between re-factorisations {eval_us:.1} µs; one re-factorisation {refactor_us:.1} µs",
         100.0 * f.cavitated_fraction
     );
+    // A set change the low-rank layer takes: two squeeze directions 0.1 rad apart, whose
+    // cavitated sets differ by a few boundary nodes, called in turn at one matrix (after the
+    // first two calls every column is held).
+    let mut fe = FeSfd::new(geom, Mesh { n_circ: 32, n_axial: 10 }, 1.0).unwrap();
+    let v = 0.4 * c * 4189.0;
+    let dirs = [(0.0f64, v), (-v * 0.1f64.sin(), v * 0.1f64.cos())];
+    for &(vx, vy) in dirs.iter().cycle().take(4) {
+        fe.force(x, y, vx, vy, mu);
+    }
+    let before = fe.counters();
+    let start = Instant::now();
+    for k in 0..n {
+        let (vx, vy) = dirs[k % 2];
+        black_box(fe.force(black_box(x), y, vx, vy, mu));
+    }
+    let change_us = start.elapsed().as_secs_f64() * 1e6 / n as f64;
+    let after = fe.counters();
+    println!(
+        "  a set change through the low-rank layer: {change_us:.1} µs a call ({:.2} set changes, {} factorisations, {} solves over {n} calls)",
+        (after.cavitation_iterations - before.cavitation_iterations) as f64 / n as f64,
+        after.factorisations - before.factorisations,
+        after.solves - before.solves
+    );
     for (label, sets) in [
         ("finite_element (default)", vec![]),
         ("short_bearing", vec!["sfd.model=\"short_bearing\"".to_string()]),

@@ -984,11 +984,12 @@ impl Workspace {
                 new_cols += usize::from(lr.slot_of[i] == NO_SLOT);
             }
         }
-        // The new columns against re-factorising from the first difference (and the factor's
-        // three responses), in rows of factorisation.
-        let first = lr.delta.first().map_or(md.nf, |&d| d);
+        // No weighing of the new columns against a re-factorisation: a re-factorisation drops
+        // every held column, and a set that toggles between two states then pays it on every
+        // toggle (a cost model that weighed one set change alone did: 91.6 µs a call in the sfd
+        // bench's toggle against 31.2 µs without it, and the rig's adaptive drop p99 271-278
+        // against 227 µs).
         lr.n_cols + new_cols <= LR_COLUMNS
-            && new_cols * md.solve_rows() <= md.nf - first + 3 * md.solve_rows()
     }
 
     /// The responses for the current set from the factor's (see [`LowRank`]); the solves made.
