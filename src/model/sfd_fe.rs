@@ -559,9 +559,22 @@ impl LowRank {
     }
 }
 
-/// Solves the k × k system `s` (row-major, LR_MAX_DELTA wide) for the three right-hand sides in
-/// `u`, in place, padded to N × N with the identity. False if singular.
-fn solve_capacitance<const N: usize>(k: usize, s: &[f64], u: &mut [[f64; LR_MAX_DELTA]; 3]) -> bool
+/// What the low-rank layer computes: the three responses, or one pressure for right-hand-side
+/// coefficients (a, b, c) on (gc, gs, coupling), into `x`.
+#[derive(Clone, Copy)]
+enum LowRankTarget {
+    Responses,
+    Pressure([f64; 3]),
+}
+
+/// Solves the k × k system `s` (row-major, LR_MAX_DELTA wide) for the first `nrhs` right-hand
+/// sides in `u`, in place, padded to N × N with the identity. False if singular.
+fn solve_capacitance<const N: usize>(
+    k: usize,
+    s: &[f64],
+    u: &mut [[f64; LR_MAX_DELTA]; 3],
+    nrhs: usize,
+) -> bool
 where
     Const<N>: DimMin<Const<N>, Output = Const<N>> + ToTypenum,
 {
@@ -572,7 +585,7 @@ where
         }
     }
     let lu = m.lu();
-    for rhs in u.iter_mut() {
+    for rhs in u.iter_mut().take(nrhs) {
         let mut v = SVector::<f64, N>::zeros();
         for i in 0..k {
             v[i] = rhs[i];
@@ -946,7 +959,7 @@ impl Workspace {
         if self.lr.delta.is_empty() {
             self.resp.copy_from_slice(&self.lr.base_resp);
         } else {
-            solves += self.low_rank_responses(md)?;
+            solves += self.low_rank(md, LowRankTarget::Responses)?;
         }
         self.held_sums(md);
         self.resp_valid = true;
@@ -992,8 +1005,9 @@ impl Workspace {
         lr.n_cols + new_cols <= LR_COLUMNS
     }
 
-    /// The responses for the current set from the factor's (see [`LowRank`]); the solves made.
-    fn low_rank_responses(&mut self, md: &MeshData) -> Option<u64> {
+    /// The responses (or one pressure) for the current set from the factor's (see [`LowRank`]);
+    /// the solves made. The factor's responses must be valid.
+    fn low_rank(&mut self, md: &MeshData, target: LowRankTarget) -> Option<u64> {
         let nf = md.nf;
         let coupling_base = nf * md.w();
         let mut solves = 0;
@@ -1024,7 +1038,18 @@ impl Workspace {
             self.lr.n_cols += 1;
             solves += 1;
         }
-        let (asm, fcav) = (&self.asm, &self.fcav);
+        let nrhs = match target {
+            LowRankTarget::Responses => 3,
+            LowRankTarget::Pressure([a, b, c]) => {
+                // The pressure the factor's own set would give, corrected below.
+                let r = &self.lr.base_resp;
+                for i in 0..nf {
+                    self.x[i] = a * r[i] + b * r[nf + i] + c * r[2 * nf + i];
+                }
+                1
+            }
+        };
+        let (asm, fcav, rhs, x) = (&self.asm, &self.fcav, &self.rhs, &mut self.x);
         let LowRank { delta, slot_of, cols, base_resp, s: cap, u, .. } = &mut self.lr;
         let (delta, slot_of, cols, base_resp) = (&*delta, &*slot_of, &*cols, &*base_resp);
         let k = delta.len();
@@ -1057,32 +1082,40 @@ impl Workspace {
                 };
                 cap[r * LR_MAX_DELTA + c] = v;
             }
-            for shape in 0..3 {
-                let y = &base_resp[shape * nf..(shape + 1) * nf];
-                u[shape][r] = if !fcav[d] {
-                    -y[d]
-                } else {
-                    let g = match shape {
-                        0 => md.gc[d],
-                        1 => md.gs[d],
-                        _ => asm[coupling_base + d],
-                    };
-                    (g - row_times(md, asm, y, d)) / ks
+            for shape in 0..nrhs {
+                // The factor's own solution y and the right-hand side g.
+                let (y, g) = match target {
+                    LowRankTarget::Responses => (
+                        &base_resp[shape * nf..(shape + 1) * nf],
+                        match shape {
+                            0 => md.gc[d],
+                            1 => md.gs[d],
+                            _ => asm[coupling_base + d],
+                        },
+                    ),
+                    LowRankTarget::Pressure(_) => (&x[..], rhs[d]),
                 };
+                u[shape][r] = if !fcav[d] { -y[d] } else { (g - row_times(md, asm, y, d)) / ks };
             }
         }
         let ok = match k {
-            0..=4 => solve_capacitance::<4>(k, cap, u),
-            5..=8 => solve_capacitance::<8>(k, cap, u),
-            9..=16 => solve_capacitance::<16>(k, cap, u),
-            _ => solve_capacitance::<LR_MAX_DELTA>(k, cap, u),
+            0..=4 => solve_capacitance::<4>(k, cap, u, nrhs),
+            5..=8 => solve_capacitance::<8>(k, cap, u, nrhs),
+            9..=16 => solve_capacitance::<16>(k, cap, u, nrhs),
+            _ => solve_capacitance::<LR_MAX_DELTA>(k, cap, u, nrhs),
         };
         if !ok {
             return None;
         }
-        for shape in 0..3 {
-            let resp = &mut self.resp[shape * nf..(shape + 1) * nf];
-            resp.copy_from_slice(&base_resp[shape * nf..(shape + 1) * nf]);
+        for shape in 0..nrhs {
+            let resp = match target {
+                LowRankTarget::Responses => {
+                    let resp = &mut self.resp[shape * nf..(shape + 1) * nf];
+                    resp.copy_from_slice(&base_resp[shape * nf..(shape + 1) * nf]);
+                    resp
+                }
+                LowRankTarget::Pressure(_) => &mut x[..],
+            };
             for (c, &dc) in delta.iter().enumerate() {
                 // x_F₀ += λ z (λ = ks u) for D₊, −xⱼ w for D₋.
                 let coef = if fcav[dc] { -u[shape][c] } else { ks * u[shape][c] };
@@ -1206,29 +1239,40 @@ impl Workspace {
                 st.factorisations += 1;
                 st.factorised_rows += rows as u64;
             }
-            // Responses pay off only for a set that lasts: after a re-factorisation inside this
-            // loop the pass solves directly (one solve against the responses' three), and the
-            // responses wait for the next call (or the Jacobian). A set the low-rank layer
-            // covers takes them from the factor's (a direct solve would need the factor's set),
-            // which once they are held is cheaper than a solve.
-            let low_rank = !self.lr.delta.is_empty();
-            match coef.filter(|_| passes == 0 || self.resp_valid || self.lr.base_resp_valid || low_rank) {
-                Some([a, b, c]) => {
-                    if !self.resp_valid {
-                        let Some(solves) = self.compute_responses(md) else {
-                            self.pending_from = Some(nf);
-                            continue;
-                        };
-                        st.solves += solves;
-                    }
+            // Responses pay off only for a set that lasts: a set not held yet gets one pressure
+            // (through the low-rank layer from the factor's responses, or a direct solve right
+            // after a re-factorisation), and its responses once a call ends with the set it
+            // started with (below), or when the Jacobian asks.
+            let direct = match coef {
+                Some([a, b, c]) if self.resp_valid => {
                     let (uc, rest) = self.resp.split_at(nf);
                     let (us, up) = rest.split_at(nf);
                     for i in 0..nf {
                         // Cavitated entries of the responses are 0, as the pressure there.
                         self.x[i] = a * uc[i] + b * us[i] + c * up[i];
                     }
+                    false
                 }
-                None => {
+                Some(cf) if self.lr.base_resp_valid || !self.lr.delta.is_empty() => {
+                    if !self.lr.base_resp_valid {
+                        for shape in 0..3 {
+                            self.base_response(md, shape);
+                        }
+                        self.lr.base_resp_valid = true;
+                        st.solves += 3;
+                    }
+                    let Some(solves) = self.low_rank(md, LowRankTarget::Pressure(cf)) else {
+                        self.pending_from = Some(nf);
+                        continue;
+                    };
+                    st.solves += solves;
+                    false
+                }
+                _ => true,
+            };
+            match direct {
+                false => {}
+                true => {
                     debug_assert!(self.cav == self.fcav, "a direct solve needs the factor's own set");
                     for i in 0..nf {
                         self.x[i] = if self.cav[i] { 0.0 } else { self.rhs[i] };
@@ -1275,6 +1319,22 @@ impl Workspace {
             st.sum_kp_cav = sum_kp;
             if first_change == nf {
                 st.converged = true;
+                if let (Some([a, b, c]), 1, false) = (coef, passes, self.resp_valid) {
+                    // The set has lasted from the previous call into this one: its responses,
+                    // so that the next calls take the held path. (They use `x` as scratch: the
+                    // pressure is then taken from them, the same to round-off.)
+                    let Some(n) = self.compute_responses(md) else {
+                        // The capacitance system failed (and `x` is gone): re-factorise and solve.
+                        self.pending_from = Some(nf);
+                        continue;
+                    };
+                    st.solves += n;
+                    let (uc, rest) = self.resp.split_at(nf);
+                    let (us, up) = rest.split_at(nf);
+                    for i in 0..nf {
+                        self.x[i] = a * uc[i] + b * us[i] + c * up[i];
+                    }
+                }
                 return Some(st);
             }
             st.set_changes += 1;
