@@ -530,3 +530,21 @@ fn deserialize_rejects_unknown_fields() {
     let missing = ok[1..].to_vec();
     assert!(AmbAxisParams::deserialize(MapDeserializer::<_, DeError>::new(missing.into_iter())).is_err());
 }
+
+/// The rig's precomputed pair law gives the bits of the two magnets' law, saturated or not, at
+/// any gap (including past the minimum gap).
+#[test]
+fn pair_law_gives_the_bits_of_the_magnet_law() {
+    for (axis, p) in axes() {
+        let law = PairLaw::new(&p);
+        let g0 = p.nominal_gap_m;
+        for k in 0..400 {
+            let t = k as f64 / 400.0;
+            let x = (2.4 * t - 1.2) * g0;
+            let (ip, im) =
+                (p.max_coil_current_a * (1.3 * t).fract(), p.max_coil_current_a * (7.7 * t).fract());
+            let direct = magnet_force_n(&p, ip, g0 - x) - magnet_force_n(&p, im, g0 + x);
+            assert_eq!(law.force_n(ip, im, x).to_bits(), direct.to_bits(), "{axis}: x {x}, i {ip} {im}");
+        }
+    }
+}

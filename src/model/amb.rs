@@ -304,7 +304,46 @@ pub fn saturation_force_n(p: &AmbAxisParams) -> f64 {
 /// toward the + magnet. Finite for any finite currents and any x (including
 /// x ≥ g0 and ±inf). Current sign does not matter (attraction goes as i²).
 pub fn pair_force_n(p: &AmbAxisParams, i_plus_a: f64, i_minus_a: f64, x_m: f64) -> f64 {
-    magnet_force_n(p, i_plus_a, p.nominal_gap_m - x_m) - magnet_force_n(p, i_minus_a, p.nominal_gap_m + x_m)
+    PairLaw::new(p).force_n(i_plus_a, i_minus_a, x_m)
+}
+
+/// [`pair_force_n`] with the axis's constants worked out once: the rig evaluates five pairs in
+/// every right-hand-side evaluation, and the pole angle's cosine was ten `cos` calls of them
+/// (3.5% of a drop's ticks in a profile). The same operations in the same order as
+/// [`magnet_force_n`], so the same bits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairLaw {
+    nominal_gap_m: f64,
+    min_gap_m: f64,
+    /// μ0 N.
+    mu0_turns: f64,
+    saturation_flux_density_t: f64,
+    pole_face_area_m2: f64,
+    cos_pole: f64,
+}
+
+impl PairLaw {
+    pub fn new(p: &AmbAxisParams) -> Self {
+        Self {
+            nominal_gap_m: p.nominal_gap_m,
+            min_gap_m: min_gap_m(p),
+            mu0_turns: MU0_H_PER_M * f64::from(p.turns_per_coil),
+            saturation_flux_density_t: p.saturation_flux_density_t,
+            pole_face_area_m2: p.pole_face_area_m2,
+            cos_pole: p.pole_angle_rad.cos(),
+        }
+    }
+
+    fn magnet_n(&self, current_a: f64, gap_m: f64) -> f64 {
+        let g = gap_m.max(self.min_gap_m);
+        let b = (self.mu0_turns * current_a.abs() / (2.0 * g)).min(self.saturation_flux_density_t);
+        b * b * self.pole_face_area_m2 * self.cos_pole / MU0_H_PER_M
+    }
+
+    /// See [`pair_force_n`].
+    pub fn force_n(&self, i_plus_a: f64, i_minus_a: f64, x_m: f64) -> f64 {
+        self.magnet_n(i_plus_a, self.nominal_gap_m - x_m) - self.magnet_n(i_minus_a, self.nominal_gap_m + x_m)
+    }
 }
 
 /// Current and position stiffness at x = 0, i_c = 0 (see [`Linearised`]).

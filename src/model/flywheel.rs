@@ -204,9 +204,17 @@ pub mod amb_axis {
 /// negative stiffness acts within a tick), with the coil currents held over a tick.
 #[derive(Debug, Clone)]
 pub struct AmbActuators {
-    pub params: crate::model::amb::AmbParams,
+    /// The force laws of the radial and the axial pairs.
+    laws: [crate::model::amb::PairLaw; 2],
     /// Coil currents [A] per axis: the coil pulling toward +axis, then the one pulling toward −axis.
     pub coil_current_a: [[f64; 2]; amb_axis::COUNT],
+}
+
+impl AmbActuators {
+    pub fn new(params: &crate::model::amb::AmbParams, coil_current_a: [[f64; 2]; amb_axis::COUNT]) -> Self {
+        use crate::model::amb::PairLaw;
+        Self { laws: [PairLaw::new(&params.radial), PairLaw::new(&params.axial)], coil_current_a }
+    }
 }
 
 /// What one catcher bearing is doing at the evaluated point.
@@ -711,14 +719,13 @@ impl FlywheelModel {
         fr[2] += self.loads.axial_force_n;
         external += self.loads.axial_force_n * y[v + ix::ZR];
         if let Some(a) = &self.amb {
-            use crate::model::amb::pair_force_n;
             for j in 0..2 {
                 let z = self.z_mb[j];
                 let (pp, pv) = Self::rotor_point(y, z);
                 let mut f = [0.0; 2];
                 for k in 0..2 {
                     let c = a.coil_current_a[2 * j + k];
-                    f[k] = pair_force_n(&a.params.radial, c[0], c[1], pp[k]);
+                    f[k] = a.laws[0].force_n(c[0], c[1], pp[k]);
                 }
                 fr[0] += f[0];
                 fr[1] += f[1];
@@ -727,7 +734,7 @@ impl FlywheelModel {
                 external += f[0] * pv[0] + f[1] * pv[1];
             }
             let c = a.coil_current_a[amb_axis::AXIAL];
-            let fz = pair_force_n(&a.params.axial, c[0], c[1], y[ix::ZR]);
+            let fz = a.laws[1].force_n(c[0], c[1], y[ix::ZR]);
             fr[2] += fz;
             external += fz * y[v + ix::ZR];
         }

@@ -265,10 +265,10 @@ impl Rig {
             y0[ix::ZM] += y0[ix::ZR];
             y0[ix::ZF] += y0[ix::ZR];
         }
-        model.amb = Some(AmbActuators {
-            params: a.clone(),
-            coil_current_a: std::array::from_fn(|k| [coils[k][0].current_a, coils[k][1].current_a]),
-        });
+        model.amb = Some(AmbActuators::new(
+            a,
+            std::array::from_fn(|k| [coils[k][0].current_a, coils[k][1].current_a]),
+        ));
         use crate::sim::ode::HybridSystem;
         model.after_step(0.0, &y0, &Modes::free());
         let mut modes = Modes::free();
