@@ -4,8 +4,10 @@
 //! machine's floor measured in the same run. `cargo bench --bench rig` (config overrides after
 //! `--`, e.g. `-- sfd.model=\"short_bearing\"`). The drop's ticks are then split by their TET
 //! (fastest 50%, 50–90%, 90–99%, slowest 1%) with what each band did on average: steps,
-//! evaluations, events, and the FE film's refreshes, factorisations, cavitated-set changes and
-//! matrix updates, so that the tail's cause is in every run's output.
+//! evaluations, events, and the FE film's refreshes, factorisations, cavitated-set changes, matrix
+//! updates, factors prepared ahead and solves, so that the tail's cause is in every run's output;
+//! then how the matrix updates were met (prepared ahead, waited for the preparing thread, built in
+//! the tick).
 
 mod common;
 
