@@ -1451,7 +1451,10 @@ fn worker_loop(slot: Arc<(Mutex<JobSlot>, Condvar)>, md: Arc<MeshData>) {
         ws.cav.copy_from_slice(&g.req_cav);
         g.running_gen = gen;
         drop(g);
-        let ok = build_level(&mut ws, &md, eps);
+        // A panic here must not leave the caller waiting for this job: it finishes as failed
+        // (the caller then factorises in the call), and the workspace is rebuilt whole next time.
+        let ok = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| build_level(&mut ws, &md, eps)))
+            .unwrap_or(false);
         g = lock(m);
         g.ws = Some(ws);
         g.running_gen = 0;
