@@ -1270,16 +1270,13 @@ impl Workspace {
                 }
                 _ => true,
             };
-            match direct {
-                false => {}
-                true => {
-                    debug_assert!(self.cav == self.fcav, "a direct solve needs the factor's own set");
-                    for i in 0..nf {
-                        self.x[i] = if self.cav[i] { 0.0 } else { self.rhs[i] };
-                    }
-                    self.solve_in_place(md);
-                    st.solves += 1;
+            if direct {
+                debug_assert!(self.cav == self.fcav, "a direct solve needs the factor's own set");
+                for i in 0..nf {
+                    self.x[i] = if self.cav[i] { 0.0 } else { self.rhs[i] };
                 }
+                self.solve_in_place(md);
+                st.solves += 1;
             }
             passes += 1;
             if passes > max_iter {
