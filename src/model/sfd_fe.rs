@@ -1385,11 +1385,7 @@ struct Prepared {
 /// factor's three responses. The same operations as a prepared factor built a slice at a time
 /// (`factor_columns` never splits a pair of columns), so either gives the same bits.
 fn build_level(ws: &mut Workspace, md: &MeshData, eps: f64) -> bool {
-    ws.assemble(md, eps);
-    ws.pending_from = None;
-    ws.fcav.copy_from_slice(&ws.cav);
-    ws.lr.reset();
-    ws.factor_begin(md, 0);
+    begin_level(ws, md, eps);
     if ws.factor_columns(md, 0, md.nf).is_none() {
         return false;
     }
@@ -1398,6 +1394,16 @@ fn build_level(ws: &mut Workspace, md: &MeshData, eps: f64) -> bool {
     }
     ws.lr.base_resp_valid = true;
     true
+}
+
+/// The start of [`build_level`], which a prepared factor built a slice at a time shares: the
+/// matrix at `eps`, the factor's set from `ws.cav`, the rows initialised.
+fn begin_level(ws: &mut Workspace, md: &MeshData, eps: f64) {
+    ws.assemble(md, eps);
+    ws.pending_from = None;
+    ws.fcav.copy_from_slice(&ws.cav);
+    ws.lr.reset();
+    ws.factor_begin(md, 0);
 }
 
 /// What the caller and the preparing thread share: the latest request and the thread's
@@ -1686,12 +1692,8 @@ impl FeSfd {
         let (md, p) = (&self.md, &mut self.prepared);
         if p.level != Some(target) {
             // Start over for this level (a reversal drops the other's work).
-            p.ws.assemble(md, eps);
-            p.ws.pending_from = None;
             p.ws.cav.copy_from_slice(&self.cached.cav);
-            p.ws.fcav.copy_from_slice(&self.cached.cav);
-            p.ws.lr.reset();
-            p.ws.factor_begin(md, 0);
+            begin_level(&mut p.ws, md, eps);
             p.level = Some(target);
             p.next_col = 0;
             p.shapes_done = 0;
