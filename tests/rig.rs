@@ -90,7 +90,9 @@ fn bearing_failure_drops_the_rotor_like_the_offline_simulator() {
     let (rig_pis, rig_extra) = s.rig.drop_tracker.as_ref().unwrap().finish();
     let z_rig = s.rig.integrator.y[flywheel_hil::model::flywheel::ix::ZR];
 
-    let (p, _) = load(&[]);
+    let (mut p, _) = load(&[]);
+    // The rig's film (its table by default).
+    p.sfd.model = s.rig.model.p.sfd.model;
     let mut off = DropSim::from_state(p, t0, y0, modes, window).unwrap();
     off.advance_to(t0 + window).unwrap();
     let (off_pis, off_extra) = off.tracker.finish();
@@ -354,8 +356,9 @@ fn film_factors_prepared_on_a_thread_or_a_slice_a_tick_give_the_same_bits() {
         assert!(s.rig.first_contact_s().is_some(), "the rotor must have dropped");
         (out, s.rig.integrator.y.map(f64::to_bits), prepared_adoptions(&s.rig))
     };
-    let (a, ya, na) = trace(&["rig.film_prepare_thread=true"]);
-    let (b, yb, nb) = trace(&["rig.film_prepare_thread=false"]);
+    // The direct film (the rig's default is its table, which factorises nothing).
+    let (a, ya, na) = trace(&["rig.film_prepare_thread=true", "rig.film_table=false"]);
+    let (b, yb, nb) = trace(&["rig.film_prepare_thread=false", "rig.film_table=false"]);
     assert!(na > 5, "{na} prepared factors taken");
     assert_eq!(na, nb);
     assert_eq!(a, b);

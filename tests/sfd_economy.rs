@@ -2,7 +2,8 @@
 //! held as its velocity linearisation for up to 200 µs or 1% of the clearance, a journal at rest
 //! not re-solved until it moves) must not move case
 //! I-3's performance indices by more than 1% against a fresh matrix and a fresh solve at every
-//! accepted integration step. The reference run takes ≈ 15 s in release.
+//! accepted integration step. The reference run takes ≈ 15 s in release. The tabulated film
+//! (`finite_element_table`, the rig's) is held to the same 1% against the same reference.
 
 use flywheel_hil::{app, config};
 
@@ -22,9 +23,17 @@ fn fe_damper_economies_change_i3_pis_by_less_than_one_percent() {
     )
     .unwrap();
     let fresh = serde_json::to_value(app::case_pis(&reference, "I-3", None).unwrap()).unwrap();
+    let tabulated = config::load(None, &["sfd.model=\"finite_element_table\"".into()]).unwrap();
+    let table = serde_json::to_value(app::case_pis(&tabulated, "I-3", None).unwrap()).unwrap();
     for (k, f) in fresh.as_object().unwrap() {
-        let (f, e) = (f.as_f64().unwrap(), econ[k].as_f64().unwrap());
-        eprintln!("{k:28} fresh {f:12.5} economised {e:12.5} ({:+.3}%)", 100.0 * (e - f) / f.abs());
+        let (f, e, t) = (f.as_f64().unwrap(), econ[k].as_f64().unwrap(), table[k].as_f64().unwrap());
+        let pc = |v: f64| 100.0 * (v - f) / f.abs();
+        eprintln!(
+            "{k:28} fresh {f:12.5} economised {e:12.5} ({:+.3}%) table {t:12.5} ({:+.3}%)",
+            pc(e),
+            pc(t)
+        );
         assert!((e - f).abs() <= 0.01 * f.abs(), "{k}: economised {e} vs fresh {f}");
+        assert!((t - f).abs() <= 0.01 * f.abs(), "{k}: tabulated {t} vs fresh {f}");
     }
 }

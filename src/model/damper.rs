@@ -101,6 +101,9 @@ impl ShortBearingSfd {
 /// step boundary, so each integration step sees one smooth right-hand side.
 pub struct FeFilms {
     pub fe: [crate::model::sfd_fe::FeSfd; 2],
+    /// When present, refreshes interpolate this table of the same film instead of solving
+    /// (`finite_element_table`); `fe` is then left alone.
+    pub table: Option<std::sync::Arc<crate::model::sfd_table::FilmTable>>,
     held: [HeldFilm; 2],
     interval_s: f64,
     displacement_m: f64,
@@ -128,7 +131,15 @@ impl FeFilms {
         displacement_m: f64,
         rest_velocity_m_s: f64,
     ) -> Self {
-        Self { fe, held: [HeldFilm::default(); 2], interval_s, displacement_m, rest_velocity_m_s, solves: 0 }
+        Self {
+            fe,
+            table: None,
+            held: [HeldFilm::default(); 2],
+            interval_s,
+            displacement_m,
+            rest_velocity_m_s,
+            solves: 0,
+        }
     }
 
     /// Whether film j's held linearisation is due for a new solve at journal position x and
@@ -147,9 +158,15 @@ impl FeFilms {
     /// Solves film j at (x, v) and its velocity derivative (with the cavitated set held); holds
     /// the result.
     pub fn refresh(&mut self, j: usize, t_s: f64, x: [f64; 2], v: [f64; 2], viscosity_pa_s: f64) {
-        let (f0, b) = self.fe[j].force_and_velocity_jacobian(x[0], x[1], v[0], v[1], viscosity_pa_s);
+        let (f0, b) = match &self.table {
+            Some(t) => t.force_and_velocity_jacobian(x[0], x[1], v[0], v[1], viscosity_pa_s),
+            None => {
+                let (f, b) = self.fe[j].force_and_velocity_jacobian(x[0], x[1], v[0], v[1], viscosity_pa_s);
+                ([f.fx_n, f.fy_n], b)
+            }
+        };
         self.solves += 1;
-        self.held[j] = HeldFilm { valid: true, t_s, x, v, f0: [f0.fx_n, f0.fy_n], b };
+        self.held[j] = HeldFilm { valid: true, t_s, x, v, f0, b };
     }
 
     /// The held film force of bearing j at journal velocity v.

@@ -36,6 +36,7 @@ use crate::model::params::DamperModelKind;
 use crate::model::params::{HubParams, RigParams};
 use crate::model::planar_norm;
 use crate::model::sfd_fe::{FeSfd, FeSfdOptions, Mesh, SfdError};
+use crate::model::sfd_table::{FilmTable, TableError};
 use crate::model::thermal::{self, HeatInputs, ThermalError, ThermalNetwork, ThermalParams};
 use crate::sim::ode::{HybridSystem, StiffCoordinate};
 
@@ -340,6 +341,8 @@ pub enum ModelError {
     Bearing(#[from] BearingError),
     #[error("squeeze-film damper: {0}")]
     Damper(#[from] SfdError),
+    #[error("squeeze-film damper table: {0}")]
+    FilmTable(#[from] TableError),
     #[error("thermal network: {0}")]
     Thermal(#[from] ThermalError),
 }
@@ -370,7 +373,7 @@ impl FlywheelModel {
                 length_m: sf.length_m,
                 clearance_m: sf.clearance_m,
             }),
-            DamperModelKind::FiniteElement => {
+            DamperModelKind::FiniteElement | DamperModelKind::FiniteElementTable => {
                 let geom = sf.geometry();
                 let mesh =
                     Mesh { n_circ: sf.fe_mesh_circumferential as usize, n_axial: sf.fe_mesh_axial as usize };
@@ -381,12 +384,17 @@ impl FlywheelModel {
                     ..FeSfdOptions::default()
                 };
                 let one = || FeSfd::with_options(geom, opts);
-                FilmModel::FiniteElement(Box::new(FeFilms::new(
+                let mut films = FeFilms::new(
                     [one()?, one()?],
                     sf.fe_update_interval_s,
                     sf.fe_update_displacement_fraction * sf.clearance_m,
                     sf.fe_rest_velocity_m_s,
-                )))
+                );
+                if sf.model == DamperModelKind::FiniteElementTable {
+                    // Up to the cutoff, where the film is switched off (an event).
+                    films.table = Some(FilmTable::shared(geom, opts, sf.fe_table, sf.cutoff_eccentricity)?);
+                }
+                FilmModel::FiniteElement(Box::new(films))
             }
         };
         let z_cb = [-p.rotor.top_catcher_offset_m, p.rotor.bottom_catcher_offset_m];

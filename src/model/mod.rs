@@ -10,6 +10,7 @@ pub mod flywheel;
 pub mod losses;
 pub mod params;
 pub mod sfd_fe;
+pub mod sfd_table;
 pub mod thermal;
 
 /// Length of the plane vector (x, y). `f64::hypot` guards against overflow and underflow that

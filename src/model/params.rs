@@ -234,6 +234,10 @@ pub enum DamperModelKind {
     ShortBearing,
     /// Finite-element Reynolds film with cavitation (Section 2.2, Eqs. 7–12).
     FiniteElement,
+    /// The same finite-element film tabulated at start-up over (ε, squeeze direction, squeeze
+    /// over supply pressure) and interpolated ([`crate::model::sfd_table`]): a film update of
+    /// fixed cost, for the real-time rig.
+    FiniteElementTable,
 }
 
 /// Squeeze-film damper with the o-ring in parallel (Table 2).
@@ -279,6 +283,9 @@ pub struct SfdParams {
     /// `finite_element`: a journal slower than this [m/s] at the last solve and now is at rest:
     /// the interval does not apply to it (its held film is exact until it moves).
     pub fe_rest_velocity_m_s: f64,
+    /// `finite_element_table`: the table's resolution (defaults if absent).
+    #[serde(default)]
+    pub fe_table: crate::model::sfd_table::TableGrid,
 }
 
 /// Bearing power losses: Palmgren's drag torque (Eqs. 13–14).
@@ -540,6 +547,34 @@ impl RigParams {
             "must be in [0, 0.5]",
         )?;
         c.within("fe_rest_velocity_m_s", s.fe_rest_velocity_m_s, 0.0, 1e-3, "must be in [0, 1e-3] m/s")?;
+        c.within(
+            "fe_table.eccentricity_points",
+            s.fe_table.eccentricity_points as f64,
+            4.0,
+            400.0,
+            "must be in 4..=400",
+        )?;
+        c.within(
+            "fe_table.direction_points",
+            s.fe_table.direction_points as f64,
+            8.0,
+            720.0,
+            "must be in 8..=720",
+        )?;
+        if s.fe_table.direction_points % 2 != 0 {
+            return Err(RangeError {
+                key: "sfd.fe_table.direction_points".into(),
+                value: s.fe_table.direction_points as f64,
+                reason: "must be even (the table is built over half a turn and mirrored)",
+            });
+        }
+        c.within(
+            "fe_table.ratio_points_per_decade",
+            s.fe_table.ratio_points_per_decade as f64,
+            1.0,
+            20.0,
+            "must be in 1..=20",
+        )?;
 
         let l = &self.losses;
         let c = Check::new("losses");

@@ -23,7 +23,7 @@ use crate::model::damper::FilmModel;
 use crate::model::flywheel::{
     amb_axis, ix, AmbActuators, FlywheelModel, ModelError, Modes, SystemIntegrator, NQ,
 };
-use crate::model::params::RigParams;
+use crate::model::params::{DamperModelKind, RigParams};
 use crate::sim::drop::{initial_state, sample_at, tolerances, Sample};
 use crate::sim::ode::{IntegrationError, Integrator};
 use crate::sim::pis::PiTracker;
@@ -99,6 +99,11 @@ pub struct RigConfig {
     /// Build those factors whole on a thread of their own (one a damper) instead of a slice a
     /// tick; the rows only have to be non-zero. The same bits either way.
     pub film_prepare_thread: bool,
+    /// A `finite_element` film runs as its table (`finite_element_table`, built at start-up):
+    /// a film update then costs the same whatever the journal does, which a fixed-period loop
+    /// needs; the preparation above is then idle. Absent: false.
+    #[serde(default)]
+    pub film_table: bool,
     pub motor: MotorParams,
     pub amb: AmbParams,
     pub sensors: SensorParams,
@@ -227,11 +232,15 @@ impl Rig {
         };
         p.scenario.initial_radial_velocity_m_s = 0.0;
         p.scenario.side_load_n = 0.0;
+        if cfg.film_table && p.sfd.model == DamperModelKind::FiniteElement {
+            p.sfd.model = DamperModelKind::FiniteElementTable;
+        }
         let mut y0 = initial_state(&p);
         let tol = tolerances(&p);
         let mut model = FlywheelModel::new(p)?;
         if let (FilmModel::FiniteElement(films), true) = (&mut model.film, cfg.film_prepare_thread) {
-            for fe in &mut films.fe {
+            // A tabulated film factorises nothing.
+            for fe in films.fe.iter_mut().filter(|_| films.table.is_none()) {
                 fe.enable_prepare_thread().map_err(|e| {
                     RigError::Config(format!("rig.film_prepare_thread: cannot start it: {e}"))
                 })?;
@@ -569,7 +578,7 @@ impl Rig {
         // only on the tick sequence).
         let rows = self.cfg.film_prepare_rows_per_tick as usize;
         if let (FilmModel::FiniteElement(films), true) = (&mut self.model.film, rows > 0) {
-            for fe in &mut films.fe {
+            for fe in films.fe.iter_mut().filter(|_| films.table.is_none()) {
                 fe.prepare(rows);
             }
         }
