@@ -1,7 +1,9 @@
 //! Rig benchmark: task execution time per tick at 10 kHz in free mode, levitated and through a
 //! whole drop (a power-loss failure of all bearings) with the full detailed models, as a fraction
 //! of the tick period, with the bundled adaptive steps and with fixed 12.5 µs steps; with the
-//! machine's floor measured in the same run. `cargo bench --bench rig` (config overrides after
+//! machine's floor measured in the same run, and its own tail (a fixed workload timed like a
+//! tick). The rig's film is the bundled one (the FE film's table; `-- rig.film_table=false` for
+//! the direct solver). `cargo bench --bench rig` (config overrides after
 //! `--`, e.g. `-- sfd.model=\"short_bearing\"`). The drop's ticks are then split by their TET
 //! (fastest 50%, 50–90%, 90–99%, slowest 1%) with what each band did on average: steps,
 //! evaluations, events, and the FE film's refreshes, factorisations, cavitated-set changes, matrix
@@ -90,7 +92,12 @@ fn tail_breakdown(s: &LoopStats, per_tick: &[[u64; 9]]) {
 }
 
 fn main() {
-    println!("machine floor: {:.2} ns per dependent fma+sqrt step", common::machine_floor_ns_per_op());
+    let floor = common::machine_floor_ns_per_op();
+    println!("machine floor: {floor:.2} ns per dependent fma+sqrt step");
+    let (t50, t99, tmax) = common::machine_tail_us(floor, 30.0, 5000);
+    println!(
+        "machine tail: a fixed ≈30 µs workload timed 5000 times like a tick: p50 {t50:.1} µs, p99 {t99:.1} µs, max {tmax:.1} µs"
+    );
     // Overrides after `--`, e.g. `cargo bench --bench rig -- sfd.model="short_bearing"`.
     let set: Vec<String> = std::env::args().skip(1).filter(|a| a.contains('=')).collect();
     // The bundled (adaptive) steps, then fixed Kutta–Merson steps of 12.5 µs (8 a 10 kHz tick).

@@ -18,6 +18,28 @@ pub fn machine_floor_ns_per_op() -> f64 {
     start.elapsed().as_secs_f64() * 1e9 / n as f64
 }
 
+/// The machine's own tail: `ticks` repetitions of a fixed workload of about `work_us` (the floor's
+/// chain, its length calibrated from `floor_ns`), each timed like a rig tick; (p50, p99, max) in
+/// µs. Whatever p99 and max add to p50 here, the shared machine adds to every tick's TET too.
+#[allow(dead_code)]
+pub fn machine_tail_us(floor_ns: f64, work_us: f64, ticks: usize) -> (f64, f64, f64) {
+    let steps = (work_us * 1e3 / floor_ns).round().max(1.0) as u64;
+    let mut x = black_box(1.000_000_1_f64);
+    let mut t: Vec<f64> = (0..ticks)
+        .map(|_| {
+            let start = Instant::now();
+            for _ in 0..steps {
+                x = (x * 1.000_000_01 + 1e-9).sqrt() + 0.5;
+            }
+            black_box(x);
+            start.elapsed().as_secs_f64() * 1e6
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    let at = |q: f64| t[((q * (t.len() - 1) as f64).round() as usize).min(t.len() - 1)];
+    (at(0.5), at(0.99), at(1.0))
+}
+
 /// The value after `--name` on the command line (`cargo bench --bench X -- --name V`), or
 /// `default` when absent or unreadable.
 #[allow(dead_code)]
