@@ -100,10 +100,13 @@ fn main() {
     );
     // Overrides after `--`, e.g. `cargo bench --bench rig -- sfd.model="short_bearing"`.
     let set: Vec<String> = std::env::args().skip(1).filter(|a| a.contains('=')).collect();
-    // The bundled (adaptive) steps, then fixed Kutta–Merson steps of 12.5 µs (8 a 10 kHz tick).
+    // The bundled (adaptive) steps, then fixed steps (`--fixed-step S`, 12.5 µs by default: 8 a
+    // 10 kHz tick).
+    let step: f64 = common::arg("--fixed-step", 1.25e-5);
     let mut fixed = set.clone();
-    fixed.push("integrator.fixed_step_s=1.25e-5".into());
-    for (label, set) in [("adaptive steps", &set), ("fixed 12.5 µs steps", &fixed)] {
+    fixed.push(format!("integrator.fixed_step_s={step:e}"));
+    let fixed_label = format!("fixed {:.2} µs steps", step * 1e6);
+    for (label, set) in [("adaptive steps", &set), (fixed_label.as_str(), &fixed)] {
         let (p, cfg) = config::load_rig(None, set).unwrap();
         let p = config::with_case(&p, "I-3", set).unwrap();
         let period_us = 1e6 / cfg.tick_rate_hz;

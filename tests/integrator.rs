@@ -46,10 +46,18 @@ fn fixed_kutta_merson_steps_of_12_5_us_keep_i3_pis_within_two_percent() {
     assert_pis_within("fixed 12.5 µs", &pis(&REFERENCE), &got, 0.02);
 }
 
+/// The rig's real-time option with its method: fixed IMEX steps, 7 per 100 µs tick, the held
+/// film's damping implicit (stable on every mode, docs/integrator.md §10).
+#[test]
+fn fixed_imex_steps_of_14_3_us_keep_i3_pis_within_two_percent() {
+    let got = pis(&["integrator.method=imex_ark4", "integrator.fixed_step_s=1.4285714285714285e-5"]);
+    assert_pis_within("fixed IMEX 14.3 µs", &pis(&REFERENCE), &got, 0.02);
+}
+
 #[test]
 fn every_method_reproduces_i3_pis_of_a_tight_reference_within_one_percent() {
     let reference = pis(&REFERENCE);
-    for method in ["kutta_merson4", "dormand_prince5", "rosenbrock_w"] {
+    for method in ["kutta_merson4", "dormand_prince5", "rosenbrock_w", "imex_ark4"] {
         let got = pis(&[&format!("integrator.method={method}")]);
         assert_pis_within(method, &reference, &got, 0.01);
     }
@@ -65,6 +73,7 @@ fn the_method_in_use_is_the_configured_one() {
         ("kutta_merson4", Method::KuttaMerson4),
         ("dormand_prince5", Method::DormandPrince5),
         ("rosenbrock_w", Method::RosenbrockW),
+        ("imex_ark4", Method::ImexArk4),
     ] {
         let p = config::load(None, &[format!("integrator.method={name}")]).unwrap();
         let mut sim = DropSim::new(config::with_case(&p, "I-3", &[]).unwrap()).unwrap();
@@ -74,12 +83,14 @@ fn the_method_in_use_is_the_configured_one() {
         assert_eq!(sim.integrator.stats.jacobians > 0, m == Method::RosenbrockW, "{name}");
         assert!(sim.integrator.stats.events > 0);
         // Evaluations per attempted step: 5 (Kutta–Merson; 4 for a rejected step) or 6
-        // (Dormand–Prince), plus the events' and the film refreshes' few.
+        // (Dormand–Prince; the IMEX pair, 5 for a rejected step), plus the events' and the film
+        // refreshes' few.
         let st = sim.integrator.stats;
         let per_step = st.rhs_evaluations as f64 / (st.accepted_steps + st.rejected_steps) as f64;
         match m {
             Method::KuttaMerson4 => assert!((4.9..5.7).contains(&per_step), "{name}: {per_step}"),
             Method::DormandPrince5 => assert!((6.0..6.7).contains(&per_step), "{name}: {per_step}"),
+            Method::ImexArk4 => assert!((5.8..6.7).contains(&per_step), "{name}: {per_step}"),
             Method::RosenbrockW => {}
         }
     }

@@ -91,8 +91,9 @@ fn bearing_failure_drops_the_rotor_like_the_offline_simulator() {
     let z_rig = s.rig.integrator.y[flywheel_hil::model::flywheel::ix::ZR];
 
     let (mut p, _) = load(&[]);
-    // The rig's film (its table by default).
+    // The rig's film (its table by default) and integration method.
     p.sfd.model = s.rig.model.p.sfd.model;
+    p.integrator.method = s.rig.model.p.integrator.method;
     let mut off = DropSim::from_state(p, t0, y0, modes, window).unwrap();
     off.advance_to(t0 + window).unwrap();
     let (off_pis, off_extra) = off.tracker.finish();
@@ -363,4 +364,37 @@ fn film_factors_prepared_on_a_thread_or_a_slice_a_tick_give_the_same_bits() {
     assert_eq!(na, nb);
     assert_eq!(a, b);
     assert_eq!(ya, yb);
+}
+
+/// The top damper's mean eccentricity ratio over 0.05–0.10 s after an all-bearing power loss.
+fn whirl_eccentricity(extra: &[&str]) -> f64 {
+    let mut s = Stepper::new(extra);
+    let (fault, at) = parse_fault("mb:all:power_loss@0.005").unwrap();
+    s.rig.inject(fault, at);
+    let (mut sum, mut n) = (0.0, 0);
+    while s.rig.time_s() < 0.105 - 1e-9 {
+        s.step();
+        if s.rig.time_s() > 0.055 {
+            sum += s.rig.model.diagnostics().catcher[0].eccentricity_ratio;
+            n += 1;
+        }
+    }
+    sum / n as f64
+}
+
+/// Through a drop's whirl the dampers run at ε ≈ 0.7–0.8, where the held film's damping over
+/// the outer race's mass is a real mode near −1e6 1/s (docs/integrator.md §10.3). Fixed
+/// Kutta–Merson steps of 12.5 µs are unstable on it, and the instability holds the damper
+/// lower; the rig's IMEX pair, which takes that damping implicitly, keeps it where the adaptive
+/// explicit method puts it, with fixed steps too.
+#[test]
+fn fixed_imex_steps_keep_the_dampers_whirl_where_fixed_explicit_steps_do_not() {
+    let adaptive = whirl_eccentricity(&["rig.integrator_method=kutta_merson4"]);
+    let imex_fixed = whirl_eccentricity(&["integrator.fixed_step_s=1.4285714285714285e-5"]);
+    let explicit_fixed =
+        whirl_eccentricity(&["rig.integrator_method=kutta_merson4", "integrator.fixed_step_s=1.25e-5"]);
+    eprintln!("top damper ε: adaptive {adaptive:.3}, IMEX fixed {imex_fixed:.3}, explicit fixed {explicit_fixed:.3}");
+    assert!(adaptive > 0.5, "the whirl loads the damper: ε {adaptive}");
+    assert!((imex_fixed - adaptive).abs() < 0.05 * adaptive, "IMEX fixed {imex_fixed} vs {adaptive}");
+    assert!(explicit_fixed < 0.85 * adaptive, "explicit fixed {explicit_fixed} vs {adaptive}");
 }

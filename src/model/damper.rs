@@ -169,6 +169,12 @@ impl FeFilms {
         self.held[j] = HeldFilm { valid: true, t_s, x, v, f0, b };
     }
 
+    /// ∂F/∂v of film j's held linearisation [N s/m], if one is held: the linear part an IMEX
+    /// integrator may treat implicitly (constant until the next refresh).
+    pub fn held_velocity_jacobian(&self, j: usize) -> Option<[[f64; 2]; 2]> {
+        self.held[j].valid.then_some(self.held[j].b)
+    }
+
     /// The held film force of bearing j at journal velocity v.
     #[inline]
     pub fn force(&self, j: usize, x: [f64; 2], v: [f64; 2]) -> FilmForce {

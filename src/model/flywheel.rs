@@ -38,7 +38,7 @@ use crate::model::planar_norm;
 use crate::model::sfd_fe::{FeSfd, FeSfdOptions, Mesh, SfdError};
 use crate::model::sfd_table::{FilmTable, TableError};
 use crate::model::thermal::{self, HeatInputs, ThermalError, ThermalNetwork, ThermalParams};
-use crate::sim::ode::{HybridSystem, StiffCoordinate};
+use crate::sim::ode::{HybridSystem, LinearBlock, StiffCoordinate, MAX_LINEAR_BLOCKS};
 
 /// Number of generalised coordinates.
 pub const NQ: usize = 28;
@@ -1342,6 +1342,27 @@ impl HybridSystem<N, NE> for FlywheelModel {
             }
         }
         changed
+    }
+
+    /// The held FE film's damping on each outer race, ∂v̇/∂v = B/m_o: at high eccentricity its
+    /// real eigenvalue reaches −1e6 1/s (docs/integrator.md §10.3), the stiffest mode of a drop.
+    fn linear_blocks(&self, modes: &Modes, blocks: &mut [LinearBlock; MAX_LINEAR_BLOCKS]) -> usize {
+        let FilmModel::FiniteElement(f) = &self.film else {
+            return 0;
+        };
+        let mut n = 0;
+        for j in 0..2 {
+            if let (true, Some(b)) = (modes.film_on[j], f.held_velocity_jacobian(j)) {
+                let io = ix::OUTER[j];
+                let inv_m = 1.0 / self.p.catcher.outer_race_mass_kg;
+                blocks[n] = LinearBlock {
+                    idx: [NQ + io, NQ + io + 1],
+                    m: [[b[0][0] * inv_m, b[0][1] * inv_m], [b[1][0] * inv_m, b[1][1] * inv_m]],
+                };
+                n += 1;
+            }
+        }
+        n
     }
 
     fn absolute_tolerance(&self, a: &mut [f64; N]) {

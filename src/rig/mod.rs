@@ -104,6 +104,11 @@ pub struct RigConfig {
     /// needs; the preparation above is then idle. Absent: false.
     #[serde(default)]
     pub film_table: bool,
+    /// The rig's integration method, replacing `integrator.method` (the offline default) when
+    /// given: the IMEX pair treats the held film's damping implicitly, the mode that bounds an
+    /// explicit method's step through a drop's whirl (docs/integrator.md §10).
+    #[serde(default)]
+    pub integrator_method: Option<crate::sim::ode::Method>,
     pub motor: MotorParams,
     pub amb: AmbParams,
     pub sensors: SensorParams,
@@ -234,6 +239,9 @@ impl Rig {
         p.scenario.side_load_n = 0.0;
         if cfg.film_table && p.sfd.model == DamperModelKind::FiniteElement {
             p.sfd.model = DamperModelKind::FiniteElementTable;
+        }
+        if let Some(m) = cfg.integrator_method {
+            p.integrator.method = m;
         }
         let mut y0 = initial_state(&p);
         let tol = tolerances(&p);

@@ -80,6 +80,25 @@ pub trait HybridSystem<const N: usize, const E: usize> {
     fn event_changes_stiffness(&self, _which: usize) -> bool {
         true
     }
+
+    /// The stiff linear part [`Method::ImexArk4`] treats implicitly: up to
+    /// [`MAX_LINEAR_BLOCKS`] pairs of state indices whose derivatives contain `m · y[pair]`
+    /// with `m` constant until the next [`HybridSystem::after_step`] (a held linear damping).
+    /// Fills `blocks` and returns how many; the default has none (the method is then the
+    /// explicit ARK4(3)6L).
+    fn linear_blocks(&self, _modes: &Self::Modes, _blocks: &mut [LinearBlock; MAX_LINEAR_BLOCKS]) -> usize {
+        0
+    }
+}
+
+/// Most linear blocks a system may declare ([`HybridSystem::linear_blocks`]).
+pub const MAX_LINEAR_BLOCKS: usize = 4;
+
+/// d(y[idx])/dt ∋ m · y[idx]: the part of a right-hand side an IMEX method solves implicitly.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LinearBlock {
+    pub idx: [usize; 2],
+    pub m: [[f64; 2]; 2],
 }
 
 /// Why integration stopped with an error. Each carries the numbers that explain it.
@@ -105,6 +124,11 @@ pub enum Method {
     /// Linearly implicit ROS34PW2 on the system's stiff block ([`HybridSystem::stiff_block`]),
     /// explicit elsewhere; cubic Hermite dense output.
     RosenbrockW,
+    /// Kennedy & Carpenter's additive ARK4(3)6L[2]SA: the system's linear blocks
+    /// ([`HybridSystem::linear_blocks`], a held film damping) by its L-stable ESDIRK, the rest
+    /// by its explicit table (stable along the imaginary axis to ±4.0); six evaluations a step,
+    /// cubic Hermite dense output.
+    ImexArk4,
     /// Explicit Kutta–Merson 4(3): five stages, order 4, with Merson's error estimate; cubic
     /// Hermite dense output. Its stability region reaches ±3.46i on the imaginary axis, where
     /// Dormand–Prince's reaches only ≈ ±1 (±1.95 at 1.3% damping): for lightly damped fast
@@ -163,6 +187,85 @@ pub struct Stats {
     /// Right-hand-side evaluations spent locating events (included in `rhs_evaluations`).
     pub location_evaluations: u64,
 }
+
+/// out = y + h Σ a_j k_j, one pass over the state.
+#[inline(always)]
+fn combine<const N: usize, const K: usize>(
+    out: &mut [f64; N],
+    y: &[f64; N],
+    h: f64,
+    a: [f64; K],
+    k: [&[f64; N]; K],
+) {
+    let ha = a.map(|v| h * v);
+    for n in 0..N {
+        let mut s = 0.0;
+        for j in 0..K {
+            s += ha[j] * k[j][n];
+        }
+        out[n] = y[n] + s;
+    }
+}
+
+// ARK4(3)6L[2]SA (Kennedy & Carpenter, "Additive Runge–Kutta schemes for convection–diffusion–
+// reaction equations", Appl. Numer. Math. 44, 2003; the values as SUNDIALS ARKODE lists them,
+// ARK436L2SA_ERK_6_3_4 and ARK436L2SA_DIRK_6_3_4). Order conditions checked in the tests.
+const ARK_GAMMA: f64 = 0.25;
+const ARK_C: [f64; 6] = [0.0, 0.5, 83.0 / 250.0, 31.0 / 50.0, 17.0 / 20.0, 1.0];
+const ARK_AE: [[f64; 6]; 6] = [
+    [0.0; 6],
+    [0.5, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [13861.0 / 62500.0, 6889.0 / 62500.0, 0.0, 0.0, 0.0, 0.0],
+    [
+        -116923316275.0 / 2393684061468.0,
+        -2731218467317.0 / 15368042101831.0,
+        9408046702089.0 / 11113171139209.0,
+        0.0,
+        0.0,
+        0.0,
+    ],
+    [
+        -451086348788.0 / 2902428689909.0,
+        -2682348792572.0 / 7519795681897.0,
+        12662868775082.0 / 11960479115383.0,
+        3355817975965.0 / 11060851509271.0,
+        0.0,
+        0.0,
+    ],
+    [
+        647845179188.0 / 3216320057751.0,
+        73281519250.0 / 8382639484533.0,
+        552539513391.0 / 3454668386233.0,
+        3354512671639.0 / 8306763924573.0,
+        4040.0 / 17871.0,
+        0.0,
+    ],
+];
+const ARK_AI: [[f64; 6]; 6] = [
+    [0.0; 6],
+    [0.25, 0.25, 0.0, 0.0, 0.0, 0.0],
+    [8611.0 / 62500.0, -1743.0 / 31250.0, 0.25, 0.0, 0.0, 0.0],
+    [5012029.0 / 34652500.0, -654441.0 / 2922500.0, 174375.0 / 388108.0, 0.25, 0.0, 0.0],
+    [
+        15267082809.0 / 155376265600.0,
+        -71443401.0 / 120774400.0,
+        730878875.0 / 902184768.0,
+        2285395.0 / 8070912.0,
+        0.25,
+        0.0,
+    ],
+    [82889.0 / 524892.0, 0.0, 15625.0 / 83664.0, 69875.0 / 102672.0, -2260.0 / 8211.0, 0.25],
+];
+const ARK_B: [f64; 6] =
+    [82889.0 / 524892.0, 0.0, 15625.0 / 83664.0, 69875.0 / 102672.0, -2260.0 / 8211.0, 0.25];
+const ARK_BHAT: [f64; 6] = [
+    4586570599.0 / 29645900160.0,
+    0.0,
+    178811875.0 / 945068544.0,
+    814220225.0 / 1159782912.0,
+    -3700637.0 / 11593932.0,
+    61727.0 / 225920.0,
+];
 
 // Dormand–Prince 5(4) tableau (Dormand & Prince 1980; Hairer, Nørsett & Wanner, *Solving ODEs I*,
 // Table 5.2) and Hairer's dense-output coefficients (DOPRI5's CONTD5).
@@ -335,6 +438,9 @@ where
     /// log₂ of the previous accepted step's scaled error (the Lund term of the controller).
     log2_err_old: f64,
     block: Option<Box<StiffBlockState<N, B>>>,
+    /// [`Method::ImexArk4`]: the step's linear blocks and their stage values.
+    ark_blocks: [LinearBlock; MAX_LINEAR_BLOCKS],
+    ark_y: [[[f64; 2]; MAX_LINEAR_BLOCKS]; 6],
     pub stats: Stats,
 }
 
@@ -373,6 +479,8 @@ where
             k6: [0.0; N],
             k7: [0.0; N],
             rk: [[0.0; N]; 4],
+            ark_blocks: [LinearBlock::default(); MAX_LINEAR_BLOCKS],
+            ark_y: [[[0.0; 2]; MAX_LINEAR_BLOCKS]; 6],
             ytmp: [0.0; N],
             ynew: [0.0; N],
             dense: [[0.0; N]; 5],
@@ -489,7 +597,7 @@ where
                 // Step-size proposal with Lund stabilisation (Hairer's DOPRI5 controller:
                 // α = 1/q − 0.75 β for an error estimate of order q, β = 0.04 for q = 5; for
                 // Merson's q = 4, β = 0.05).
-                None if self.tol.method == Method::KuttaMerson4 => {
+                None if matches!(self.tol.method, Method::KuttaMerson4 | Method::ImexArk4) => {
                     (0.9 * (0.05 * self.log2_err_old - 0.2125 * log2_err).exp2()).clamp(0.2, 5.0)
                 }
                 None => (0.9 * (0.04 * self.log2_err_old - 0.17 * log2_err).exp2()).clamp(0.2, 5.0),
@@ -625,8 +733,8 @@ where
     pub fn method(&self) -> Method {
         if self.block.is_some() {
             Method::RosenbrockW
-        } else if self.tol.method == Method::KuttaMerson4 {
-            Method::KuttaMerson4
+        } else if matches!(self.tol.method, Method::KuttaMerson4 | Method::ImexArk4) {
+            self.tol.method
         } else {
             Method::DormandPrince5
         }
@@ -636,7 +744,7 @@ where
     fn error_exponent(&self) -> f64 {
         match self.method() {
             Method::RosenbrockW => 1.0 / 3.0,
-            Method::KuttaMerson4 => 0.25,
+            Method::KuttaMerson4 | Method::ImexArk4 => 0.25,
             Method::DormandPrince5 => 0.2,
         }
     }
@@ -651,6 +759,7 @@ where
                 err
             }
             None if self.tol.method == Method::KuttaMerson4 => self.try_step_merson(sys, h),
+            None if self.tol.method == Method::ImexArk4 => self.try_step_ark(sys, h),
             None => self.try_step_dopri(sys, h),
         }
     }
@@ -912,6 +1021,104 @@ where
         err
     }
 
+    /// One ARK4(3)6L[2]SA step. Stage derivatives f₁..f₆ in k1..k6 (f₁ = f(t, y) from the
+    /// last step); the implicit part of stage j is m·Y_j on each linear block, from the blocks'
+    /// stage values kept in `ark_y`. With fE = f − fI, a stage is
+    /// z = y + h Σ_{j<i} (aE_ij f_j + (aI_ij − aE_ij) fI_j), then (I − hγ m) Y_i = z on each block
+    /// (Y_i = z elsewhere). Both tables share b and the embedded b̂.
+    fn try_step_ark<S: HybridSystem<N, E, Modes = M>>(&mut self, sys: &mut S, h: f64) -> f64 {
+        let t = self.t;
+        let m = self.modes;
+        let nb = sys.linear_blocks(&m, &mut self.ark_blocks).min(MAX_LINEAR_BLOCKS);
+        let blocks = self.ark_blocks;
+        // Stage 1: Y₁ = y.
+        for (k, bl) in blocks[..nb].iter().enumerate() {
+            self.ark_y[0][k] = [self.y[bl.idx[0]], self.y[bl.idx[1]]];
+        }
+        let gh = h * ARK_GAMMA;
+        for i in 1..6 {
+            // Explicit sums over the stages so far (fixed-length combinations, so that each is
+            // one vectorised pass over the state).
+            let ae = &ARK_AE[i];
+            match i {
+                1 => combine(&mut self.ytmp, &self.y, h, [ae[0]], [&self.k1]),
+                2 => combine(&mut self.ytmp, &self.y, h, [ae[0], ae[1]], [&self.k1, &self.k2]),
+                3 => {
+                    combine(&mut self.ytmp, &self.y, h, [ae[0], ae[1], ae[2]], [&self.k1, &self.k2, &self.k3])
+                }
+                4 => combine(
+                    &mut self.ytmp,
+                    &self.y,
+                    h,
+                    [ae[0], ae[1], ae[2], ae[3]],
+                    [&self.k1, &self.k2, &self.k3, &self.k4],
+                ),
+                _ => combine(
+                    &mut self.ytmp,
+                    &self.y,
+                    h,
+                    [ae[0], ae[1], ae[2], ae[3], ae[4]],
+                    [&self.k1, &self.k2, &self.k3, &self.k4, &self.k5],
+                ),
+            }
+            for (k, bl) in blocks[..nb].iter().enumerate() {
+                // The implicit part's correction over the earlier stages, then the solve.
+                let mut z = [self.ytmp[bl.idx[0]], self.ytmp[bl.idx[1]]];
+                for j in 0..i {
+                    let w = h * (ARK_AI[i][j] - ARK_AE[i][j]);
+                    if w != 0.0 {
+                        let yj = self.ark_y[j][k];
+                        for r in 0..2 {
+                            z[r] += w * (bl.m[r][0] * yj[0] + bl.m[r][1] * yj[1]);
+                        }
+                    }
+                }
+                let a =
+                    [[1.0 - gh * bl.m[0][0], -gh * bl.m[0][1]], [-gh * bl.m[1][0], 1.0 - gh * bl.m[1][1]]];
+                let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+                let yi = [(a[1][1] * z[0] - a[0][1] * z[1]) / det, (a[0][0] * z[1] - a[1][0] * z[0]) / det];
+                self.ark_y[i][k] = yi;
+                self.ytmp[bl.idx[0]] = yi[0];
+                self.ytmp[bl.idx[1]] = yi[1];
+            }
+            let out = match i {
+                1 => &mut self.k2,
+                2 => &mut self.k3,
+                3 => &mut self.k4,
+                4 => &mut self.k5,
+                _ => &mut self.k6,
+            };
+            sys.rhs(t + ARK_C[i] * h, &self.ytmp, &m, out);
+        }
+        self.stats.rhs_evaluations += 5;
+        // b₂ = b̂₂ = 0: stage 2 enters neither.
+        let (b, d) = (ARK_B, ARK_BHAT);
+        let ks = [&self.k1, &self.k3, &self.k4, &self.k5, &self.k6];
+        combine(&mut self.ynew, &self.y, h, [b[0], b[2], b[3], b[4], b[5]], ks);
+        let e = [b[0] - d[0], b[2] - d[2], b[3] - d[3], b[4] - d[4], b[5] - d[5]].map(|v| h * v);
+        let mut est = [0.0; N];
+        for (n, v) in est.iter_mut().enumerate() {
+            *v = e[0] * ks[0][n] + e[1] * ks[1][n] + e[2] * ks[2][n] + e[3] * ks[3][n] + e[4] * ks[4][n];
+        }
+        // The estimate filtered through (I − hγ m)⁻¹ on the blocks (Hairer & Wanner, *Solving
+        // ODEs II*, IV.8): the embedding is not L-stable, so raw, its stiff components stay
+        // O(1) however well the step resolves them, and the step would shrink for nothing.
+        for bl in &blocks[..nb] {
+            let a = [[1.0 - gh * bl.m[0][0], -gh * bl.m[0][1]], [-gh * bl.m[1][0], 1.0 - gh * bl.m[1][1]]];
+            let z = [est[bl.idx[0]], est[bl.idx[1]]];
+            let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+            est[bl.idx[0]] = (a[1][1] * z[0] - a[0][1] * z[1]) / det;
+            est[bl.idx[1]] = (a[0][0] * z[1] - a[1][0] * z[0]) / det;
+        }
+        let err = self.error_norm(|n| est[n]);
+        if self.accepts(err) {
+            sys.rhs(t + h, &self.ynew, &m, &mut self.k7);
+            self.stats.rhs_evaluations += 1;
+            self.hermite_dense_output(h);
+        }
+        err
+    }
+
     fn try_step_dopri<S: HybridSystem<N, E, Modes = M>>(&mut self, sys: &mut S, h: f64) -> f64 {
         let t = self.t;
         let y = &self.y;
@@ -1059,6 +1266,109 @@ mod tests {
         fn absolute_tolerance(&self, a: &mut [f64; 2]) {
             *a = [1e-12; 2];
         }
+    }
+
+    /// Two heavily damped coupled rates, the shape of the held film on an outer race:
+    /// q′ = v, v′ = M v − K q + (cos 1000 t, 0), with M declared as a linear block. λ(M) ≈
+    /// −9.0e5 and −3.0e5 1/s (complex pair off the axis for the cross terms).
+    struct Damped;
+
+    const DAMPED_M: [[f64; 2]; 2] = [[-1.0e6, 3.0e5], [-3.0e5, -2.0e5]];
+
+    impl HybridSystem<4, 1> for Damped {
+        type Modes = NoModes;
+        fn rhs(&mut self, t: f64, y: &[f64; 4], _m: &NoModes, dy: &mut [f64; 4]) {
+            let m = DAMPED_M;
+            dy[0] = y[2];
+            dy[1] = y[3];
+            dy[2] = m[0][0] * y[2] + m[0][1] * y[3] - 1.0e4 * y[0] + (1000.0 * t).cos();
+            dy[3] = m[1][0] * y[2] + m[1][1] * y[3] - 2.0e4 * y[1];
+        }
+        fn event_values(&self, _m: &NoModes, _g: &mut [f64; 1]) {}
+        fn handle_event(&mut self, _t: f64, _y: &[f64; 4], _m: &mut NoModes, _w: usize) {}
+        fn absolute_tolerance(&self, a: &mut [f64; 4]) {
+            // Positions ≈ 1e-3, the rates on their slow manifold ≈ 1e-6: 1e-3 of each, as the
+            // drop's tolerances are of its velocities.
+            *a = [1e-9, 1e-9, 1e-9, 1e-9];
+        }
+        fn linear_blocks(&self, _m: &NoModes, b: &mut [LinearBlock; MAX_LINEAR_BLOCKS]) -> usize {
+            b[0] = LinearBlock { idx: [2, 3], m: DAMPED_M };
+            1
+        }
+    }
+
+    fn damped_run(method: Method, fixed_step_s: f64, rtol: f64) -> Result<([f64; 4], u64), IntegrationError> {
+        let tol = Tolerances { method, fixed_step_s, rtol, max_step_s: 1e-3, ..tol() };
+        let mut s = Damped;
+        let mut it: Integrator<4, 1, NoModes> =
+            Integrator::new(&mut s, 0.0, [1e-3, -2e-3, 0.5, 0.1], NoModes, tol, 1e-7);
+        it.advance_to(&mut s, 0.01, |_, _| {})?;
+        Ok((it.y, it.stats.accepted_steps))
+    }
+
+    /// The IMEX pair on a stiff linear block: adaptive, it follows a fine explicit reference with
+    /// under a quarter of the explicit method's steps (407 against 2,490); with fixed steps ten times beyond the
+    /// explicit stability bound it stays stable and close, where Kutta–Merson diverges.
+    #[test]
+    fn imex_ark_solves_the_stiff_block_implicitly() {
+        let (reference, _) = damped_run(Method::KuttaMerson4, 1e-8, 1e-10).unwrap();
+        let scale = reference.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let close =
+            |y: &[f64; 4], tol: f64| y.iter().zip(&reference).all(|(a, b)| (a - b).abs() <= tol * scale);
+        let (ark, ark_steps) = damped_run(Method::ImexArk4, 0.0, 1e-6).unwrap();
+        let (km, km_steps) = damped_run(Method::KuttaMerson4, 0.0, 1e-6).unwrap();
+        eprintln!("ARK {ark_steps} steps {ark:?}, KM {km_steps} {km:?}, ref {reference:?}");
+        assert!(close(&ark, 1e-6), "ARK {ark:?} vs {reference:?}");
+        assert!(close(&km, 1e-6), "KM {km:?} vs {reference:?}");
+        assert!(ark_steps * 4 < km_steps, "ARK {ark_steps} steps, Kutta–Merson {km_steps}");
+        // hλ ≈ −10 on the stiffest mode.
+        let (ark_fixed, _) = damped_run(Method::ImexArk4, 1e-5, 1e-6).unwrap();
+        eprintln!("fixed ARK {ark_fixed:?}");
+        assert!(close(&ark_fixed, 1e-3), "fixed ARK {ark_fixed:?} vs {reference:?}");
+        let km_fixed = damped_run(Method::KuttaMerson4, 1e-5, 1e-6);
+        assert!(km_fixed.map_or(true, |(y, _)| !close(&y, 1e-3)), "explicit fixed steps should not hold");
+    }
+
+    /// ARK4(3)6L[2]SA as tabulated: each table's rows sum to c, the pair (and each table, with
+    /// the couplings) meets the order conditions to 4, the embedding to 3.
+    #[test]
+    fn ark_tables_satisfy_the_order_conditions() {
+        let (ae, ai, b, d, c) = (ARK_AE, ARK_AI, ARK_B, ARK_BHAT, ARK_C);
+        let eps = 1e-10;
+        for i in 0..6 {
+            assert!((ae[i].iter().sum::<f64>() - c[i]).abs() < eps, "explicit row {i}");
+            assert!((ai[i].iter().sum::<f64>() - c[i]).abs() < eps, "implicit row {i}");
+        }
+        let dot = |w: &[f64; 6], v: &[f64; 6]| (0..6).map(|i| w[i] * v[i]).sum::<f64>();
+        let mul = |a: &[[f64; 6]; 6], v: &[f64; 6]| -> [f64; 6] { std::array::from_fn(|i| dot(&a[i], v)) };
+        let c2: [f64; 6] = std::array::from_fn(|i| c[i] * c[i]);
+        let c3: [f64; 6] = std::array::from_fn(|i| c2[i] * c[i]);
+        for (w, order) in [(&b, 4), (&d, 3)] {
+            assert!((w.iter().sum::<f64>() - 1.0).abs() < eps);
+            assert!((dot(w, &c) - 0.5).abs() < eps);
+            if order < 3 {
+                continue;
+            }
+            assert!((dot(w, &c2) - 1.0 / 3.0).abs() < eps);
+            for x in [&ae, &ai] {
+                assert!((dot(w, &mul(x, &c)) - 1.0 / 6.0).abs() < eps);
+            }
+            if order < 4 {
+                continue;
+            }
+            assert!((dot(w, &c3) - 0.25).abs() < eps);
+            for x in [&ae, &ai] {
+                let xc = mul(x, &c);
+                let cxc: [f64; 6] = std::array::from_fn(|i| c[i] * xc[i]);
+                assert!((dot(w, &cxc) - 0.125).abs() < eps);
+                assert!((dot(w, &mul(x, &c2)) - 1.0 / 12.0).abs() < eps);
+                for y in [&ae, &ai] {
+                    assert!((dot(w, &mul(x, &mul(y, &c))) - 1.0 / 24.0).abs() < eps);
+                }
+            }
+        }
+        // The embedding is a different (order-3) method, not the main one again.
+        assert!((dot(&d, &c3) - 0.25).abs() > 1e-6);
     }
 
     fn tol() -> Tolerances {
