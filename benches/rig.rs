@@ -1,6 +1,6 @@
 //! Rig benchmark: task execution time per tick at 10 kHz in free mode, levitated and through a
 //! whole drop (a power-loss failure of all bearings) with the full detailed models, as a fraction
-//! of the tick period, with the bundled adaptive steps and with fixed 12.5 µs steps; with the
+//! of the tick period, with the bundled adaptive steps and with fixed steps (rig.steps_per_tick); with the
 //! machine's floor measured in the same run, and its own tail (a fixed workload timed like a
 //! tick). The rig's film is the bundled one (the FE film's table; `-- rig.film_table=false` for
 //! the direct solver). `cargo bench --bench rig` (config overrides after
@@ -100,12 +100,12 @@ fn main() {
     );
     // Overrides after `--`, e.g. `cargo bench --bench rig -- sfd.model="short_bearing"`.
     let set: Vec<String> = std::env::args().skip(1).filter(|a| a.contains('=')).collect();
-    // The bundled (adaptive) steps, then fixed steps (`--fixed-step S`, 12.5 µs by default: 8 a
-    // 10 kHz tick).
-    let step: f64 = common::arg("--fixed-step", 1.25e-5);
+    // The bundled (adaptive) steps, then the real-time configuration: `--steps-per-tick N` fixed
+    // steps a tick (7 by default: 14.3 µs at 10 kHz).
+    let n: u32 = common::arg("--steps-per-tick", 7);
     let mut fixed = set.clone();
-    fixed.push(format!("integrator.fixed_step_s={step:e}"));
-    let fixed_label = format!("fixed {:.2} µs steps", step * 1e6);
+    fixed.push(format!("rig.steps_per_tick={n}"));
+    let fixed_label = format!("{n} fixed steps a tick");
     for (label, set) in [("adaptive steps", &set), (fixed_label.as_str(), &fixed)] {
         let (p, cfg) = config::load_rig(None, set).unwrap();
         let p = config::with_case(&p, "I-3", set).unwrap();

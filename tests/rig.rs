@@ -390,9 +390,8 @@ fn whirl_eccentricity(extra: &[&str]) -> f64 {
 #[test]
 fn fixed_imex_steps_keep_the_dampers_whirl_where_fixed_explicit_steps_do_not() {
     let adaptive = whirl_eccentricity(&["rig.integrator_method=kutta_merson4"]);
-    let imex_fixed = whirl_eccentricity(&["integrator.fixed_step_s=1.4285714285714285e-5"]);
-    let explicit_fixed =
-        whirl_eccentricity(&["rig.integrator_method=kutta_merson4", "integrator.fixed_step_s=1.25e-5"]);
+    let imex_fixed = whirl_eccentricity(&["rig.steps_per_tick=7"]);
+    let explicit_fixed = whirl_eccentricity(&["rig.integrator_method=kutta_merson4", "rig.steps_per_tick=8"]);
     eprintln!("top damper ε: adaptive {adaptive:.3}, IMEX fixed {imex_fixed:.3}, explicit fixed {explicit_fixed:.3}");
     assert!(adaptive > 0.5, "the whirl loads the damper: ε {adaptive}");
     assert!((imex_fixed - adaptive).abs() < 0.05 * adaptive, "IMEX fixed {imex_fixed} vs {adaptive}");

@@ -109,6 +109,11 @@ pub struct RigConfig {
     /// explicit method's step through a drop's whirl (docs/integrator.md §10).
     #[serde(default)]
     pub integrator_method: Option<crate::sim::ode::Method>,
+    /// > 0: the physics advances each tick in this many fixed steps (replacing
+    /// `integrator.fixed_step_s`), so a tick's cost no longer follows the motion: the real-time
+    /// configuration. 0: adaptive steps under the tolerances. Absent: 0.
+    #[serde(default)]
+    pub steps_per_tick: u32,
     pub motor: MotorParams,
     pub amb: AmbParams,
     pub sensors: SensorParams,
@@ -125,6 +130,9 @@ impl RigConfig {
         }
         if self.ground_truth_decimation == 0 {
             return Err("rig.ground_truth_decimation: must be >= 1".into());
+        }
+        if self.steps_per_tick > 10_000 {
+            return Err(format!("rig.steps_per_tick = {}: must be in 0..=10000", self.steps_per_tick));
         }
         let m = &self.motor;
         if !(m.set_speed_rev_per_min.is_finite() && (0.0..=100_000.0).contains(&m.set_speed_rev_per_min)) {
@@ -242,6 +250,9 @@ impl Rig {
         }
         if let Some(m) = cfg.integrator_method {
             p.integrator.method = m;
+        }
+        if cfg.steps_per_tick > 0 {
+            p.integrator.fixed_step_s = 1.0 / (cfg.tick_rate_hz * f64::from(cfg.steps_per_tick));
         }
         let mut y0 = initial_state(&p);
         let tol = tolerances(&p);
