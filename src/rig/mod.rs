@@ -109,9 +109,9 @@ pub struct RigConfig {
     /// explicit method's step through a drop's whirl (docs/integrator.md §10).
     #[serde(default)]
     pub integrator_method: Option<crate::sim::ode::Method>,
-    /// > 0: the physics advances each tick in this many fixed steps (replacing
-    /// `integrator.fixed_step_s`), so a tick's cost no longer follows the motion: the real-time
-    /// configuration. 0: adaptive steps under the tolerances. Absent: 0.
+    /// Fixed steps a tick (replacing `integrator.fixed_step_s`) when above 0, so that a tick's
+    /// cost no longer follows the motion: the real-time configuration. 0: adaptive steps under
+    /// the tolerances. Absent: 0.
     #[serde(default)]
     pub steps_per_tick: u32,
     pub motor: MotorParams,
