@@ -1983,20 +1983,7 @@ impl FeSfd {
         ];
         // (va, vb) = R (vx, vy) and F_xy = Rᵀ F_ab with R = [[cφ, sφ], [−sφ, cφ]]: B = Rᵀ B_ab R.
         let (cp, sp) = (self.last_cos_phi, self.last_sin_phi);
-        let r = [[cp, sp], [-sp, cp]];
-        let mut b = [[0.0; 2]; 2];
-        for i in 0..2 {
-            for j in 0..2 {
-                let mut sum = 0.0;
-                for k in 0..2 {
-                    for l in 0..2 {
-                        sum += r[k][i] * b_ab[k][l] * r[l][j];
-                    }
-                }
-                b[i][j] = sum;
-            }
-        }
-        (f, b)
+        (f, frame_jacobian([[cp, sp], [-sp, cp]], b_ab))
     }
 
     /// Reference evaluation: matrix assembled at the current position, cold cavitated set, full
@@ -2138,6 +2125,23 @@ impl FeSfd {
             eccentricity_ratio: k.eps,
         }
     }
+}
+
+/// Rᵀ B R: a velocity Jacobian B of a rotated frame, (v', F') = (R v, R F), in the unrotated one.
+pub(crate) fn frame_jacobian(r: [[f64; 2]; 2], b_rot: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
+    let mut b = [[0.0; 2]; 2];
+    for i in 0..2 {
+        for j in 0..2 {
+            let mut sum = 0.0;
+            for k in 0..2 {
+                for l in 0..2 {
+                    sum += r[k][i] * b_rot[k][l] * r[l][j];
+                }
+            }
+            b[i][j] = sum;
+        }
+    }
+    b
 }
 
 /// Absolute nodal pressures in the natural layout from the free-node solution `x`.

@@ -33,7 +33,7 @@
 //! does for the held direct film.
 
 use crate::model::planar_norm;
-use crate::model::sfd_fe::{FeSfd, FeSfdOptions, RefactorCriterion, SfdError, SfdGeometry};
+use crate::model::sfd_fe::{frame_jacobian, FeSfd, FeSfdOptions, RefactorCriterion, SfdError, SfdGeometry};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{LN_10, PI, TAU};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -361,22 +361,9 @@ impl FilmTable {
             let g1 = self.interpolate(eps, 0.5 * PI, LOG_LAMBDA_MIN)[0];
             ([0.0; 2], [[k * g0[0], k * g1[0]], [k * g0[1], k * g1[1]]])
         };
-        // F_xy = R F_rt, v_rt = Rᵀ v_xy with R = [[cr, −sr], [sr, cr]]: B_xy = R B_rt Rᵀ.
-        let r = [[cr, -sr], [sr, cr]];
-        let f = [r[0][0] * f_rt[0] + r[0][1] * f_rt[1], r[1][0] * f_rt[0] + r[1][1] * f_rt[1]];
-        let mut b = [[0.0; 2]; 2];
-        for i in 0..2 {
-            for j in 0..2 {
-                let mut s = 0.0;
-                for m in 0..2 {
-                    for n in 0..2 {
-                        s += r[i][m] * b_rt[m][n] * r[j][n];
-                    }
-                }
-                b[i][j] = s;
-            }
-        }
-        (f, b)
+        // (v_rt, F_rt) = R (v_xy, F_xy) with R = [[cr, sr], [−sr, cr]]: B_xy = Rᵀ B_rt R.
+        let f = [cr * f_rt[0] - sr * f_rt[1], sr * f_rt[0] + cr * f_rt[1]];
+        (f, frame_jacobian([[cr, sr], [-sr, cr]], b_rt))
     }
 }
 
