@@ -1094,11 +1094,18 @@ where
         // b₂ = b̂₂ = 0: stage 2 enters neither.
         let (b, d) = (ARK_B, ARK_BHAT);
         let ks = [&self.k1, &self.k3, &self.k4, &self.k5, &self.k6];
-        combine(&mut self.ynew, &self.y, h, [b[0], b[2], b[3], b[4], b[5]], ks);
+        let hb = [b[0], b[2], b[3], b[4], b[5]].map(|v| h * v);
         let e = [b[0] - d[0], b[2] - d[2], b[3] - d[3], b[4] - d[4], b[5] - d[5]].map(|v| h * v);
+        // The solution and the estimate in one pass over the stages.
         let mut est = [0.0; N];
-        for (n, v) in est.iter_mut().enumerate() {
-            *v = e[0] * ks[0][n] + e[1] * ks[1][n] + e[2] * ks[2][n] + e[3] * ks[3][n] + e[4] * ks[4][n];
+        for n in 0..N {
+            let (mut s, mut r) = (0.0, 0.0);
+            for j in 0..5 {
+                s += hb[j] * ks[j][n];
+                r += e[j] * ks[j][n];
+            }
+            self.ynew[n] = self.y[n] + s;
+            est[n] = r;
         }
         // The estimate filtered through (I − hγ m)⁻¹ on the blocks (Hairer & Wanner, *Solving
         // ODEs II*, IV.8): the embedding is not L-stable, so raw, its stiff components stay
