@@ -15,12 +15,17 @@ fn stepping_a_drop_does_not_allocate() {
     // Every one-step method: the two explicit ones and the linearly implicit Rosenbrock-W (its
     // block Jacobian and LU live in storage made once, at construction).
     for method in ["kutta_merson4", "dormand_prince5", "rosenbrock_w"] {
-        steps_without_allocating(method);
+        steps_without_allocating(method, &[]);
     }
+    // The rig's: the IMEX pair (its linear blocks and stage values live in the integrator) on
+    // the tabulated film (built once, at construction).
+    steps_without_allocating("imex_ark4", &["sfd.model=\"finite_element_table\"".into()]);
 }
 
-fn steps_without_allocating(method: &str) {
-    let p = config::load(None, &[format!("integrator.method={method}")]).unwrap();
+fn steps_without_allocating(method: &str, extra: &[String]) {
+    let mut sets = vec![format!("integrator.method={method}")];
+    sets.extend_from_slice(extra);
+    let p = config::load(None, &sets).unwrap();
     let p = config::with_case(&p, "I-3", &[]).unwrap();
     let mut sim = DropSim::new(p).unwrap();
     // Through release, first contacts and rolling: 60 ticks of 100 µs, as the rig would call.
