@@ -158,7 +158,8 @@ static CACHE: Mutex<Vec<Arc<FilmTable>>> = Mutex::new(Vec::new());
 impl FilmTable {
     /// The table for this damper, built on first request in the process (in parallel over ε)
     /// and shared after. The options' refactoring settings do not matter: every grid point is
-    /// solved on a matrix at its own ε.
+    /// solved on a matrix at its own ε. Tables are kept for the process's life (≈ 4 MB each at
+    /// the default grid), so that a soak campaign's rigs, built one after another, build one.
     pub fn shared(
         geom: SfdGeometry,
         opts: FeSfdOptions,
