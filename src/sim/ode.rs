@@ -1036,6 +1036,12 @@ where
             self.ark_y[0][k] = [self.y[bl.idx[0]], self.y[bl.idx[1]]];
         }
         let gh = h * ARK_GAMMA;
+        // I − hγ m of each block and its determinant: the same for every stage and the filter.
+        let mut w = [([[0.0; 2]; 2], 0.0); MAX_LINEAR_BLOCKS];
+        for (wk, bl) in w.iter_mut().zip(&blocks[..nb]) {
+            let a = [[1.0 - gh * bl.m[0][0], -gh * bl.m[0][1]], [-gh * bl.m[1][0], 1.0 - gh * bl.m[1][1]]];
+            *wk = (a, a[0][0] * a[1][1] - a[0][1] * a[1][0]);
+        }
         for i in 1..6 {
             // Explicit sums over the stages so far (fixed-length combinations, so that each is
             // one vectorised pass over the state).
@@ -1073,9 +1079,7 @@ where
                         }
                     }
                 }
-                let a =
-                    [[1.0 - gh * bl.m[0][0], -gh * bl.m[0][1]], [-gh * bl.m[1][0], 1.0 - gh * bl.m[1][1]]];
-                let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+                let (a, det) = w[k];
                 let yi = [(a[1][1] * z[0] - a[0][1] * z[1]) / det, (a[0][0] * z[1] - a[1][0] * z[0]) / det];
                 self.ark_y[i][k] = yi;
                 self.ytmp[bl.idx[0]] = yi[0];
@@ -1110,10 +1114,8 @@ where
         // The estimate filtered through (I − hγ m)⁻¹ on the blocks (Hairer & Wanner, *Solving
         // ODEs II*, IV.8): the embedding is not L-stable, so raw, its stiff components stay
         // O(1) however well the step resolves them, and the step would shrink for nothing.
-        for bl in &blocks[..nb] {
-            let a = [[1.0 - gh * bl.m[0][0], -gh * bl.m[0][1]], [-gh * bl.m[1][0], 1.0 - gh * bl.m[1][1]]];
+        for (bl, &(a, det)) in blocks[..nb].iter().zip(&w) {
             let z = [est[bl.idx[0]], est[bl.idx[1]]];
-            let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
             est[bl.idx[0]] = (a[1][1] * z[0] - a[0][1] * z[1]) / det;
             est[bl.idx[1]] = (a[0][0] * z[1] - a[1][0] * z[0]) / det;
         }
