@@ -17,9 +17,10 @@ struct Cli {
 fn parse_mode(s: &str) -> Result<LoopMode, String> {
     match s {
         "realtime" => Ok(LoopMode::Realtime),
+        "paced" => Ok(LoopMode::Paced),
         "lockstep" => Ok(LoopMode::Lockstep),
         "free" => Ok(LoopMode::Free),
-        other => Err(format!("`{other}`: expected realtime, lockstep or free")),
+        other => Err(format!("`{other}`: expected realtime, paced, lockstep or free")),
     }
 }
 
@@ -120,10 +121,17 @@ enum Command {
         #[command(flatten)]
         cfg: ConfigArgs,
     },
-    /// Record the rig (real time, 10 kHz) and the reference controller (its own process) on
-    /// zenoh, fail the magnetic bearings, run on through the drop, and write the recording,
-    /// the indices, the rig's statistics and the plots. The main job.
+    /// Record the rig (paced at real time, 10 kHz) and the reference controller (its own
+    /// process) on zenoh, fail the magnetic bearings, run on through the drop, and write the
+    /// recording, the indices, the rig's statistics and the plots. The main job.
     Demo {
+        /// paced (lockstep never ahead of the wall clock: nothing is ever late) | realtime (the
+        /// wall clock leads; late commands are held and judged by the overload policy).
+        #[arg(long, value_parser = parse_mode, default_value = "paced")]
+        mode: LoopMode,
+        /// Paced: simulated seconds per wall second.
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
         /// Simulated duration [s].
         #[arg(long, default_value_t = 1.0)]
         duration: f64,
@@ -146,15 +154,25 @@ enum Command {
     Serve {
         #[arg(long, default_value = "rig-1")]
         rig_id: String,
-        /// realtime | lockstep | free (default: rig.mode of the config).
+        /// realtime | paced | lockstep | free (default: rig.mode of the config).
         #[arg(long, value_parser = parse_mode)]
         mode: Option<LoopMode>,
+        /// The controller the rig arms with and drives from (others are refused and counted).
+        #[arg(long, default_value = "reference")]
+        controller_id: String,
+        /// Paced: simulated seconds per wall second.
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
         /// Simulated duration [s]; runs until stopped without it.
         #[arg(long)]
         duration: Option<f64>,
-        /// Lockstep: how long a tick waits for its command before running without one [s].
+        /// Lockstep and paced: how long a tick waits for its due command before running without
+        /// it [s].
         #[arg(long, default_value_t = 2.0)]
         command_timeout: f64,
+        /// How long the rig waits for the controller's first answer before it gives up [s].
+        #[arg(long, default_value_t = 30.0)]
+        arm_timeout: f64,
         /// Shorthand for a power-loss failure of all magnetic bearings at this time [s].
         #[arg(long)]
         fail_at: Option<f64>,
@@ -185,7 +203,7 @@ enum Command {
         /// Override the campaign's seed.
         #[arg(long)]
         seed: Option<u64>,
-        /// realtime | lockstep | free.
+        /// lockstep | paced | realtime (free is refused: it never waits for the controller).
         #[arg(long, value_parser = parse_mode, default_value = "lockstep")]
         mode: LoopMode,
         /// reference | none | external (any detector publishing on the alarm key).
@@ -256,14 +274,18 @@ fn run() -> anyhow::Result<()> {
         Command::Rig { duration, fail_at, faults, rate_hz, seed, out, cfg } => {
             app::rig_job(&cfg.source(), duration, fail_at, &faults, rate_hz, seed, &out)
         }
-        Command::Demo { duration, fail_at, out, view, zenoh, rt, cfg } => {
-            app::net::demo_job(&cfg.source(), &zenoh, duration, fail_at, &out, &rt, &view)
+        Command::Demo { mode, speed, duration, fail_at, out, view, zenoh, rt, cfg } => {
+            let d = app::net::DemoArgs { mode, speed, duration_s: duration, fail_at_s: fail_at, out: &out };
+            app::net::demo_job(&cfg.source(), &zenoh, d, &rt, &view)
         }
         Command::Serve {
             rig_id,
             mode,
+            controller_id,
+            speed,
             duration,
             command_timeout,
+            arm_timeout,
             fail_at,
             faults,
             state_out,
@@ -275,8 +297,11 @@ fn run() -> anyhow::Result<()> {
             let a = app::net::ServeArgs {
                 rig_id: &rig_id,
                 mode,
+                controller_id: &controller_id,
+                speed,
                 duration_s: duration,
                 command_timeout_s: command_timeout,
+                arm_timeout_s: arm_timeout,
                 fail_at_s: fail_at,
                 faults: &faults,
                 state_out: state_out.as_deref(),

@@ -36,14 +36,14 @@ fn rig(n: &Net, id: &str, ticks: Option<u64>) -> (ServiceHandle, node::Controlle
     let ctl = node::serve_controller(
         &n.peer,
         id,
-        "ref",
+        "reference",
         ReferenceController::new(cfg.controller.clone(), cfg.tick_rate_hz),
     )
     .unwrap();
     let mut o = ServiceOptions::new(id, LoopMode::Lockstep, cfg.tick_rate_hz);
     o.ticks = ticks;
-    o.command_wait = Duration::from_secs(2);
-    o.startup_wait = Duration::from_secs(10);
+    o.lockstep_timeout = Duration::from_secs(2);
+    o.arm_timeout = Duration::from_secs(10);
     (service::start(p, cfg, &n.rig, o).unwrap(), ctl)
 }
 

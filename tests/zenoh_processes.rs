@@ -93,6 +93,8 @@ fn killing_the_controller_trips_the_watchdog_and_a_new_one_takes_over() {
             "1.0",
             "--command-timeout",
             "0.001",
+            "--controller-id",
+            "c1",
             "--listen",
             &ep,
         ])

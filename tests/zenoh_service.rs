@@ -36,15 +36,15 @@ fn start(n: &Net, id: &str, mode: LoopMode, ticks: Option<u64>, set: &[&str]) ->
     let p = config::with_case(&p, "I-3", &set).unwrap();
     let mut o = ServiceOptions::new(id, mode, cfg.tick_rate_hz);
     o.ticks = ticks;
-    o.command_wait = Duration::from_secs(2);
-    o.startup_wait = Duration::from_secs(10);
+    o.lockstep_timeout = Duration::from_secs(2);
+    o.arm_timeout = Duration::from_secs(10);
     service::start(p, cfg, &n.rig, o).unwrap()
 }
 
 fn controller(n: &Net, id: &str, set: &[&str]) -> node::ControllerGuard {
     let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
     let (_, cfg) = config::load_rig(None, &set).unwrap();
-    node::serve_controller(&n.peer, id, "ref", ReferenceController::new(cfg.controller, cfg.tick_rate_hz))
+    node::serve_controller(&n.peer, id, "reference", ReferenceController::new(cfg.controller, cfg.tick_rate_hz))
         .unwrap()
 }
 

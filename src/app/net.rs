@@ -115,8 +115,11 @@ impl RtArgs {
 pub struct ServeArgs<'a> {
     pub rig_id: &'a str,
     pub mode: Option<LoopMode>,
+    pub controller_id: &'a str,
+    pub speed: f64,
     pub duration_s: Option<f64>,
     pub command_timeout_s: f64,
+    pub arm_timeout_s: f64,
     pub fail_at_s: Option<f64>,
     pub faults: &'a [String],
     pub state_out: Option<&'a Path>,
@@ -160,7 +163,10 @@ pub fn serve_job(src: &RigSource, z: &ZenohArgs, a: ServeArgs<'_>) -> Result<()>
     let params = config::with_case(&params, "I-3", &src.set)?;
     let mode = a.mode.unwrap_or(cfg.mode);
     let mut o = options(a.rig_id, mode, cfg.tick_rate_hz, a.duration_s, a.fail_at_s, a.faults, a.rt)?;
-    o.command_wait = Duration::from_secs_f64(positive("--command-timeout", a.command_timeout_s)?);
+    o.lockstep_timeout = Duration::from_secs_f64(positive("--command-timeout", a.command_timeout_s)?);
+    o.arm_timeout = Duration::from_secs_f64(positive("--arm-timeout", a.arm_timeout_s)?);
+    o.controller_id = a.controller_id.to_string();
+    o.speed = positive("--speed", a.speed)?;
     let session = z.open()?;
     let handle = service::start(params, cfg, &session, o)?;
     let _view = a.view.start(&session, a.rig_id)?;
@@ -244,47 +250,36 @@ impl Drop for ChildGuard {
     }
 }
 
-/// Waits until the liveliness token `key` is alive, up to `timeout`.
-fn wait_alive(session: &zenoh::Session, key: &str, timeout: Duration) -> Result<()> {
-    let start = Instant::now();
-    while start.elapsed() < timeout {
-        let replies = session
-            .liveliness()
-            .get(key)
-            .timeout(Duration::from_millis(500))
-            .wait()
-            .map_err(|e| anyhow::anyhow!("liveliness query {key}: {e}"))?;
-        if replies.recv().is_ok() {
-            return Ok(());
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    bail!("{key}: not alive within {:.0} s", timeout.as_secs_f64())
+/// What `demo` is asked to do.
+pub struct DemoArgs<'a> {
+    pub mode: LoopMode,
+    pub speed: f64,
+    pub duration_s: f64,
+    pub fail_at_s: f64,
+    pub out: &'a Path,
 }
 
-/// `flywheel-hil demo`: the rig in real time and the reference controller as separate zenoh
-/// participants (the controller in its own process), recorded; the magnetic bearings fail at
-/// `fail_at_s`; the run goes on through the drop; then the recording, the PIs, the rig's
-/// statistics and the drop plots are written to `out`.
-pub fn demo_job(
-    src: &RigSource,
-    z: &ZenohArgs,
-    duration_s: f64,
-    fail_at_s: f64,
-    out: &Path,
-    rt: &RtArgs,
-    view: &ViewArgs,
-) -> Result<()> {
+/// `flywheel-hil demo`: the rig (paced or real time) and the reference controller as separate
+/// zenoh participants (the controller in its own process), recorded; the magnetic bearings fail
+/// at `fail_at_s`; the run goes on through the drop; then the recording, the PIs, the rig's
+/// statistics and the drop plots are written to `out`, and one line says what the run showed.
+/// Fails (after writing everything) when the run was invalid, the rotor touched down before the
+/// failure, or never after it.
+pub fn demo_job(src: &RigSource, z: &ZenohArgs, d: DemoArgs<'_>, rt: &RtArgs, view: &ViewArgs) -> Result<()> {
+    let DemoArgs { mode, speed, duration_s, fail_at_s, out } = d;
     positive("--duration", duration_s)?;
+    positive("--speed", speed)?;
     view.options("demo")?;
     if !(fail_at_s.is_finite() && fail_at_s >= 0.0 && fail_at_s < duration_s) {
         bail!("--fail-at {fail_at_s}: must be a time within the run (0 ≤ t < --duration {duration_s})");
+    }
+    if !matches!(mode, LoopMode::Paced | LoopMode::Realtime) {
+        bail!("--mode {}: the demo runs paced or realtime", crate::rig::runner::mode_name(mode));
     }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let (params, cfg) = config::load_rig(src.config.as_deref(), &src.set)?;
     let params = config::with_case(&params, "I-3", &src.set)?;
     let rig_id = "demo";
-    let keys = RigKeys::new(rig_id)?;
     let (z_rig, z_peer) = z.hub_and_peer()?;
     let rig_session = z_rig.open()?;
     let recording = out.join("recording.mcap");
@@ -293,14 +288,13 @@ pub fn demo_job(
     let recorder = crate::record::Recorder::start(&rig_session, rig_id, &recording)?;
     let _view = view.start(&rig_session, rig_id)?;
 
-    let mut o =
-        options(rig_id, LoopMode::Realtime, cfg.tick_rate_hz, Some(duration_s), Some(fail_at_s), &[], rt)?;
+    let mut o = options(rig_id, mode, cfg.tick_rate_hz, Some(duration_s), Some(fail_at_s), &[], rt)?;
     o.keep_truth = true;
-    // The controller runs in its own process: the rig's first ticks run without commands
-    // until it is up, so the service starts only once the controller has announced itself.
+    o.speed = speed;
+    // The controller runs in its own process; the rig arms once it has answered sample 0.
     let exe = std::env::current_exe().context("locating this executable")?;
     let mut cmd = std::process::Command::new(exe);
-    cmd.args(["controller", "--rig-id", rig_id, "--controller-id", "reference"]);
+    cmd.args(["controller", "--rig-id", rig_id, "--controller-id", &o.controller_id]);
     if let Some(f) = &z_peer.zenoh_config {
         cmd.arg("--zenoh-config").arg(f);
     }
@@ -315,7 +309,6 @@ pub fn demo_job(
     }
     let _controller =
         ChildGuard(cmd.stdout(Stdio::null()).spawn().context("starting the controller process")?);
-    wait_alive(&rig_session, &keys.alive_controller("reference")?, Duration::from_secs(30))?;
 
     let handle = service::start(params, cfg.clone(), &rig_session, o)?;
     let output = handle.join()?;
@@ -330,29 +323,67 @@ pub fn demo_job(
     write_drop_outputs(rig, &output.truth, out, output.report.wall_time_s, "demo drop")?;
     let r = &output.report;
     out!(
-        "demo: {} ticks at {:.0} Hz in {:.2} s wall ({:.0} ticks/s achieved); overruns {} ({} the rig's, {} the machine's);\n\
-         TET p50 {:.1} µs p99 {:.1} µs; command round trip p50 {:.0} µs p99 {:.0} µs; missed commands {}; first contact {}\n\
+        "demo: {} ticks at {:.0} Hz in {:.2} s wall; TET p50 {:.1} µs p99 {:.1} µs; command round trip p50 {:.0} µs p99 {:.0} µs\n\
          recording: {} ({} messages)\nindices: {}\nrig statistics: {}\nplots: {}",
         r.ticks,
         r.tick_rate_hz,
         r.wall_time_s,
-        r.achieved_rate_hz,
-        r.overruns,
-        r.overruns_rig,
-        r.overruns_machine,
         r.tet_wall.p50_us,
         r.tet_wall.p99_us,
         r.round_trip.p50_us,
         r.round_trip.p99_us,
-        r.missed_commands,
-        r.first_contact_s.map_or("none".into(), |t| format!("{t:.4} s")),
         recording.display(),
         stats.messages.values().sum::<u64>(),
         out.join("pis.json").display(),
         out.join("rig.json").display(),
         out.display(),
     );
-    Ok(())
+    let v = verdict(r, fail_at_s);
+    out!("{}", v.line);
+    match v.failure {
+        Some(why) => bail!("{why}"),
+        None => Ok(()),
+    }
+}
+
+/// What a demo run showed: one line, and the reason it does not show the failure's drop.
+pub struct Verdict {
+    pub line: String,
+    pub failure: Option<String>,
+}
+
+/// Reads a rig run's report against its failure time.
+pub fn verdict(r: &service::ServiceReport, fail_at_s: f64) -> Verdict {
+    let o = r.levitated_max_orbit_um;
+    let timing = format!(
+        "mode {} (d = {}), real-time factor {:.2}, late commands {} of {}",
+        r.mode, r.command_delay_ticks, r.realtime_factor, r.late_commands, r.commands_due
+    );
+    let contact = r.first_contact_s;
+    let failure = if !r.valid {
+        Some(format!(
+            "The run was invalid ({}), so what it shows is not the failure's drop; `--mode paced` never misses a command.",
+            r.invalid_reason.as_deref().unwrap_or("overload")
+        ))
+    } else if let Some(t) = contact.filter(|&t| t < fail_at_s) {
+        Some(format!(
+            "The rotor touched the catcher bearings at {t:.4} s, before the failure at {fail_at_s} s, so this run does not show the failure's drop."
+        ))
+    } else if contact.is_none() {
+        Some(format!("The rotor never touched the catcher bearings after the failure at {fail_at_s} s."))
+    } else {
+        None
+    };
+    let line = match (contact, &failure) {
+        (Some(t), None) => format!(
+            "verdict: levitated until the failure at {fail_at_s} s (max orbit {:.1} µm top, {:.1} µm bottom); first contact {:.1} ms after it; {timing}",
+            o.top,
+            o.bottom,
+            (t - fail_at_s) * 1e3
+        ),
+        _ => format!("verdict: NOT SHOWN; {timing}"),
+    };
+    Verdict { line, failure }
 }
 
 /// What the fault injector is asked to do.

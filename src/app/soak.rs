@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use plotters::prelude::*;
 
@@ -53,6 +53,13 @@ pub fn soak_job(src: &RigSource, z: &ZenohArgs, a: SoakArgs<'_>) -> Result<SoakR
     };
     let (params, cfg) = config::load_rig(src.config.as_deref(), &src.set)?;
     let params = config::with_case(&params, "I-3", &src.set)?;
+    if a.mode == LoopMode::Free {
+        bail!(
+            "--mode free: the rig would not wait for the controller's answers, so an episode's rotor \
+             drops on late commands instead of on its fault and the detector's touchdown alarms would \
+             be false; use lockstep (the default) or paced"
+        );
+    }
     std::fs::create_dir_all(a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let schedule = c.schedule();
     let bar = if a.progress { ProgressBar::new(schedule.len() as u64) } else { ProgressBar::hidden() };

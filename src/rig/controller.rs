@@ -36,6 +36,8 @@ pub struct Observation {
     pub coil_current_a: [[f64; 2]; amb_axis::COUNT],
     /// Rotor speed [rev/min] from the speed sensor.
     pub speed_rev_per_min: f64,
+    /// The key-phasor's once-per-revolution mark passed during the tick that ended here.
+    pub keyphasor: bool,
 }
 
 /// What the controller answers: one control current per axis [A] (the rig adds ± the bias).

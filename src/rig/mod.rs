@@ -14,6 +14,7 @@
 pub mod clock;
 pub mod controller;
 pub mod faults;
+pub mod runner;
 pub mod sensors;
 
 use serde::{Deserialize, Serialize};
@@ -35,11 +36,13 @@ use sensors::{SensorBank, SensorError, SensorParams};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LoopMode {
-    /// Paced by the wall clock; overruns counted.
+    /// Paced by the wall clock; late answers held, overruns counted, the overload policy judges.
     Realtime,
-    /// Tick k+1 only after the command answering tick k has arrived.
+    /// Lockstep that never runs ahead of the wall clock × speed: nothing is ever late.
+    Paced,
+    /// Each tick waits for its due answer.
     Lockstep,
-    /// No waiting.
+    /// No waiting: what has arrived drives the plant.
     Free,
 }
 
@@ -114,6 +117,17 @@ pub struct RigConfig {
     /// the tolerances. Absent: 0.
     #[serde(default)]
     pub steps_per_tick: u32,
+    /// The timing contract's delay d: the answer to sample k drives the plant from tick k + d on
+    /// (1..=32; [`runner`]). Absent: 2.
+    #[serde(default = "default_command_delay_ticks")]
+    pub command_delay_ticks: u32,
+    /// Realtime: how long a tick waits past its start for a due answer that has not come, before
+    /// it counts it late and holds the last one [s] (at most half the period). Absent: 0.
+    #[serde(default)]
+    pub command_wait_s: f64,
+    /// When a realtime run stops being valid. Absent: [`runner::OverloadPolicy::default`].
+    #[serde(default)]
+    pub overload: runner::OverloadPolicy,
     pub motor: MotorParams,
     pub amb: AmbParams,
     pub sensors: SensorParams,
@@ -131,6 +145,21 @@ impl RigConfig {
         if self.ground_truth_decimation == 0 {
             return Err("rig.ground_truth_decimation: must be >= 1".into());
         }
+        if !(1..=runner::MAX_DELAY_TICKS).contains(&self.command_delay_ticks) {
+            return Err(format!(
+                "rig.command_delay_ticks = {}: must be within 1..={}",
+                self.command_delay_ticks,
+                runner::MAX_DELAY_TICKS
+            ));
+        }
+        let half = 0.5 / self.tick_rate_hz;
+        if !(self.command_wait_s.is_finite() && (0.0..=half).contains(&self.command_wait_s)) {
+            return Err(format!(
+                "rig.command_wait_s = {}: must be within 0..={half:e} s (half the period)",
+                self.command_wait_s
+            ));
+        }
+        self.overload.validate().map_err(|e| format!("rig.{e}"))?;
         if self.steps_per_tick > 10_000 {
             return Err(format!("rig.steps_per_tick = {}: must be in 0..=10000", self.steps_per_tick));
         }
@@ -163,6 +192,10 @@ impl RigConfig {
     }
 }
 
+fn default_command_delay_ticks() -> u32 {
+    2
+}
+
 /// Something that happened, for `events.json`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case", tag = "event")]
@@ -174,6 +207,10 @@ pub enum RigEvent {
     Watchdog { time_s: f64, silent_s: f64, policy: WatchdogPolicy },
     CommandRejected { time_s: f64, reason: String },
     MotorTripped { time_s: f64 },
+    /// The controller answered sample `tick`: the run starts (or goes on after a pause).
+    Armed { time_s: f64, tick: u64 },
+    /// The overload policy judged the run invalid.
+    RunInvalid { time_s: f64, reason: String },
 }
 
 /// Why the rig could not be built.
@@ -310,7 +347,7 @@ impl Rig {
             command.control_current_a[amb_axis::AXIAL] = -weight / ki_ax;
         }
         let dt_s = 1.0 / cfg.tick_rate_hz;
-        Ok(Self {
+        let mut rig = Self {
             model,
             integrator,
             sensors,
@@ -335,7 +372,10 @@ impl Rig {
             due: Vec::with_capacity(8),
             run_end_s: f64::INFINITY,
             cfg,
-        })
+        };
+        // Sample 0: what the controller is shown before the first tick (arming).
+        rig.observe(None, false);
+        Ok(rig)
     }
 
     pub fn time_s(&self) -> f64 {
@@ -369,6 +409,11 @@ impl Rig {
     /// last window before it.
     pub fn set_run_end(&mut self, end_s: f64) {
         self.run_end_s = end_s;
+    }
+
+    /// FNV-1a over the bits of the state vector: equal digests, equal trajectories.
+    pub fn state_digest(&self) -> u64 {
+        state_digest(&self.integrator.y)
     }
 
     /// The last observation (what the controller was given).
@@ -486,9 +531,19 @@ impl Rig {
         Ok(())
     }
 
-    /// One tick: `command` is the controller's answer to the previous tick (None: silence).
+    /// One tick: `command` is the answer due now (None: none came), the silence counted in ticks
+    /// since the last one.
     pub fn tick(&mut self, command: Option<&Command>) -> Result<&Observation, IntegrationError> {
+        let silent_s = (self.tick - self.last_command_tick) as f64 * self.dt_s;
+        self.tick_timed(command, silent_s)
+    }
+
+    /// One tick: `command` is the answer due now (None: none came); `silent_s` is how long the
+    /// controller has been silent as the caller's loop counts it (wall time in real time), which
+    /// the watchdog judges when no command came.
+    pub fn tick_timed(&mut self, command: Option<&Command>, silent_s: f64) -> Result<&Observation, IntegrationError> {
         let t0 = self.time_s();
+        let phi0 = self.integrator.y[ix::PHR];
         // Faults due now.
         self.due.clear();
         let mut due = std::mem::take(&mut self.due);
@@ -515,7 +570,7 @@ impl Rig {
                 }
             },
             _ => {
-                let silent = (self.tick - self.last_command_tick) as f64 * self.dt_s;
+                let silent = silent_s;
                 if silent >= self.cfg.watchdog_timeout_s && !self.watchdog_fired {
                     self.watchdog_fired = true;
                     self.events.push(RigEvent::Watchdog {
@@ -616,6 +671,16 @@ impl Rig {
         }
 
         // Sensors.
+        let key = self.sensors.keyphasor(phi0, self.integrator.y[ix::PHR], t0, t1).is_some();
+        self.observe(Some(self.dt_s), key);
+        Ok(&self.obs)
+    }
+
+    /// Samples the sensors at the present state into the observation; the thermocouples' lag
+    /// advances by `thermo_dt_s` when given.
+    fn observe(&mut self, thermo_dt_s: Option<f64>, keyphasor: bool) {
+        let y = &self.integrator.y;
+        let zp = self.model.mb_planes_m();
         let (top, _) = FlywheelModel::rotor_point(y, zp[0]);
         let (bot, _) = FlywheelModel::rotor_point(y, zp[1]);
         let truth = [top[0], top[1], bot[0], bot[1], y[ix::ZR]];
@@ -626,23 +691,25 @@ impl Rig {
             currents[2 * k + 1] = self.coils[k][1].current_a;
         }
         let coil = self.sensors.sample_coil_currents(&currents);
-        let temps = [
-            FlywheelModel::temperatures(y, 0)[crate::model::thermal::OUTER_RACE],
-            FlywheelModel::temperatures(y, 1)[crate::model::thermal::OUTER_RACE],
-            FlywheelModel::temperatures(y, 1)[crate::model::thermal::HOUSING],
-        ];
-        self.sensors.update_thermocouples(&temps, self.dt_s);
+        if let Some(dt) = thermo_dt_s {
+            let temps = [
+                FlywheelModel::temperatures(y, 0)[crate::model::thermal::OUTER_RACE],
+                FlywheelModel::temperatures(y, 1)[crate::model::thermal::OUTER_RACE],
+                FlywheelModel::temperatures(y, 1)[crate::model::thermal::HOUSING],
+            ];
+            self.sensors.update_thermocouples(&temps, dt);
+        }
         let speed = self.sensors.sample_speed(y[NQ + ix::PHR] * 60.0 / std::f64::consts::TAU);
         self.obs = Observation {
             tick: self.tick,
-            time_s: t1,
+            time_s: self.time_s(),
             probe_v: std::array::from_fn(|k| if probes[k].valid { probes[k].volts } else { f64::NAN }),
             coil_current_a: std::array::from_fn(|k| {
                 [coil[2 * k].measured_current_a, coil[2 * k + 1].measured_current_a]
             }),
             speed_rev_per_min: if speed.valid { speed.speed_rpm } else { f64::NAN },
+            keyphasor,
         };
-        Ok(&self.obs)
     }
 
     /// The ground truth now (evaluates the model once).
@@ -670,7 +737,20 @@ impl Rig {
     }
 }
 
-/// Timing of a loop's ticks (task execution time per tick, as real-time targets record it).
+/// FNV-1a over the bits of a state vector.
+pub fn state_digest(y: &[f64]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for v in y {
+        for b in v.to_bits().to_le_bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    h
+}
+
+/// Timing of an in-process loop's ticks (task execution time per tick, as real-time targets
+/// record it).
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct LoopStats {
     pub ticks: u64,
@@ -679,58 +759,40 @@ pub struct LoopStats {
     pub max_lag_us: f64,
     #[serde(skip)]
     pub tet_ns: Vec<u64>,
+    /// Everything the loop counted.
+    #[serde(skip)]
+    pub report: runner::RunReport,
 }
 
 impl LoopStats {
     /// Percentile of the task execution time [µs].
     pub fn tet_percentile_us(&self, q: f64) -> f64 {
-        if self.tet_ns.is_empty() {
-            return 0.0;
-        }
-        let mut v = self.tet_ns.clone();
-        v.sort_unstable();
-        let i = ((q * (v.len() - 1) as f64).round() as usize).min(v.len() - 1);
-        v[i] as f64 / 1e3
+        runner::percentile_us(&self.tet_ns, q)
     }
 }
 
-/// Runs `ticks` ticks with an in-process controller, paced as `mode` says, timing each tick with
-/// `clock`. `realtime` waits for each deadline; after an overrun it realigns the next deadline to
-/// the wall clock (skips the missed ones) and records how far behind it was. `lockstep` and
-/// `free` are the same in-process (the controller answers synchronously); they differ once the
-/// controller is across the network. `on_tick` sees the rig after every tick.
+/// Runs `ticks` ticks with an in-process controller through the one loop ([`runner::run`]),
+/// paced as `mode` says on `clock`; the controller answers each sample at once, so every mode
+/// keeps the timing contract (the answer to sample k drives tick k + `rig.command_delay_ticks`).
+/// `on_tick` sees the rig after every tick.
 pub fn run_loop<C: clock::Clock, K: controller::Controller, F: FnMut(&mut Rig)>(
     rig: &mut Rig,
     controller: &mut K,
     clock: &C,
     mode: LoopMode,
     ticks: u64,
-    mut on_tick: F,
-) -> Result<LoopStats, IntegrationError> {
-    let period_ns = (1e9 / rig.cfg.tick_rate_hz).round() as u64;
-    let mut stats = LoopStats { tet_ns: Vec::with_capacity(ticks as usize), ..Default::default() };
-    let mut deadline = clock.now_ns() + period_ns;
-    let mut answer: Option<Command> = None;
-    for _ in 0..ticks {
-        let start = clock.now_ns();
-        let cmd = if rig.controller_lost() { None } else { answer };
-        let obs = *rig.tick(cmd.as_ref())?;
-        answer = Some(controller.step(&obs));
-        let end = clock.now_ns();
-        stats.tet_ns.push(end - start);
-        stats.ticks += 1;
-        on_tick(rig);
-        if mode == LoopMode::Realtime {
-            let now = clock.now_ns();
-            if now > deadline {
-                stats.overruns += 1;
-                stats.max_lag_us = stats.max_lag_us.max((now - deadline) as f64 / 1e3);
-                deadline = now + period_ns;
-            } else {
-                clock.sleep_until_ns(deadline);
-                deadline += period_ns;
-            }
-        }
-    }
-    Ok(stats)
+    on_tick: F,
+) -> Result<LoopStats, runner::LoopError> {
+    let mut port = runner::InProcess::new(controller, clock, on_tick);
+    let mut opts = runner::RunOptions::new(mode, rig.cfg.tick_rate_hz);
+    opts.ticks = Some(ticks);
+    opts.keep_tet = true;
+    let mut report = runner::run(rig, &mut port, clock, opts)?;
+    Ok(LoopStats {
+        ticks: report.status.ticks,
+        overruns: report.status.overruns,
+        max_lag_us: report.status.max_lag_us,
+        tet_ns: std::mem::take(&mut report.tet_ns),
+        report: runner::RunReport { tet_ns: Vec::new(), ..report },
+    })
 }

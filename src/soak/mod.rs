@@ -142,7 +142,7 @@ pub fn run(
 
     let mut so = ServiceOptions::new(rig_id, opts.mode, cfg.tick_rate_hz);
     so.ticks = None;
-    so.command_wait = Duration::from_secs(5);
+    so.lockstep_timeout = Duration::from_secs(5);
     let handle = service::start(params.clone(), cfg.clone(), &rig_s, so)?;
     // Pause the rig until the first episode is set up (it started on the configured start).
     control(&runner_s, &keys, pb::rig_control::Action::Pause(true))?;

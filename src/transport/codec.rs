@@ -93,6 +93,7 @@ pub fn decode_fast_sample(bytes: &[u8]) -> Result<(pb::Header, Observation), Cod
         probe_v: std::array::from_fn(|k| m.probe_v[k]),
         coil_current_a: std::array::from_fn(|k| [m.coil_current_a[2 * k], m.coil_current_a[2 * k + 1]]),
         speed_rev_per_min: m.speed_rev_per_min,
+        keyphasor: m.keyphasor,
     };
     Ok((header, obs))
 }
@@ -115,6 +116,21 @@ pub fn decode_command(bytes: &[u8], limit_a: f64) -> Result<(u64, Command), Code
 
 /// [`decode_command`], also returning the epoch the command answers.
 pub fn decode_command_with_epoch(bytes: &[u8], limit_a: f64) -> Result<(u64, u64, Command), CodecError> {
+    decode_command_from(bytes, limit_a).map(|d| (d.tick, d.epoch, d.command))
+}
+
+/// A checked command with who sent it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DecodedCommand {
+    pub controller_id: String,
+    /// The sample it answers (0: the sample the rig arms on).
+    pub tick: u64,
+    pub epoch: u64,
+    pub command: Command,
+}
+
+/// [`decode_command`], with the sender's id and the epoch.
+pub fn decode_command_from(bytes: &[u8], limit_a: f64) -> Result<DecodedCommand, CodecError> {
     const WHAT: &str = "Command";
     let m =
         pb::Command::decode(bytes).map_err(|e| CodecError::Decode { what: WHAT, reason: e.to_string() })?;
@@ -133,17 +149,12 @@ pub fn decode_command_with_epoch(bytes: &[u8], limit_a: f64) -> Result<(u64, u64
             });
         }
     }
-    if m.answers_tick == 0 {
-        return Err(CodecError::Invalid {
-            what: WHAT,
-            reason: "answers_tick 0: a command answers a published tick (≥ 1)",
-        });
-    }
-    Ok((
-        m.answers_tick,
-        m.epoch,
-        Command { control_current_a: std::array::from_fn(|k| m.control_current_a[k]) },
-    ))
+    Ok(DecodedCommand {
+        command: Command { control_current_a: std::array::from_fn(|k| m.control_current_a[k]) },
+        tick: m.answers_tick,
+        epoch: m.epoch,
+        controller_id: m.controller_id,
+    })
 }
 
 fn shape(what: &'static str, field: &'static str, got: usize, expected: usize) -> Result<(), CodecError> {
@@ -165,6 +176,7 @@ mod tests {
             probe_v: [0.1, -0.2, 0.3, f64::NAN, 0.05],
             coil_current_a: [[4.1, 3.9], [4.0, 4.0], [4.2, 3.8], [4.0, 4.0], [3.0, 5.0]],
             speed_rev_per_min: 40_000.0,
+            keyphasor: true,
         }
     }
 

@@ -24,6 +24,8 @@ pub enum NodeError {
     Keys(#[from] super::keys::IdError),
     #[error(transparent)]
     Physics(#[from] IntegrationError),
+    #[error(transparent)]
+    Loop(#[from] crate::rig::runner::LoopError),
     #[error("rig: {0}")]
     Rig(String),
 }
@@ -110,7 +112,7 @@ pub fn serve_controller<C: Controller + Send + 'static>(
         .wait()
         .map_err(z)?;
     // (controller, encoded last answer, the (epoch, tick) it answered)
-    let ctl = Mutex::new((controller, Vec::with_capacity(128), (0u64, 0u64)));
+    let ctl = Mutex::new((controller, Vec::with_capacity(128), None::<(u64, u64)>));
     let id = controller_id.to_string();
     let sub = session
         .declare_subscriber(keys.fast_sample())
@@ -120,21 +122,29 @@ pub fn serve_controller<C: Controller + Send + 'static>(
             };
             let Ok(mut g) = ctl.lock() else { return };
             let (c, buf, last) = &mut *g;
-            // A reset starts a new epoch: the controller starts afresh with it.
-            if h.epoch != last.0 {
-                c.reset();
-                *last = (h.epoch, 0);
-            }
-            // A repeated sample (the rig resends while it waits) gets the same answer again:
-            // stepping the controller twice on one tick would change its state.
-            if obs.tick > last.1 {
+            let fresh = match *last {
+                // A repeated sample (the rig resends while it waits) gets the same answer again:
+                // stepping the controller twice on one sample would change its state. An older
+                // one is not answered.
+                Some((e, t)) if e == h.epoch => {
+                    if obs.tick < t {
+                        return;
+                    }
+                    obs.tick > t
+                }
+                // A reset starts a new epoch: the controller starts afresh with it.
+                Some(_) => {
+                    c.reset();
+                    true
+                }
+                None => true,
+            };
+            if fresh {
                 let cmd = c.step(&obs);
                 let mut m = codec::command(&id, obs.tick, &cmd);
                 m.epoch = h.epoch;
                 codec::encode_into(&m, buf);
-                last.1 = obs.tick;
-            } else if obs.tick < last.1 {
-                return;
+                *last = Some((h.epoch, obs.tick));
             }
             let _ = publisher.put(buf.clone()).wait();
         })

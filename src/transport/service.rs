@@ -1,33 +1,26 @@
-//! The rig as a zenoh participant: the tick loop on its own OS thread, every stream of the
-//! contract, fault injection and rig control as queries, and the description queryable.
+//! The rig as a zenoh participant: bytes in and out of the rig's one loop
+//! ([`crate::rig::runner`]), which arms, paces and keeps the timing contract in every mode.
 //!
 //! Threads and queues (the loop never waits on the network inside a tick):
-//! - **rig-loop** (spawned here, optionally pinned, `SCHED_FIFO`, memory locked) owns the rig.
-//!   It publishes the fast sample itself (express, real-time priority; in real time congestion
-//!   *drops*: a late sample is worthless and must never block the loop; in lockstep and free
-//!   runs it blocks, so every sample reaches every subscriber) and hands every slower message to the
-//!   outbox through a bounded queue with `try_send` — a full queue drops and counts, it never
-//!   waits.
+//! - **rig-loop** (spawned here, optionally pinned, `SCHED_FIFO`, memory locked) runs the loop
+//!   behind a [`ZenohPort`]. It publishes the fast sample itself (express, real-time priority; in
+//!   real time congestion *drops*: a late sample is worthless and must never block the loop; in
+//!   every other mode it blocks, so every sample reaches every subscriber) and hands every slower
+//!   message to the outbox through a bounded queue with `try_send` — a full queue drops and
+//!   counts, it never waits.
 //! - **rig-outbox** publishes truth, thermocouples, status and events (data priority, not
 //!   express, congestion *block*: throughput and completeness matter there, and zenoh batches
 //!   them) and sends the replies to fault and control queries.
-//! - zenoh's own threads run the callbacks: commands are decoded and checked there and land in a
-//!   latest-value slot; fault and control queries land in a bounded queue the loop drains at the
-//!   start of each tick; the description is answered from bytes built once.
-//!
-//! Modes: `realtime` paces ticks on the monotonic clock (a hybrid sleep, then yielding spin to
-//! the deadline) and takes whatever fresh command has arrived; each overrun is attributed to the
-//! rig (its thread CPU time for the tick exceeded the period) or to the machine (it did not);
-//! after an overrun the next deadline realigns to now. `lockstep` waits up to `command_wait`
-//! for the command answering each tick (re-sending the sample while it waits); `free` neither
-//! paces nor waits.
+//! - zenoh's own threads run the callbacks: a command is decoded and checked there (its sender,
+//!   its epoch, that it answers a published sample) and goes to the loop through a bounded queue,
+//!   stamped with its arrival; fault and control queries land in a bounded queue the loop drains
+//!   before each tick; the description is answered from bytes built once.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::mpsc::{self, Receiver, SyncSender, TrySendError};
-use std::sync::{Arc, Condvar, Mutex};
-use std::time::{Duration, Instant};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TryRecvError, TrySendError};
+use std::sync::Arc;
+use std::time::Duration;
 
-use hdrhistogram::Histogram;
 use prost::Message;
 use serde::Serialize;
 use zenoh::qos::{CongestionControl, Priority};
@@ -36,12 +29,15 @@ use zenoh::Wait;
 
 use super::node::{NodeError, RESEND};
 use super::{codec, keys::RigKeys, pb};
-use crate::model::flywheel::ix;
 use crate::model::params::RigParams;
-use crate::rig::controller::Command;
+use crate::rig::clock::{Clock, RealClock, SLACK_NS};
+use crate::rig::controller::Observation;
 use crate::rig::faults::{self, FaultState};
+use crate::rig::runner::{self, Answer, LoopControl, LoopError, LoopStatus, Port, RunOptions, Window};
 use crate::rig::sensors::Channel;
 use crate::rig::{GroundTruth, LoopMode, Rig, RigConfig, RigError, RigEvent};
+
+pub use crate::rig::runner::Percentiles;
 
 /// Real-time host settings for the loop thread. Each degrades to a warning where the machine
 /// does not permit it.
@@ -62,11 +58,16 @@ pub struct ServiceOptions {
     pub mode: LoopMode,
     /// Ticks to run; `None` runs until [`ServiceHandle::stop`].
     pub ticks: Option<u64>,
-    /// Lockstep: how long a tick waits for its command before running without one.
-    pub command_wait: Duration,
-    /// Lockstep: the same before the first command ever arrived (a controller takes a moment to
+    /// The controller the rig arms with and drives from; commands from any other id are refused
+    /// and counted.
+    pub controller_id: String,
+    /// Lockstep and paced: how long a tick waits for its due answer before running without it.
+    pub lockstep_timeout: Duration,
+    /// How long arming waits for the controller's first answer (a controller takes a moment to
     /// find the rig).
-    pub startup_wait: Duration,
+    pub arm_timeout: Duration,
+    /// Paced: simulated seconds per wall second.
+    pub speed: f64,
     /// A status message every this many ticks.
     pub status_every_ticks: u64,
     pub rt: RtOptions,
@@ -84,40 +85,16 @@ impl ServiceOptions {
             rig_id: rig_id.to_string(),
             mode,
             ticks: None,
-            command_wait: Duration::from_secs(2),
-            startup_wait: Duration::from_secs(30),
+            controller_id: "reference".into(),
+            lockstep_timeout: Duration::from_secs(2),
+            arm_timeout: Duration::from_secs(30),
+            speed: 1.0,
             // 10 status messages a second.
             status_every_ticks: (tick_rate_hz / 10.0).round().max(1.0) as u64,
             rt: RtOptions::default(),
             faults: Vec::new(),
             run_end_s: None,
             keep_truth: false,
-        }
-    }
-}
-
-/// Percentiles of one timing [µs].
-#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
-pub struct Percentiles {
-    pub p50_us: f64,
-    pub p99_us: f64,
-    pub p999_us: f64,
-    pub max_us: f64,
-    pub count: u64,
-}
-
-impl Percentiles {
-    fn of(h: &Histogram<u64>) -> Self {
-        if h.is_empty() {
-            return Self::default();
-        }
-        let us = |ns: u64| ns as f64 / 1e3;
-        Self {
-            p50_us: us(h.value_at_quantile(0.5)),
-            p99_us: us(h.value_at_quantile(0.99)),
-            p999_us: us(h.value_at_quantile(0.999)),
-            max_us: us(h.max()),
-            count: h.len(),
         }
     }
 }
@@ -134,12 +111,22 @@ pub struct Orbit {
 pub struct ServiceReport {
     pub mode: String,
     pub tick_rate_hz: f64,
+    /// The timing contract's delay d (`rig.command_delay_ticks`).
+    pub command_delay_ticks: u32,
+    /// False when the overload policy judged the run invalid; `invalid_reason` says why.
+    pub valid: bool,
+    pub invalid_reason: Option<String>,
     pub ticks: u64,
+    /// Wall time of the run (armed, not paused) [s].
     pub wall_time_s: f64,
     pub achieved_rate_hz: f64,
+    /// Simulated seconds per wall second.
+    pub realtime_factor: f64,
     pub overruns: u64,
     pub overruns_rig: u64,
     pub overruns_machine: u64,
+    pub max_overrun_streak: u64,
+    pub max_lag_us: f64,
     /// Task execution time per tick: wall time and the loop thread's CPU time.
     pub tet_wall: Percentiles,
     pub tet_cpu: Percentiles,
@@ -147,17 +134,41 @@ pub struct ServiceReport {
     /// faults) and the rest (encoding and publishing the sample, the slow outputs, statistics).
     pub tet_cpu_physics: Percentiles,
     pub tet_cpu_io: Percentiles,
-    /// Sample published → answering command received.
+    /// Sample published → its answer received.
     pub round_trip: Percentiles,
-    /// Ticks run without a fresh command.
+    /// Per tick, the wall time spent waiting for the due answer, and that wait's share of the
+    /// tick [%].
+    pub controller_wait: Percentiles,
+    pub controller_wait_s: f64,
+    pub controller_share_p50_pct: f64,
+    pub controller_share_p99_pct: f64,
+    /// Ticks that had an answer due; of them, on time (there at the tick's start), waited for
+    /// (came within the wait), late (held the last one).
+    pub commands_due: u64,
+    pub commands_on_time: u64,
+    pub commands_waited: u64,
+    pub late_commands: u64,
+    pub max_late_streak: u64,
+    /// Streak length → how many late streaks of that length.
+    pub late_streaks: std::collections::BTreeMap<u64, u64>,
+    /// Answers that came after their tick (never applied).
+    pub late_arrivals: u64,
+    /// Ticks run without their due answer (= `late_commands`).
     pub missed_commands: u64,
     pub last_answered_tick: u64,
+    /// Times the loop armed (once per epoch).
+    pub armings: u64,
     /// Messages that did not decode or failed the checks (commands, fault and control requests).
     pub rejected_messages: u64,
     /// Commands refused by the rig itself (see the rig's checks).
     pub rejected_commands: u64,
+    /// Commands from a controller id other than the armed one.
+    pub foreign_commands: u64,
     pub duplicate_commands: u64,
+    /// Answers from another epoch.
     pub stale_commands: u64,
+    /// Answers to samples not yet published.
+    pub unpublished_commands: u64,
     pub dropped_outputs: u64,
     pub fault_requests: u64,
     pub control_requests: u64,
@@ -166,8 +177,7 @@ pub struct ServiceReport {
     pub bearing_failed_at_s: Option<f64>,
     /// Largest healthy orbit at the top and bottom catcher planes [µm].
     pub levitated_max_orbit_um: Orbit,
-    /// Wall-clock task execution time per tick [µs] (the rig issue's `rig.json` keys; the full
-    /// percentiles are in `tet_wall`).
+    /// Wall-clock task execution time per tick [µs] (the full percentiles are in `tet_wall`).
     pub tet_p50_us: f64,
     pub tet_p99_us: f64,
     pub tet_max_us: f64,
@@ -200,24 +210,18 @@ impl ServiceHandle {
     }
 }
 
-/// The last command that arrived and when.
-struct Latest {
-    tick: u64,
-    command: Command,
-    arrived: Instant,
-}
-
-/// Shared between the command callback and the loop.
-struct CommandSlot {
-    latest: Mutex<Option<Latest>>,
-    arrived: Condvar,
-    /// The newest tick the loop has published: commands may only answer it or older ones.
+/// Counts and the loop's progress, shared between the command callback and the loop.
+struct Shared {
+    /// The newest sample the loop has published: commands may only answer it or older ones.
     published: AtomicU64,
     /// The current epoch (see `Header.epoch`): answers from another epoch are stale.
     epoch: AtomicU64,
     rejected: AtomicU64,
-    duplicates: AtomicU64,
+    foreign: AtomicU64,
     stale: AtomicU64,
+    unpublished: AtomicU64,
+    /// Answers that found the loop's queue full.
+    dropped: AtomicU64,
 }
 
 /// A request the loop must act on, with the query to answer.
@@ -244,24 +248,36 @@ pub fn start(
     opts: ServiceOptions,
 ) -> Result<ServiceHandle, NodeError> {
     let keys = RigKeys::new(&opts.rig_id)?;
+    super::keys::check_id(&opts.controller_id)?;
+    if !(opts.speed.is_finite() && opts.speed > 0.0) {
+        return Err(NodeError::Rig(format!("speed {}: must be a positive number", opts.speed)));
+    }
     let rig = new_rig(&params, &cfg, &opts)?;
     let limit = cfg.amb.radial.max_coil_current_a.max(cfg.amb.axial.max_coil_current_a);
+    let clock = RealClock::new();
 
-    let slot = Arc::new(CommandSlot {
-        latest: Mutex::new(None),
-        arrived: Condvar::new(),
+    let shared = Arc::new(Shared {
         published: AtomicU64::new(0),
         epoch: AtomicU64::new(0),
         rejected: AtomicU64::new(0),
-        duplicates: AtomicU64::new(0),
+        foreign: AtomicU64::new(0),
         stale: AtomicU64::new(0),
+        unpublished: AtomicU64::new(0),
+        dropped: AtomicU64::new(0),
     });
-    let s2 = slot.clone();
-    let cmd_sub = session
-        .declare_subscriber(keys.command())
-        .callback(move |sample| on_command(&s2, &sample.payload().to_bytes(), limit))
-        .wait()
-        .map_err(z)?;
+    // Answers: bounded, so a flood costs the loop nothing but a full queue (counted).
+    let (ans_tx, ans_rx) = mpsc::sync_channel::<Answer>(256);
+    let cmd_sub = {
+        let shared = shared.clone();
+        let id = opts.controller_id.clone();
+        session
+            .declare_subscriber(keys.command())
+            .callback(move |sample| {
+                on_command(&shared, &ans_tx, &clock, &id, &sample.payload().to_bytes(), limit)
+            })
+            .wait()
+            .map_err(z)?
+    };
 
     // Requests: bounded, so a flood of queries costs the loop nothing but a full queue.
     let (req_tx, req_rx) = mpsc::sync_channel::<Request>(64);
@@ -299,8 +315,8 @@ pub fn start(
     };
     let alive = session.liveliness().declare_token(keys.alive_rig()).wait().map_err(z)?;
     // Real time: a late sample is worthless and the loop must never block on the network, so
-    // congestion drops. Lockstep and free runs are about completeness and reproducibility (a
-    // soak's detector must see every sample): there congestion blocks.
+    // congestion drops. The other modes are about completeness and reproducibility (a soak's
+    // detector must see every sample): there congestion blocks.
     let congestion =
         if opts.mode == LoopMode::Realtime { CongestionControl::Drop } else { CongestionControl::Block };
     let fast = session
@@ -326,33 +342,45 @@ pub fn start(
     let thread = std::thread::Builder::new()
         .name("rig-loop".into())
         .spawn(move || {
-            let mut lp = Loop {
-                rig,
+            let warnings = apply_rt(&opts.rt);
+            let mut run = RunOptions::new(opts.mode, cfg.tick_rate_hz);
+            run.ticks = opts.ticks;
+            run.speed = opts.speed;
+            run.lockstep_timeout_ns = opts.lockstep_timeout.as_nanos() as u64;
+            run.arm_timeout_ns = opts.arm_timeout.as_nanos() as u64;
+            run.resend_ns = RESEND.as_nanos() as u64;
+            run.status_every_ticks = opts.status_every_ticks;
+            let mut port = ZenohPort {
+                expected: format!("controller `{}` (commands on {})", opts.controller_id, keys.command()),
                 params,
                 cfg,
                 opts,
-                slot,
+                clock,
+                shared,
+                answers: ans_rx,
                 req_rx,
                 out_tx,
                 rejected_req,
+                stop: stop2,
                 fast,
                 buf: Vec::with_capacity(512),
                 dropped: 0,
                 events_sent: 0,
-                report: ServiceReport::default(),
                 truth: Vec::new(),
-                used_tick: 0,
-                paused: false,
                 pause_at: None,
                 epoch: 0,
+                fault_requests: 0,
+                control_requests: 0,
             };
-            let r = lp.run(&stop2);
+            let mut rig = rig;
+            let r = runner::run(&mut rig, &mut port, &clock, run);
             // Dropping the sender ends the outbox once it has sent what is queued.
-            let Loop { rig, report, out_tx, truth, .. } = lp;
+            let report = r.map(|rr| port.report(&rig, rr, warnings));
+            let ZenohPort { out_tx, truth, .. } = port;
             drop(out_tx);
             let _ = outbox.join();
             drop((cmd_sub, fault_q, control_q, describe_q, alive));
-            r.map(|()| ServiceOutput { rig, report, truth })
+            Ok(ServiceOutput { rig, report: report?, truth })
         })
         .map_err(|e| NodeError::Zenoh(format!("spawning the rig loop: {e}")))?;
     Ok(ServiceHandle { stop, thread })
@@ -410,29 +438,30 @@ fn forward(tx: &SyncSender<Request>, r: Request, key: &str, rejected: &AtomicU64
     }
 }
 
-/// The command callback: decode, check, and keep only the first answer to the newest tick.
-fn on_command(slot: &CommandSlot, bytes: &[u8], limit: f64) {
-    let Ok((tick, epoch, command)) = codec::decode_command_with_epoch(bytes, limit) else {
-        slot.rejected.fetch_add(1, Ordering::Relaxed);
+/// The command callback: decode and check (sender, epoch, a published sample), stamp the arrival
+/// and hand the answer to the loop, which judges whether it is on time.
+fn on_command(shared: &Shared, tx: &SyncSender<Answer>, clock: &RealClock, id: &str, bytes: &[u8], limit: f64) {
+    let arrived_ns = clock.now_ns();
+    let Ok(d) = codec::decode_command_from(bytes, limit) else {
+        shared.rejected.fetch_add(1, Ordering::Relaxed);
         return;
     };
-    if epoch != slot.epoch.load(Ordering::Acquire) || tick > slot.published.load(Ordering::Acquire) {
-        // Answers a sample of another epoch, or one never sent: late, forged or confused.
-        slot.stale.fetch_add(1, Ordering::Relaxed);
+    if d.controller_id != id {
+        shared.foreign.fetch_add(1, Ordering::Relaxed);
         return;
     }
-    let Ok(mut g) = slot.latest.lock() else { return };
-    match &*g {
-        Some(l) if tick == l.tick => {
-            slot.duplicates.fetch_add(1, Ordering::Relaxed);
-        }
-        Some(l) if tick < l.tick => {
-            slot.stale.fetch_add(1, Ordering::Relaxed);
-        }
-        _ => {
-            *g = Some(Latest { tick, command, arrived: Instant::now() });
-            slot.arrived.notify_all();
-        }
+    if d.epoch != shared.epoch.load(Ordering::Acquire) {
+        shared.stale.fetch_add(1, Ordering::Relaxed);
+        return;
+    }
+    if d.tick > shared.published.load(Ordering::Acquire) {
+        // Answers a sample never sent: forged or confused.
+        shared.unpublished.fetch_add(1, Ordering::Relaxed);
+        return;
+    }
+    let a = Answer { tick: d.tick, epoch: d.epoch, command: d.command, arrived_ns };
+    if tx.try_send(a).is_err() {
+        shared.dropped.fetch_add(1, Ordering::Relaxed);
     }
 }
 
@@ -472,28 +501,30 @@ fn outbox(session: zenoh::Session, keys: RigKeys, rx: Receiver<Out>) {
     }
 }
 
-/// The loop's state (on the loop thread only).
-struct Loop {
-    rig: Rig,
+/// The loop's side of the network (on the loop thread only): it moves samples out and answers
+/// in, serves requests between ticks and publishes the slower outputs.
+struct ZenohPort {
+    expected: String,
     params: RigParams,
     cfg: RigConfig,
     opts: ServiceOptions,
-    slot: Arc<CommandSlot>,
+    clock: RealClock,
+    shared: Arc<Shared>,
+    answers: Receiver<Answer>,
     req_rx: Receiver<Request>,
     out_tx: SyncSender<Out>,
     rejected_req: Arc<AtomicU64>,
+    stop: Arc<AtomicBool>,
     fast: zenoh::pubsub::Publisher<'static>,
     buf: Vec<u8>,
     dropped: u64,
     events_sent: usize,
-    report: ServiceReport,
     truth: Vec<GroundTruth>,
-    /// The tick of the last command taken (realtime and free modes).
-    used_tick: u64,
-    paused: bool,
     /// Pause once the rig reaches this tick (a soak episode's end).
     pause_at: Option<u64>,
     epoch: u64,
+    fault_requests: u64,
+    control_requests: u64,
 }
 
 fn new_rig(params: &RigParams, cfg: &RigConfig, opts: &ServiceOptions) -> Result<Rig, NodeError> {
@@ -505,17 +536,6 @@ fn new_rig(params: &RigParams, cfg: &RigConfig, opts: &ServiceOptions) -> Result
         rig.inject(f, at);
     }
     Ok(rig)
-}
-
-/// The calling thread's CPU time [ns].
-fn thread_cpu_ns() -> u64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: clock_gettime writes one timespec through a valid pointer.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    if rc != 0 {
-        return 0;
-    }
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
 /// Applies the real-time options to the calling thread; returns what could not be applied.
@@ -558,11 +578,6 @@ pub fn apply_rt(rt: &RtOptions) -> Vec<String> {
     warnings
 }
 
-fn histogram() -> Histogram<u64> {
-    // 1 ns to 100 s at 3 significant digits; fixed bounds, so recording never allocates.
-    Histogram::new_with_bounds(1, 100_000_000_000, 3).expect("valid histogram bounds")
-}
-
 fn wall_ns() -> i64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -570,194 +585,7 @@ fn wall_ns() -> i64 {
         .unwrap_or(0)
 }
 
-/// Publish instants of recent ticks, for round trips.
-const RING: usize = 4096;
-
-impl Loop {
-    fn run(&mut self, stop: &AtomicBool) -> Result<(), NodeError> {
-        self.report.warnings = apply_rt(&self.opts.rt);
-        let period = Duration::from_secs_f64(1.0 / self.cfg.tick_rate_hz);
-        let period_ns = period.as_nanos() as u64;
-        let mode = self.opts.mode;
-        self.report.mode = mode_name(mode).into();
-        self.report.tick_rate_hz = self.cfg.tick_rate_hz;
-        let (mut tet_wall, mut tet_cpu, mut rtt) = (histogram(), histogram(), histogram());
-        let (mut tet_physics, mut tet_io) = (histogram(), histogram());
-        let (mut w_wall, mut w_cpu, mut w_rtt) = (histogram(), histogram(), histogram());
-        let mut published_at = vec![Instant::now(); RING];
-        let mut answer: Option<Command> = None;
-        let start = Instant::now();
-        let mut deadline = start + period;
-        let (mut window_start, mut window_ticks) = (start, 0u64);
-        let mut done = 0u64;
-        let mut epoch_seen = self.epoch;
-        while self.opts.ticks.is_none_or(|n| done < n) && !stop.load(Ordering::Relaxed) {
-            // Requests first: they take effect at this tick's start.
-            while let Ok(r) = self.req_rx.try_recv() {
-                self.handle(r)?;
-            }
-            // A reset: the answer to the old rig's last tick must not drive the new one.
-            if self.epoch != epoch_seen {
-                answer = None;
-                epoch_seen = self.epoch;
-            }
-            if self.paused {
-                std::thread::sleep(Duration::from_millis(1));
-                deadline = Instant::now() + period;
-                continue;
-            }
-            let t_start = Instant::now();
-            let cpu_start = thread_cpu_ns();
-            // The command: lockstep already holds the answer to the last tick; otherwise take
-            // whatever fresh answer has arrived.
-            if mode != LoopMode::Lockstep {
-                answer = None;
-                if let Ok(g) = self.slot.latest.lock() {
-                    if let Some(l) = g.as_ref().filter(|l| l.tick > self.used_tick) {
-                        answer = Some(l.command);
-                        self.used_tick = l.tick;
-                        let sent = published_at[(l.tick as usize) % RING];
-                        let d = l.arrived.saturating_duration_since(sent).as_nanos() as u64;
-                        let _ = rtt.record(d.max(1));
-                        let _ = w_rtt.record(d.max(1));
-                        self.report.last_answered_tick = l.tick;
-                    }
-                }
-                if answer.is_none() && self.rig.ticks() > 0 {
-                    self.report.missed_commands += 1;
-                }
-            }
-            let phi0 = self.rig.integrator.y[ix::PHR];
-            let t0 = self.rig.time_s();
-            let obs = *self.rig.tick(answer.as_ref())?;
-            let cpu_physics = thread_cpu_ns().saturating_sub(cpu_start);
-            let key =
-                self.rig.sensors.keyphasor(phi0, self.rig.integrator.y[ix::PHR], t0, obs.time_s).is_some();
-            let mut sample = codec::fast_sample(&self.opts.rig_id, wall_ns(), &obs, key);
-            if let Some(h) = sample.header.as_mut() {
-                h.epoch = self.epoch;
-            }
-            codec::encode_into(&sample, &mut self.buf);
-            published_at[(obs.tick as usize) % RING] = Instant::now();
-            self.slot.published.store(obs.tick, Ordering::Release);
-            let _ = self.fast.put(self.buf.clone()).wait();
-            self.slow_outputs(obs.tick);
-            if self.pause_at.is_some_and(|n| obs.tick >= n) {
-                self.paused = true;
-                self.pause_at = None;
-                // Announced, so a soak runner waits on the event instead of polling.
-                let m = pb::RigEvent {
-                    header: self.header(obs.tick, obs.time_s),
-                    kind: "paused".into(),
-                    detail_json: serde_json::json!({ "tick": obs.tick, "epoch": self.epoch }).to_string(),
-                };
-                self.send(Out::Event(m.encode_to_vec()));
-            }
-            done += 1;
-            window_ticks += 1;
-            let cpu = thread_cpu_ns().saturating_sub(cpu_start);
-            let wall = t_start.elapsed().as_nanos() as u64;
-            let cpu_io = cpu.saturating_sub(cpu_physics);
-            for (h, v) in [
-                (&mut tet_wall, wall),
-                (&mut w_wall, wall),
-                (&mut tet_cpu, cpu),
-                (&mut w_cpu, cpu),
-                (&mut tet_physics, cpu_physics),
-                (&mut tet_io, cpu_io),
-            ] {
-                let _ = h.record(v.max(1));
-            }
-
-            if obs.tick % self.opts.status_every_ticks == 0 {
-                let dt = window_start.elapsed().as_secs_f64();
-                let rate = if dt > 0.0 { window_ticks as f64 / dt } else { 0.0 };
-                self.publish_status(obs.tick, obs.time_s, rate, self.paused, [&w_wall, &w_cpu, &w_rtt]);
-                for h in [&mut w_wall, &mut w_cpu, &mut w_rtt] {
-                    h.reset();
-                }
-                (window_start, window_ticks) = (Instant::now(), 0);
-            }
-
-            match mode {
-                LoopMode::Realtime => {
-                    let now = Instant::now();
-                    if now > deadline {
-                        self.report.overruns += 1;
-                        if cpu > period_ns {
-                            self.report.overruns_rig += 1;
-                        } else {
-                            self.report.overruns_machine += 1;
-                        }
-                        deadline = now + period;
-                    } else {
-                        sleep_until(deadline);
-                        deadline += period;
-                    }
-                }
-                LoopMode::Lockstep => {
-                    answer = self.wait_for(obs.tick, &mut rtt, &mut w_rtt, &published_at)?;
-                    if answer.is_none() {
-                        self.report.missed_commands += 1;
-                    }
-                }
-                LoopMode::Free => {}
-            }
-        }
-        let wall = start.elapsed().as_secs_f64();
-        let r = &mut self.report;
-        r.ticks = done;
-        r.wall_time_s = wall;
-        r.achieved_rate_hz = if wall > 0.0 { done as f64 / wall } else { 0.0 };
-        r.tet_wall = Percentiles::of(&tet_wall);
-        (r.tet_p50_us, r.tet_p99_us, r.tet_max_us) =
-            (r.tet_wall.p50_us, r.tet_wall.p99_us, r.tet_wall.max_us);
-        r.tet_cpu = Percentiles::of(&tet_cpu);
-        r.tet_cpu_physics = Percentiles::of(&tet_physics);
-        r.tet_cpu_io = Percentiles::of(&tet_io);
-        r.round_trip = Percentiles::of(&rtt);
-        self.fill_counts();
-        Ok(())
-    }
-
-    /// Lockstep: the command answering `tick`, waiting up to the configured time and re-sending
-    /// the sample (a controller that missed it answers a repeat with its cached command).
-    fn wait_for(
-        &mut self,
-        tick: u64,
-        rtt: &mut Histogram<u64>,
-        w_rtt: &mut Histogram<u64>,
-        published_at: &[Instant],
-    ) -> Result<Option<Command>, NodeError> {
-        let wait =
-            if self.report.last_answered_tick == 0 { self.opts.startup_wait } else { self.opts.command_wait };
-        let deadline = Instant::now() + wait;
-        let mut resend = Instant::now() + RESEND;
-        let poisoned = || NodeError::Zenoh("command slot poisoned".into());
-        let mut g = self.slot.latest.lock().map_err(|_| poisoned())?;
-        loop {
-            if let Some(l) = g.as_ref().filter(|l| l.tick == tick) {
-                let d = l.arrived.saturating_duration_since(published_at[(tick as usize) % RING]);
-                let _ = rtt.record((d.as_nanos() as u64).max(1));
-                let _ = w_rtt.record((d.as_nanos() as u64).max(1));
-                self.report.last_answered_tick = tick;
-                return Ok(Some(l.command));
-            }
-            let now = Instant::now();
-            if now >= deadline {
-                return Ok(None);
-            }
-            if now >= resend {
-                drop(g);
-                let _ = self.fast.put(self.buf.clone()).wait();
-                resend = now + RESEND;
-                g = self.slot.latest.lock().map_err(|_| poisoned())?;
-                continue;
-            }
-            g = self.slot.arrived.wait_timeout(g, deadline.min(resend) - now).map_err(|_| poisoned())?.0;
-        }
-    }
-
+impl ZenohPort {
     fn send(&mut self, m: Out) {
         if self.out_tx.try_send(m).is_err() {
             self.dropped += 1;
@@ -775,18 +603,18 @@ impl Loop {
     }
 
     /// Truth (decimated), due thermocouples and new events.
-    fn slow_outputs(&mut self, tick: u64) {
-        let t = self.rig.time_s();
+    fn slow_outputs(&mut self, rig: &mut Rig, tick: u64) {
+        let t = rig.time_s();
         if tick % self.cfg.ground_truth_decimation.max(1) as u64 == 0 {
-            let g = self.rig.ground_truth();
-            let ids = self.rig.faults.active().map(|e| e.id).collect();
+            let g = rig.ground_truth();
+            let ids = rig.faults.active().map(|e| e.id).collect();
             let m = codec::ground_truth(self.header(tick, t), &g, ids);
             if self.opts.keep_truth {
                 self.truth.push(g);
             }
             self.send(Out::Truth(m.encode_to_vec()));
         }
-        let due = self.rig.sensors.sample_due_thermocouples(t);
+        let due = rig.sensors.sample_due_thermocouples(t);
         if due.iter().any(Option::is_some) {
             let m = pb::ThermocoupleSample {
                 header: self.header(tick, t),
@@ -795,76 +623,92 @@ impl Loop {
             };
             self.send(Out::Thermocouple(m.encode_to_vec()));
         }
-        while self.events_sent < self.rig.events.len() {
-            let e = self.rig.events[self.events_sent].clone();
+        self.events(rig, tick);
+    }
+
+    /// The rig's events not yet published.
+    fn events(&mut self, rig: &Rig, tick: u64) {
+        while self.events_sent < rig.events.len() {
+            let e = rig.events[self.events_sent].clone();
             self.events_sent += 1;
             let json = serde_json::to_value(&e).unwrap_or_default();
             let kind = json.get("event").and_then(|k| k.as_str()).unwrap_or("unknown").to_string();
-            let m = pb::RigEvent { header: self.header(tick, t), kind, detail_json: json.to_string() };
+            let m = pb::RigEvent { header: self.header(tick, rig.time_s()), kind, detail_json: json.to_string() };
             self.send(Out::Event(m.encode_to_vec()));
         }
     }
 
-    fn fill_counts(&mut self) {
-        let r = &mut self.report;
-        r.rejected_messages =
-            self.slot.rejected.load(Ordering::Relaxed) + self.rejected_req.load(Ordering::Relaxed);
-        r.duplicate_commands = self.slot.duplicates.load(Ordering::Relaxed);
-        r.stale_commands = self.slot.stale.load(Ordering::Relaxed);
-        r.rejected_commands = self.rig.rejected_commands();
-        r.dropped_outputs = self.dropped;
-        r.watchdog_events =
-            self.rig.events.iter().filter(|e| matches!(e, RigEvent::Watchdog { .. })).count() as u64;
-        r.first_contact_s = self.rig.first_contact_s();
-        r.bearing_failed_at_s = self.rig.bearing_failed_at_s();
-        let [top, bottom] = self.rig.levitated_max_orbit_m().map(|m| m * 1e6);
-        r.levitated_max_orbit_um = Orbit { top, bottom };
-    }
-
-    fn publish_status(&mut self, tick: u64, time_s: f64, rate: f64, paused: bool, w: [&Histogram<u64>; 3]) {
-        self.fill_counts();
-        let [wall, cpu, rtt] = w.map(Percentiles::of);
-        let r = &self.report;
-        let m = pb::RigStatus {
-            header: self.header(tick, time_s),
-            overruns: r.overruns,
-            tet_p50_us: wall.p50_us,
-            tet_p99_us: wall.p99_us,
-            tet_max_us: wall.max_us,
-            round_trip_p50_us: rtt.p50_us,
-            round_trip_p99_us: rtt.p99_us,
-            rejected_messages: r.rejected_messages,
-            rejected_commands: r.rejected_commands,
-            watchdog_fired: self.rig.watchdog_fired(),
-            active_fault_ids: self.rig.faults.active().map(|e| e.id).collect(),
-            overruns_rig: r.overruns_rig,
-            overruns_machine: r.overruns_machine,
-            achieved_rate_hz: rate,
-            round_trip_p999_us: rtt.p999_us,
-            round_trip_max_us: rtt.max_us,
-            tet_cpu_p50_us: cpu.p50_us,
-            tet_cpu_p99_us: cpu.p99_us,
-            missed_commands: r.missed_commands,
-            duplicate_commands: r.duplicate_commands,
-            stale_commands: r.stale_commands,
-            dropped_outputs: r.dropped_outputs,
-            paused,
-            mode: r.mode.clone(),
-        };
-        self.send(Out::Status(m.encode_to_vec()));
+    /// The final report: the loop's counts and timings, the port's, and the rig's outcome.
+    fn report(&self, rig: &Rig, rr: runner::RunReport, warnings: Vec<String>) -> ServiceReport {
+        let st = &rr.status;
+        let sh = &self.shared;
+        let [top, bottom] = rig.levitated_max_orbit_m().map(|m| m * 1e6);
+        ServiceReport {
+            mode: st.mode.clone(),
+            tick_rate_hz: self.cfg.tick_rate_hz,
+            command_delay_ticks: st.command_delay_ticks,
+            valid: st.valid,
+            invalid_reason: st.invalid_reason.clone(),
+            ticks: st.ticks,
+            wall_time_s: st.wall_s,
+            achieved_rate_hz: rr.achieved_rate_hz,
+            realtime_factor: rr.realtime_factor,
+            overruns: st.overruns,
+            overruns_rig: st.overruns_rig,
+            overruns_machine: st.overruns_machine,
+            max_overrun_streak: st.max_overrun_streak,
+            max_lag_us: st.max_lag_us,
+            tet_wall: rr.tet_wall,
+            tet_cpu: rr.tet_cpu,
+            tet_cpu_physics: rr.tet_cpu_physics,
+            tet_cpu_io: rr.tet_cpu_io,
+            round_trip: rr.round_trip,
+            controller_wait: rr.controller_wait,
+            controller_wait_s: st.controller_wait_s,
+            controller_share_p50_pct: rr.controller_share_p50_pct,
+            controller_share_p99_pct: rr.controller_share_p99_pct,
+            commands_due: st.commands_due,
+            commands_on_time: st.commands_on_time,
+            commands_waited: st.commands_waited,
+            late_commands: st.late_commands,
+            max_late_streak: st.max_late_streak,
+            late_streaks: rr.late_streaks.clone(),
+            late_arrivals: st.late_arrivals,
+            missed_commands: st.late_commands,
+            last_answered_tick: st.last_answered_tick,
+            armings: st.armings,
+            rejected_messages: sh.rejected.load(Ordering::Relaxed) + self.rejected_req.load(Ordering::Relaxed),
+            rejected_commands: rig.rejected_commands(),
+            foreign_commands: sh.foreign.load(Ordering::Relaxed),
+            duplicate_commands: st.duplicate_commands,
+            stale_commands: st.stale_commands + sh.stale.load(Ordering::Relaxed),
+            unpublished_commands: st.unpublished_commands + sh.unpublished.load(Ordering::Relaxed),
+            dropped_outputs: self.dropped + sh.dropped.load(Ordering::Relaxed),
+            fault_requests: self.fault_requests,
+            control_requests: self.control_requests,
+            watchdog_events: rig.events.iter().filter(|e| matches!(e, RigEvent::Watchdog { .. })).count() as u64,
+            first_contact_s: rig.first_contact_s(),
+            bearing_failed_at_s: rig.bearing_failed_at_s(),
+            levitated_max_orbit_um: Orbit { top, bottom },
+            tet_p50_us: rr.tet_wall.p50_us,
+            tet_p99_us: rr.tet_wall.p99_us,
+            tet_max_us: rr.tet_wall.max_us,
+            warnings,
+        }
     }
 
     /// Replaces the rig with a fresh one built from `cfg`: a new epoch, nothing carried over.
-    fn reset(&mut self, cfg: &RigConfig) -> Result<(), NodeError> {
-        self.rig = new_rig(&self.params, cfg, &self.opts)?;
+    fn reset(&mut self, rig: &mut Rig, ctl: &mut LoopControl, cfg: &RigConfig) -> Result<(), NodeError> {
+        *rig = new_rig(&self.params, cfg, &self.opts)?;
         self.events_sent = 0;
-        self.used_tick = 0;
-        self.epoch += 1;
-        self.slot.epoch.store(self.epoch, Ordering::Release);
-        if let Ok(mut g) = self.slot.latest.lock() {
-            *g = None;
+        ctl.new_epoch();
+        self.epoch = ctl.epoch();
+        self.shared.published.store(0, Ordering::Release);
+        self.shared.epoch.store(self.epoch, Ordering::Release);
+        // Answers of the old epoch still queued are stale.
+        while self.answers.try_recv().is_ok() {
+            self.shared.stale.fetch_add(1, Ordering::Relaxed);
         }
-        self.slot.published.store(0, Ordering::Release);
         Ok(())
     }
 
@@ -892,21 +736,21 @@ impl Loop {
         Ok(cfg)
     }
 
-    fn handle(&mut self, r: Request) -> Result<(), NodeError> {
+    fn handle(&mut self, rig: &mut Rig, ctl: &mut LoopControl, r: Request) -> Result<(), NodeError> {
         match r {
             Request::Fault(req, q) => {
-                self.report.fault_requests += 1;
-                let reply = self.fault_request(req);
+                self.fault_requests += 1;
+                let reply = fault_request(rig, req, &self.rejected_req);
                 self.send(Out::Reply(q, reply.encode_to_vec()));
             }
             Request::Control(req, q) => {
-                self.report.control_requests += 1;
+                self.control_requests += 1;
                 let mut reply = pb::ControlReply::default();
                 use pb::rig_control::Action;
                 match req.action {
                     Some(Action::Reset(true)) => {
                         let cfg = self.cfg.clone();
-                        if let Err(e) = self.reset(&cfg) {
+                        if let Err(e) = self.reset(rig, ctl, &cfg) {
                             reply.error = format!("reset: {e}");
                         }
                     }
@@ -914,12 +758,12 @@ impl Loop {
                         let faults: Result<Vec<_>, _> =
                             r.fault_specs.iter().map(|s| faults::parse_fault(s)).collect();
                         match (self.reset_config(&r), faults) {
-                            (Ok(cfg), Ok(faults)) => match self.reset(&cfg) {
+                            (Ok(cfg), Ok(faults)) => match self.reset(rig, ctl, &cfg) {
                                 Ok(()) => {
                                     for (f, at) in faults {
-                                        self.rig.inject(f, at);
+                                        rig.inject(f, at);
                                     }
-                                    self.paused = false;
+                                    ctl.paused = false;
                                     self.pause_at = (r.run_ticks > 0).then_some(r.run_ticks);
                                 }
                                 Err(e) => reply.error = format!("reset: {e}"),
@@ -928,11 +772,11 @@ impl Loop {
                             (_, Err(e)) => reply.error = format!("reset_to.fault_specs: {e}"),
                         }
                     }
-                    Some(Action::Pause(true)) => self.paused = true,
-                    Some(Action::Resume(true)) => self.paused = false,
+                    Some(Action::Pause(true)) => ctl.paused = true,
+                    Some(Action::Resume(true)) => ctl.paused = false,
                     Some(Action::SetSpeedRevPerMin(v)) => {
                         if v.is_finite() && (0.0..=MAX_SET_SPEED_RPM).contains(&v) {
-                            self.rig.cfg.motor.set_speed_rev_per_min = v;
+                            rig.cfg.motor.set_speed_rev_per_min = v;
                         } else {
                             reply.error = format!(
                                 "set_speed_rev_per_min = {v}: must be within 0..={MAX_SET_SPEED_RPM} rev/min"
@@ -945,98 +789,184 @@ impl Loop {
                 if !reply.error.is_empty() {
                     self.rejected_req.fetch_add(1, Ordering::Relaxed);
                 }
-                reply.paused = self.paused;
-                reply.set_speed_rev_per_min = self.rig.cfg.motor.set_speed_rev_per_min;
-                reply.tick = self.rig.ticks();
-                reply.state_digest = state_digest(&self.rig.integrator.y);
+                reply.paused = ctl.paused;
+                reply.set_speed_rev_per_min = rig.cfg.motor.set_speed_rev_per_min;
+                reply.tick = rig.ticks();
+                reply.state_digest = rig.state_digest();
                 reply.epoch = self.epoch;
                 self.send(Out::Reply(q, reply.encode_to_vec()));
             }
         }
         Ok(())
     }
+}
 
-    fn fault_request(&mut self, req: pb::FaultRequest) -> pb::FaultReply {
-        use pb::fault_request::Action;
-        let mut reply = pb::FaultReply::default();
-        match req.action {
-            Some(Action::Inject(i)) => match faults::parse_fault(&i.spec) {
-                Ok((fault, spec_at)) => match i.at_s.or(spec_at) {
-                    Some(t) if !t.is_finite() || t < 0.0 => {
-                        reply.error = format!("at_s = {t}: must be a finite time ≥ 0 [s]")
-                    }
-                    at => reply.acknowledged_id = self.rig.inject(fault, at),
-                },
-                Err(e) => reply.error = e.to_string(),
-            },
-            Some(Action::Clear(id)) => {
-                if !self.rig.clear_fault(id) {
-                    reply.error = format!("no active or scheduled fault with id {id}");
+impl Port for ZenohPort {
+    fn expected(&self) -> String {
+        self.expected.clone()
+    }
+
+    fn send_sample(&mut self, obs: &Observation, epoch: u64, _repeat: bool) {
+        let mut sample = codec::fast_sample(&self.opts.rig_id, wall_ns(), obs, obs.keyphasor);
+        if let Some(h) = sample.header.as_mut() {
+            h.epoch = epoch;
+        }
+        codec::encode_into(&sample, &mut self.buf);
+        // Published before it goes out: its answer may come back before `put` returns.
+        self.shared.published.fetch_max(obs.tick, Ordering::AcqRel);
+        let _ = self.fast.put(self.buf.clone()).wait();
+    }
+
+    fn next_answer(&mut self, until_ns: u64) -> Option<Answer> {
+        loop {
+            match self.answers.try_recv() {
+                Ok(a) => return Some(a),
+                Err(TryRecvError::Disconnected) => {
+                    self.clock.sleep_until_ns(until_ns);
+                    return None;
                 }
+                Err(TryRecvError::Empty) => {}
             }
-            Some(Action::ClearAll(_)) => self.rig.clear_all_faults(),
-            Some(Action::List(_)) | None => {}
-        }
-        if !reply.error.is_empty() {
-            self.rejected_req.fetch_add(1, Ordering::Relaxed);
-        }
-        reply.faults = self
-            .rig
-            .faults
-            .list()
-            .iter()
-            .map(|e| pb::FaultEntry {
-                id: e.id,
-                fault_json: serde_json::to_string(&e.fault).unwrap_or_default(),
-                at_s: e.at_s,
-                state: match e.state {
-                    FaultState::Scheduled => "scheduled",
-                    FaultState::Active => "active",
-                    FaultState::Cleared => "cleared",
+            let now = self.clock.now_ns();
+            if now >= until_ns {
+                return None;
+            }
+            // The OS wait while more than its wake-up slack remains (an answer ends it at once),
+            // then yielding to the deadline.
+            let left = until_ns - now;
+            if left > SLACK_NS {
+                match self.answers.recv_timeout(Duration::from_nanos(left - SLACK_NS)) {
+                    Ok(a) => return Some(a),
+                    Err(RecvTimeoutError::Timeout) => {}
+                    Err(RecvTimeoutError::Disconnected) => {
+                        self.clock.sleep_until_ns(until_ns);
+                        return None;
+                    }
                 }
-                .into(),
-            })
-            .collect();
-        reply
+            } else {
+                std::thread::yield_now();
+            }
+        }
+    }
+
+    fn between_ticks(&mut self, rig: &mut Rig, ctl: &mut LoopControl, _status: &LoopStatus) -> Result<(), LoopError> {
+        if self.stop.load(Ordering::Relaxed) {
+            ctl.stop = true;
+        }
+        // Requests take effect at the next tick's start.
+        while let Ok(r) = self.req_rx.try_recv() {
+            self.handle(rig, ctl, r).map_err(|e| LoopError::Port(e.to_string()))?;
+        }
+        // Events of the arming and of requests, published while no tick runs too.
+        self.events(rig, rig.ticks());
+        Ok(())
+    }
+
+    fn after_tick(&mut self, rig: &mut Rig, ctl: &mut LoopControl, _status: &LoopStatus) {
+        let tick = rig.ticks();
+        self.slow_outputs(rig, tick);
+        if self.pause_at.is_some_and(|n| tick >= n) {
+            ctl.paused = true;
+            self.pause_at = None;
+            // Announced, so a soak runner waits on the event instead of polling.
+            let m = pb::RigEvent {
+                header: self.header(tick, rig.time_s()),
+                kind: "paused".into(),
+                detail_json: serde_json::json!({ "tick": tick, "epoch": self.epoch }).to_string(),
+            };
+            self.send(Out::Event(m.encode_to_vec()));
+        }
+    }
+
+    fn status(&mut self, rig: &Rig, st: &LoopStatus, w: &Window) {
+        let [wall, cpu, rtt] = [&w.tet_wall, &w.tet_cpu, &w.round_trip].map(Percentiles::of);
+        let sh = &self.shared;
+        let m = pb::RigStatus {
+            header: self.header(rig.ticks(), rig.time_s()),
+            overruns: st.overruns,
+            tet_p50_us: wall.p50_us,
+            tet_p99_us: wall.p99_us,
+            tet_max_us: wall.max_us,
+            round_trip_p50_us: rtt.p50_us,
+            round_trip_p99_us: rtt.p99_us,
+            rejected_messages: sh.rejected.load(Ordering::Relaxed) + self.rejected_req.load(Ordering::Relaxed),
+            rejected_commands: rig.rejected_commands(),
+            watchdog_fired: rig.watchdog_fired(),
+            active_fault_ids: rig.faults.active().map(|e| e.id).collect(),
+            overruns_rig: st.overruns_rig,
+            overruns_machine: st.overruns_machine,
+            achieved_rate_hz: w.rate_hz(),
+            round_trip_p999_us: rtt.p999_us,
+            round_trip_max_us: rtt.max_us,
+            tet_cpu_p50_us: cpu.p50_us,
+            tet_cpu_p99_us: cpu.p99_us,
+            missed_commands: st.late_commands,
+            duplicate_commands: st.duplicate_commands,
+            stale_commands: st.stale_commands + sh.stale.load(Ordering::Relaxed),
+            dropped_outputs: self.dropped + sh.dropped.load(Ordering::Relaxed),
+            paused: false,
+            mode: st.mode.clone(),
+            armed: st.armed,
+            valid: st.valid,
+            invalid_reason: st.invalid_reason.clone().unwrap_or_default(),
+            command_delay_ticks: st.command_delay_ticks,
+            late_commands: st.late_commands,
+            realtime_factor: st.realtime_factor(),
+            foreign_commands: sh.foreign.load(Ordering::Relaxed),
+        };
+        self.send(Out::Status(m.encode_to_vec()));
     }
 }
 
-/// FNV-1a over the bits of a state vector.
-pub fn state_digest(y: &[f64]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for v in y {
-        for b in v.to_bits().to_le_bytes() {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+/// Acts on a fault request; the reply carries the acknowledgement and the fault table.
+fn fault_request(rig: &mut Rig, req: pb::FaultRequest, rejected: &AtomicU64) -> pb::FaultReply {
+    use pb::fault_request::Action;
+    let mut reply = pb::FaultReply::default();
+    match req.action {
+        Some(Action::Inject(i)) => match faults::parse_fault(&i.spec) {
+            Ok((fault, spec_at)) => match i.at_s.or(spec_at) {
+                Some(t) if !t.is_finite() || t < 0.0 => {
+                    reply.error = format!("at_s = {t}: must be a finite time ≥ 0 [s]")
+                }
+                at => reply.acknowledged_id = rig.inject(fault, at),
+            },
+            Err(e) => reply.error = e.to_string(),
+        },
+        Some(Action::Clear(id)) => {
+            if !rig.clear_fault(id) {
+                reply.error = format!("no active or scheduled fault with id {id}");
+            }
         }
+        Some(Action::ClearAll(_)) => rig.clear_all_faults(),
+        Some(Action::List(_)) | None => {}
     }
-    h
+    if !reply.error.is_empty() {
+        rejected.fetch_add(1, Ordering::Relaxed);
+    }
+    reply.faults = rig
+        .faults
+        .list()
+        .iter()
+        .map(|e| pb::FaultEntry {
+            id: e.id,
+            fault_json: serde_json::to_string(&e.fault).unwrap_or_default(),
+            at_s: e.at_s,
+            state: match e.state {
+                FaultState::Scheduled => "scheduled",
+                FaultState::Active => "active",
+                FaultState::Cleared => "cleared",
+            }
+            .into(),
+        })
+        .collect();
+    reply
 }
+
+pub use crate::rig::state_digest;
 
 /// Highest spin-motor set speed a control request may ask for [rev/min]: 50% above the rig's
 /// 40,000 rev/min design speed, beyond which a real rig's overspeed trip would act.
 pub const MAX_SET_SPEED_RPM: f64 = 60_000.0;
-
-fn mode_name(m: LoopMode) -> &'static str {
-    match m {
-        LoopMode::Realtime => "realtime",
-        LoopMode::Lockstep => "lockstep",
-        LoopMode::Free => "free",
-    }
-}
-
-/// Sleeps to `deadline`: the OS sleep while more than its wake-up slack remains, then yielding
-/// (so that a controller sharing the core still runs) until the deadline.
-fn sleep_until(deadline: Instant) {
-    const SLACK: Duration = Duration::from_micros(150);
-    let now = Instant::now();
-    if deadline > now + SLACK {
-        std::thread::sleep(deadline - now - SLACK);
-    }
-    while Instant::now() < deadline {
-        std::thread::yield_now();
-    }
-}
 
 /// The rig's self-description.
 pub fn describe(rig_id: &str, params: &RigParams, cfg: &RigConfig) -> pb::RigDescription {
