@@ -1,13 +1,16 @@
 //! The rig on zenoh in real time, measured against the machine in the same run.
 //!
 //! `cargo bench --bench network` (default 60 s per rate; `-- --seconds 10` for a shorter run).
-//! For each of 10 and 20 kHz:
+//! At `--rate` (10 kHz), each run `--seconds` long, with the reference controller in another
+//! process (`flywheel-hil controller`):
 //! - a spin-loop stall probe (how often this machine deschedules a busy thread);
 //! - a bare zenoh ping-pong between this process and a child process at the tick rate, on the same
 //!   QoS as the fast path (express, real-time priority): the transport's own round trip;
-//! - the rig in real time with the reference controller in another process (`flywheel-hil
-//!   controller`): achieved rate, overruns (the rig's own / the machine's), task execution time as
-//!   wall and thread CPU time, command round trip.
+//! - the rig paced (`--paced-delay`, 3): the real-time factor, the time spent waiting for the
+//!   controller and its share of each tick;
+//! - the rig in real time at each delay of `--delays` (1,2,3): the share of due commands on time,
+//!   the late-command streaks, whether the run stayed valid under the overload policy (it runs on
+//!   to the end either way), overruns, task execution time and round trip.
 //! Reports, never asserts.
 
 mod common;
@@ -154,24 +157,31 @@ fn ping_pong(rate_hz: f64, secs: f64) -> (Histogram<u64>, u64) {
     (h, lost)
 }
 
-fn rig_run(rate_hz: f64, secs: f64) -> service::ServiceReport {
+/// The rig at `rate_hz` in `mode` for `secs` with the reference controller in another process,
+/// at delay `d`; `set` adds config overrides (to both).
+fn rig_run(rate_hz: f64, secs: f64, mode: LoopMode, d: u32, extra: &[String]) -> service::ServiceReport {
     let ep = free_endpoint();
-    let set = vec![format!("rig.tick_rate_hz={rate_hz}")];
+    let mut set = vec![format!("rig.tick_rate_hz={rate_hz}"), format!("rig.command_delay_ticks={d}")];
+    set.extend(extra.iter().cloned());
     let (p, cfg) = config::load_rig(None, &set).unwrap();
     let p = config::with_case(&p, "I-3", &set).unwrap();
     let s = node::open(node::loopback_config(&[ep.clone()], &[]).unwrap()).unwrap();
-    let mut ctl = Command::new(env!("CARGO_BIN_EXE_flywheel-hil"))
-        .args(["controller", "--rig-id", "bench", "--connect", &ep, "--set", &set[0]])
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(Duration::from_millis(800));
-    let mut o = ServiceOptions::new("bench", LoopMode::Realtime, cfg.tick_rate_hz);
+    let mut ctl = Command::new(env!("CARGO_BIN_EXE_flywheel-hil"));
+    ctl.args(["controller", "--rig-id", "bench", "--connect", &ep]);
+    for x in &set {
+        ctl.args(["--set", x]);
+    }
+    let mut ctl = ctl.stdout(Stdio::null()).spawn().unwrap();
+    let mut o = ServiceOptions::new("bench", mode, cfg.tick_rate_hz);
     o.ticks = Some((secs * rate_hz) as u64);
     let out = service::start(p, cfg, &s, o).unwrap().join().unwrap();
     let _ = ctl.kill();
     let _ = ctl.wait();
     out.report
+}
+
+fn t(p: &service::Percentiles) -> String {
+    format!("p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs", p.p50_us, p.p99_us, p.p999_us, p.max_us)
 }
 
 fn main() {
@@ -181,48 +191,81 @@ fn main() {
         return;
     }
     let secs: f64 = common::arg("--seconds", 60.0);
-    let only: f64 = common::arg("--rate", 0.0);
-    for rate in [10_000.0, 20_000.0].into_iter().filter(|&r| only == 0.0 || r == only) {
-        println!("== {rate:.0} Hz, {secs} s ==");
-        let (o1, o10, worst) = stall_probe(secs.min(10.0));
+    let rate: f64 = common::arg("--rate", 10_000.0);
+    let delays: String = common::arg("--delays", "1,2,3".to_string());
+    let delays: Vec<u32> = delays.split(',').map(|d| d.trim().parse().expect("--delays: a list of integers")).collect();
+    let paced_d: u32 = common::arg("--paced-delay", 3);
+    println!("== {rate:.0} Hz, {secs} s a run ==");
+    let (o1, o10, worst) = stall_probe(secs.min(10.0));
+    println!(
+        "stall probe ({:.0} s busy loop): {:.1} gaps > 1 ms per second, {:.2} > 10 ms per second, worst {worst:.1} ms",
+        secs.min(10.0),
+        o1 as f64 / secs.min(10.0),
+        o10 as f64 / secs.min(10.0)
+    );
+    let (h, lost) = ping_pong(rate, secs);
+    println!("bare zenoh ping-pong at {rate:.0} Hz: {} ; {lost} lost", pct(&h));
+
+    // Paced: lockstep never ahead of the wall; what real-time factor the machine gives.
+    let r = rig_run(rate, secs, LoopMode::Paced, paced_d, &[]);
+    println!(
+        "paced, d = {paced_d}: real-time factor {:.3} ({} ticks in {:.1} s wall); late commands {}; first contact {:?}",
+        r.realtime_factor, r.ticks, r.wall_time_s, r.late_commands, r.first_contact_s
+    );
+    println!(
+        "  waiting for the controller: {:.1} s in all, {:.1}% of the wall; per tick {}; share of a tick p50 {:.1}%, p99 {:.1}%",
+        r.controller_wait_s,
+        100.0 * r.controller_wait_s / r.wall_time_s.max(1e-9),
+        t(&r.controller_wait),
+        r.controller_share_p50_pct,
+        r.controller_share_p99_pct
+    );
+    println!("  TET wall: {}; thread CPU: {}", t(&r.tet_wall), t(&r.tet_cpu));
+    println!("  command round trip: {}", t(&r.round_trip));
+
+    // Real time at each delay, with the policy's verdict but running on to the end.
+    for &d in &delays {
+        let r = rig_run(rate, secs, LoopMode::Realtime, d, &["rig.overload.on_invalid=\"continue\"".into()]);
+        let due = r.commands_due.max(1) as f64;
+        let on_time = (r.commands_on_time + r.commands_waited) as f64 / due;
         println!(
-            "stall probe ({:.0} s busy loop): {:.1} gaps > 1 ms per second, {:.2} > 10 ms per second, worst {worst:.1} ms",
-            secs.min(10.0),
-            o1 as f64 / secs.min(10.0),
-            o10 as f64 / secs.min(10.0)
+            "realtime, d = {d}: on time {:.4}% ({} at the tick's start, {} within the {:.0} µs wait, {} late of {}); valid under the policy: {}{}",
+            100.0 * on_time,
+            r.commands_on_time,
+            r.commands_waited,
+            r.tick_rate_hz.recip() * 0.25e6,
+            r.late_commands,
+            r.commands_due,
+            r.valid,
+            r.invalid_reason.as_deref().map(|w| format!(" ({w})")).unwrap_or_default(),
         );
-        let (h, lost) = ping_pong(rate, secs);
-        println!("bare zenoh ping-pong at {rate:.0} Hz: {} ; {lost} lost", pct(&h));
-        let r = rig_run(rate, secs);
+        println!(
+            "  late streaks (length × count): {}; longest {}; late arrivals {}",
+            if r.late_streaks.is_empty() {
+                "none".to_string()
+            } else {
+                r.late_streaks.iter().map(|(l, n)| format!("{l}×{n}")).collect::<Vec<_>>().join(", ")
+            },
+            r.max_late_streak,
+            r.late_arrivals
+        );
         let ticks = r.ticks.max(1) as f64;
         println!(
-            "rig real time: {} ticks, achieved {:.0} Hz; overruns {} ({:.3}% of ticks): the rig's {} ({:.3}%), the machine's {}",
+            "  {} ticks, achieved {:.0} Hz; overruns {:.2}% (the rig's {:.3}%), longest streak {}, worst lag {:.0} µs",
             r.ticks,
             r.achieved_rate_hz,
-            r.overruns,
             100.0 * r.overruns as f64 / ticks,
-            r.overruns_rig,
             100.0 * r.overruns_rig as f64 / ticks,
-            r.overruns_machine
+            r.max_overrun_streak,
+            r.max_lag_us
         );
-        let t = |p: &service::Percentiles| {
-            format!(
-                "p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs",
-                p.p50_us, p.p99_us, p.p999_us, p.max_us
-            )
-        };
-        println!("  TET wall: {}", t(&r.tet_wall));
-        println!("  TET thread CPU: {}", t(&r.tet_cpu));
-        println!("    of which the rig's tick: {}", t(&r.tet_cpu_physics));
-        println!("    of which publishing and the rest: {}", t(&r.tet_cpu_io));
-        println!("  command round trip: {} (n = {})", t(&r.round_trip), r.round_trip.count);
+        println!("  TET wall: {}; round trip: {}", t(&r.tet_wall), t(&r.round_trip));
         println!(
-            "  round trip vs bare: p50 ×{:.2}, p99 ×{:.2}; missed commands {}; first contact {:?}; watchdog events {}",
+            "  round trip vs bare: p50 ×{:.2}, p99 ×{:.2}; watchdog events {}; first contact {:?}",
             r.round_trip.p50_us / (h.value_at_quantile(0.5) as f64 / 1e3),
             r.round_trip.p99_us / (h.value_at_quantile(0.99) as f64 / 1e3),
-            r.missed_commands,
-            r.first_contact_s,
-            r.watchdog_events
+            r.watchdog_events,
+            r.first_contact_s
         );
     }
 }

@@ -120,14 +120,19 @@ impl Files {
         Ok(())
     }
 
+    /// Writes one message, first starting the next file when this one is due: checked before
+    /// every message (a derived one too), so a part overruns its limit by one message and its
+    /// schema at most.
     fn write(
         &mut self,
+        stats: &mut RecordingStats,
         topic: &str,
         schema: (&str, &[u8]),
         rig_id: &str,
         header: mcap::records::MessageHeader,
         data: &[u8],
     ) -> Result<()> {
+        self.rotate_if_due(stats)?;
         let id = match self.channels.get(topic) {
             Some(&id) => id,
             None => {
@@ -213,7 +218,6 @@ impl Recorder {
                         }
                     }
                 }
-                files.rotate_if_due(stats)?;
                 let data = s.payload().to_bytes();
                 let now = wall_ns();
                 let publish = header_wall_ns(ty, &data).unwrap_or(now);
@@ -227,7 +231,7 @@ impl Recorder {
                     }
                 };
                 let topic = display::stream_topic(tail);
-                files.write(&topic, (ty, FILE_DESCRIPTOR_SET), &rig, header(&mut sequence), &data)?;
+                files.write(stats, &topic, (ty, FILE_DESCRIPTOR_SET), &rig, header(&mut sequence), &data)?;
                 *stats.messages.entry(topic).or_default() += 1;
                 derived.clear();
                 // A message the display cannot use is still recorded as it came.
@@ -246,7 +250,7 @@ impl Recorder {
                     } else {
                         (log_schema.name.as_str(), log_schema.data.as_ref())
                     };
-                    files.write(topic, schema, &rig, header(&mut sequence), &bytes)?;
+                    files.write(stats, topic, schema, &rig, header(&mut sequence), &bytes)?;
                     *stats.messages.entry(topic.to_string()).or_default() += 1;
                 }
                 Ok(())

@@ -231,8 +231,9 @@ fn a_viewer_that_never_reads_does_not_stall_the_bridge_or_the_other_viewer() {
     let r = settled(&b, total);
     assert!(r.received["sample/fast"] >= total, "the bridge's subscriber kept up: {r:?}");
     assert_eq!(r.dropped, 0, "nothing dropped inside the bridge");
-    // Every tick once: a sample sent again falls in its tick's cell and is not shown twice.
-    assert_eq!(r.published["/flywheel/sample/fast"], total, "every sample logged");
+    // Every sample once, sample 0 (the one the rig arms on) too: a sample sent again falls in its
+    // tick's cell and is not shown twice.
+    assert_eq!(r.published["/flywheel/sample/fast"], total + 1, "every sample logged");
     assert!(
         ticks.len() as u64 >= total * 95 / 100,
         "the reading viewer got {} of {total} samples while the other stalled",

@@ -2,7 +2,7 @@
 
 use flywheel_hil::config;
 use flywheel_hil::model::flywheel::amb_axis;
-use flywheel_hil::rig::clock::MockClock;
+use flywheel_hil::rig::clock::{Clock, MockClock};
 use flywheel_hil::rig::controller::{Command, Controller, Observation, ReferenceController};
 use flywheel_hil::rig::faults::parse_fault;
 use flywheel_hil::rig::{run_loop, LoopMode, Rig, RigEvent, WatchdogPolicy};
@@ -269,43 +269,24 @@ fn lifts_off_from_rest_on_the_catcher_bearings() {
     assert!(gt.sample.rotor_speed_rev_per_min > 0.0, "the motor starts spinning it up");
 }
 
-/// A clock whose every reading costs `cost_ns`: a tick that reads it twice "takes" 2 × cost.
-struct ScriptedClock {
-    t: std::cell::Cell<u64>,
-    cost_ns: u64,
-}
-
-impl flywheel_hil::rig::clock::Clock for ScriptedClock {
-    fn now_ns(&self) -> u64 {
-        let t = self.t.get() + self.cost_ns;
-        self.t.set(t);
-        t
-    }
-    fn sleep_until_ns(&self, t_ns: u64) {
-        if t_ns > self.t.get() {
-            self.t.set(t_ns);
-        }
-    }
-}
-
 #[test]
 fn realtime_pacing_counts_overruns_and_realigns() {
     let (mut r, mut c) = rig(&[]);
-    // Fast ticks (each reading 10 µs): the loop waits for every 100 µs deadline and never
-    // overruns; 50 ticks end at 50 periods.
-    let fast = ScriptedClock { t: std::cell::Cell::new(0), cost_ns: 10_000 };
-    let s = run_loop(&mut r, &mut c, &fast, LoopMode::Realtime, 50, |_| {}).unwrap();
+    // Fast ticks (each costing 10 µs of the mock clock): the loop waits for every 100 µs start
+    // and never overruns; 50 ticks end 10 µs into the 50th period.
+    let clock = MockClock::new();
+    let s = run_loop(&mut r, &mut c, &clock, LoopMode::Realtime, 50, |_| clock.advance_ns(10_000)).unwrap();
     assert_eq!(s.overruns, 0);
     assert_eq!(s.tet_percentile_us(0.5), 10.0);
-    let end = fast.t.get();
-    assert!((50 * 100_000..50 * 100_000 + 40_000).contains(&end), "paced to the wall: {end} ns");
-    // Slow ticks (each reading 80 µs, so a tick takes 160 µs plus the pacing read): every tick
-    // overruns, the deadline realigns to now, and the lag stays bounded instead of growing.
-    let slow = ScriptedClock { t: std::cell::Cell::new(0), cost_ns: 80_000 };
-    let s = run_loop(&mut r, &mut c, &slow, LoopMode::Realtime, 50, |_| {}).unwrap();
+    assert_eq!(clock.now_ns(), 49 * 100_000 + 10_000, "paced to the wall");
+    // Slow ticks (150 µs each): every tick overruns, the schedule realigns to now, and the lag
+    // stays at one tick's excess instead of growing.
+    let clock = MockClock::new();
+    let s = run_loop(&mut r, &mut c, &clock, LoopMode::Realtime, 50, |_| clock.advance_ns(150_000)).unwrap();
     assert_eq!(s.overruns, 50);
-    assert!(s.max_lag_us < 250.0, "realigned after each overrun: worst lag {} µs", s.max_lag_us);
-    assert_eq!(s.tet_percentile_us(0.99), 80.0);
+    assert_eq!(s.max_lag_us, 50.0, "realigned after each overrun");
+    assert_eq!(s.tet_percentile_us(0.99), 150.0);
+    assert_eq!(clock.now_ns(), 50 * 150_000, "back to back, none skipped");
 }
 
 fn film_solves(r: &Rig) -> u64 {

@@ -290,9 +290,10 @@ fn the_realtime_watchdog_counts_wall_time_and_lockstep_counts_ticks() {
     });
     let (t, silent) = wd.expect("the watchdog fired");
     assert!(silent >= 0.002, "{silent}");
-    // The last answer (to sample 1000) drove tick 1002; silence from then on.
+    // The last answer (to sample 1000) drove tick 1000 + d; silence from then on.
     let tick = (t * 1e4).round() as u64;
-    assert!((1002..=1006).contains(&tick), "fired at tick {tick}: wall-time silence");
+    let d = u64::from(r.cfg.command_delay_ticks);
+    assert!((1000 + d..=1000 + d + 4).contains(&tick), "fired at tick {tick}: wall-time silence");
 
     // Lockstep: the same silence counts in ticks; it fires 20 ticks after the last answer.
     let clock = MockClock::new();
@@ -308,8 +309,9 @@ fn the_realtime_watchdog_counts_wall_time_and_lockstep_counts_ticks() {
         _ => None,
     });
     let tick = (t.expect("the watchdog fired") * 1e4).round() as u64;
-    assert_eq!(tick, 1002 + 20 - 1, "20 ticks of silence");
-    assert_eq!(rep.status.late_commands, 98, "every tick from 1003 on waited out its timeout");
+    let d = u64::from(r.cfg.command_delay_ticks);
+    assert_eq!(tick, 1000 + d + 20 - 1, "20 ticks of silence after the last answer's tick");
+    assert_eq!(rep.status.late_commands, 1100 - (1000 + d), "every later tick waited out its timeout");
     assert!(rep.status.valid, "lockstep never judges the wall");
 }
 

@@ -223,7 +223,11 @@ fn the_demo_writes_the_recording_the_indices_and_the_rig_statistics() {
     let rig: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("rig.json")).unwrap()).unwrap();
     assert_eq!(rig["ticks"], 1000);
-    assert_eq!(rig["mode"], "realtime");
+    assert_eq!(rig["mode"], "paced");
+    assert_eq!(rig["valid"], true);
+    assert_eq!(rig["late_commands"], 0, "paced: nothing is ever late");
+    assert!(out.contains("verdict: levitated until the failure at 0.04 s"), "{out}");
+    assert!(rig["first_contact_s"].as_f64().unwrap() > 0.04, "touched down after the failure: {rig}");
     // The rig issue's keys, plus the overruns.
     for k in [
         "levitated_max_orbit_um",
@@ -318,12 +322,17 @@ fn the_foxglove_bridge_tool_serves_a_rig_in_another_process() {
     let start = Instant::now();
     let out = loop {
         let check = Command::new(env!("CARGO_BIN_EXE_foxglove-bridge"))
-            .args(["--check", &ws, "--check-seconds", "2"])
+            // Listen until each counted topic has its count (bounded), never for a set time: how
+            // fast a lockstep rig runs depends on what else the machine is doing.
+            .args(["--check", &ws, "--check-seconds", "60"])
+            .args(["--check-until", "/flywheel/sample/fast=101"])
+            .args(["--check-until", "/flywheel/display/orbit_bottom=101"])
+            .args(["--check-until", "/flywheel/command=101"])
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
             .unwrap();
-        let out = finish(check, Duration::from_secs(30), &mut [&mut rig, &mut ctl, &mut bridge]);
+        let out = finish(check, Duration::from_secs(90), &mut [&mut rig, &mut ctl, &mut bridge]);
         let text = String::from_utf8_lossy(&out.stdout).into_owned();
         if out.status.success() && text.contains("/flywheel/display/orbit_top") {
             break text;
@@ -344,8 +353,7 @@ fn the_foxglove_bridge_tool_serves_a_rig_in_another_process() {
             .unwrap_or_else(|| panic!("{topic}: {out}"));
         line.split_whitespace().nth(2).unwrap().parse().unwrap()
     };
-    // Lockstep runs faster than real time here, and the display follows simulated time: at
-    // 200 Hz, at least a few hundred samples and orbit views in 2 s of listening.
+    // The display follows simulated time (200 Hz): 101 orbit views are half a simulated second.
     assert!(count("/flywheel/sample/fast") > 100, "{out}");
     assert!(count("/flywheel/display/orbit_bottom") > 100, "{out}");
     assert!(count("/flywheel/command") > 100, "the controller's commands reach the bridge: {out}");

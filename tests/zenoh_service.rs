@@ -86,8 +86,9 @@ fn reference_controller_levitates_the_rig_through_zenoh_in_lockstep() {
     eprintln!("{}", serde_json::to_string(r).unwrap());
     assert_eq!(r.ticks, 3000);
     assert_eq!(r.missed_commands, 0, "every tick answered");
-    assert_eq!(r.last_answered_tick, 3000);
-    assert_eq!(r.round_trip.count, 3000, "a round trip per tick");
+    let d = r.command_delay_ticks as u64;
+    assert_eq!(r.last_answered_tick, 3000 - d, "the answer to sample k drives tick k + d");
+    assert!(r.round_trip.count >= 3000 - d + 1, "a round trip per answer");
     assert!(r.first_contact_s.is_none(), "levitated through the network");
     let o = r.levitated_max_orbit_um;
     assert!(o.top < 25.0 && o.bottom < 25.0, "{o:?}");
@@ -111,28 +112,46 @@ fn lockstep_through_zenoh_is_bit_reproducible_and_equals_the_in_process_run() {
 }
 
 #[test]
-fn real_time_mode_paces_ticks_takes_fresh_commands_and_attributes_every_overrun() {
-    // What real time does, independent of this machine's timing: the ticks are paced (never
-    // faster than the wall clock), the controller's answers are taken as they arrive, and every
-    // overrun is attributed to the rig or the machine. Whether the rotor stays up depends on the
-    // round trip (the controller tolerates two ticks of extra delay); the demo and the benchmark
-    // measure that, a test must not depend on it.
+fn real_time_mode_arms_paces_ticks_and_accounts_for_every_due_command() {
+    // What real time does, independent of this machine's timing: the loop arms on the
+    // controller's first answer, the ticks are paced (never faster than the wall clock), every due
+    // command is on time, waited for or late, and every overrun is attributed to the rig or the
+    // machine. Whether the run stays valid depends on this machine's round trip; the demo and the
+    // benchmark measure that, a test must not depend on it.
     let n = net();
     let _c = controller(&n, "rt-rig", &[]);
-    std::thread::sleep(Duration::from_millis(300));
-    let out = start(&n, "rt-rig", LoopMode::Realtime, Some(2000), &[]).join().unwrap();
+    let h = start(&n, "rt-rig", LoopMode::Realtime, Some(2000), &["rig.overload.on_invalid=\"continue\""]);
+    let out = h.join().unwrap();
     let r = &out.report;
     eprintln!("{}", serde_json::to_string(r).unwrap());
-    assert_eq!((r.mode.as_str(), r.ticks), ("realtime", 2000));
-    assert!(r.wall_time_s >= 2000.0 / 10_000.0, "paced: {} s for 0.2 s simulated", r.wall_time_s);
-    assert!(r.round_trip.count > 0, "answers taken in real time");
-    assert_eq!(
-        r.round_trip.count + r.missed_commands,
-        2000 - 1,
-        "each tick after the first had an answer or missed it"
-    );
+    assert_eq!((r.mode.as_str(), r.ticks, r.armings), ("realtime", 2000, 1));
+    assert!(r.wall_time_s >= 2000.0 / 10_000.0 * 0.999, "paced: {} s for 0.2 s simulated", r.wall_time_s);
+    let d = r.command_delay_ticks as u64;
+    assert_eq!(r.commands_due, 2000 - (d - 1), "a command due at every tick from tick d on");
+    assert_eq!(r.commands_on_time + r.commands_waited + r.late_commands, r.commands_due);
+    assert!(r.round_trip.count >= r.commands_on_time + r.commands_waited, "each applied answer was timed");
     assert_eq!(r.overruns, r.overruns_rig + r.overruns_machine, "every overrun attributed");
     assert_eq!(r.tet_wall.count, 2000);
+    assert!(matches!(out.rig.events.first(), Some(flywheel_hil::rig::RigEvent::Armed { tick: 0, .. })));
+}
+
+#[test]
+fn a_rig_whose_controller_never_answers_fails_to_arm_naming_it() {
+    let n = net();
+    let (p, cfg) = config::load_rig(None, &[]).unwrap();
+    let p = config::with_case(&p, "I-3", &[]).unwrap();
+    let mut o = ServiceOptions::new("lonely", LoopMode::Realtime, cfg.tick_rate_hz);
+    o.ticks = Some(100);
+    o.controller_id = "mine".into();
+    o.arm_timeout = Duration::from_millis(500);
+    // A controller is there, but under another id: it does not count.
+    let _c = controller(&n, "lonely", &[]);
+    let e = match service::start(p, cfg, &n.rig, o).unwrap().join() {
+        Err(e) => e.to_string(),
+        Ok(out) => panic!("armed without its controller: {:?}", out.report),
+    };
+    assert!(e.contains("`mine`") && e.contains("flywheel/v1/lonely/command"), "{e}");
+    assert!(e.contains("sample 0"), "{e}");
 }
 
 #[test]
@@ -166,14 +185,20 @@ fn malformed_and_hostile_commands_are_rejected_counted_and_never_stop_the_loop()
         m.control_current_a.truncate(2);
         put(enc(m)); // wrong shape
     }
-    // A command for a tick the rig has not published yet: forged.
-    put(enc(codec::command("evil", u64::MAX / 2, &good)));
-    // A flood of stale answers far above the tick rate.
+    // A command for a tick the rig has not published yet: forged, under the controller's own id.
+    put(enc(codec::command("reference", u64::MAX / 2, &good)));
+    // Answers from a stale epoch, under its id.
+    for _ in 0..100 {
+        let mut m = codec::command("reference", 1, &good);
+        m.epoch = 7;
+        put(enc(m));
+    }
+    // A flood from another controller, far above the tick rate.
     for _ in 0..5000 {
         put(enc(codec::command("evil", 1, &good)));
     }
     let s = status_until(&status, "every bad message counted", |m| {
-        m.rejected_messages >= 5 * K && m.stale_commands >= 5001
+        m.rejected_messages >= 5 * K && m.stale_commands >= 100 && m.foreign_commands >= 5000
     });
     let tick_then = s.header.unwrap().tick;
     // And the loop goes on.
@@ -185,7 +210,9 @@ fn malformed_and_hostile_commands_are_rejected_counted_and_never_stop_the_loop()
     let r = &out.report;
     eprintln!("{}", serde_json::to_string(r).unwrap());
     assert_eq!(r.rejected_messages, 5 * K, "each malformed message counted once");
-    assert_eq!(r.stale_commands, 5001, "the forged and the stale ones");
+    assert_eq!(r.stale_commands, 100, "the stale epoch's");
+    assert_eq!(r.unpublished_commands, 1, "the forged one");
+    assert_eq!(r.foreign_commands, 5000, "the other controller's");
     assert_eq!(r.rejected_commands, 0, "none reached the rig");
     assert!(r.first_contact_s.is_none(), "the rotor never noticed");
     assert_eq!(r.missed_commands, 0, "the real controller was never crowded out");

@@ -25,9 +25,12 @@ struct Args {
     /// and print what arrives per topic.
     #[arg(long, value_name = "ADDR")]
     check: Option<String>,
-    /// How long --check listens [s].
+    /// How long --check listens [s] (at most, with --check-until).
     #[arg(long, default_value_t = 3.0)]
     check_seconds: f64,
+    /// With --check: stop listening once TOPIC has N messages (repeatable; all must be reached).
+    #[arg(long, value_name = "TOPIC=N")]
+    check_until: Vec<String>,
     #[command(flatten)]
     view: ViewArgs,
     #[command(flatten)]
@@ -37,7 +40,7 @@ struct Args {
 fn main() -> std::process::ExitCode {
     let a = Args::parse();
     flywheel_hil::app::exit(match &a.check {
-        Some(addr) => check_job(addr, a.check_seconds),
+        Some(addr) => check_job(addr, a.check_seconds, &a.check_until),
         None => bridge_job(&a.zenoh, &a.rig_id, &a.view, a.duration, a.report_every),
     })
 }

@@ -647,9 +647,17 @@ pub fn bridge_job(
 /// `foxglove-bridge --check ADDR`: connects to a bridge as a viewer, subscribes to every channel
 /// for `seconds` of wall time and prints what it advertised and what arrived per topic. Fails
 /// when nothing arrived.
-pub fn check_job(addr: &str, seconds: f64) -> Result<()> {
+pub fn check_job(addr: &str, seconds: f64, until: &[String]) -> Result<()> {
     use crate::view::viewer::{Got, Viewer};
     let (host, port) = parse_addr(addr)?;
+    let until: Vec<(String, u64)> = until
+        .iter()
+        .map(|u| {
+            let (t, n) = u.rsplit_once('=').with_context(|| format!("--check-until {u}: expected TOPIC=N"))?;
+            let n = n.parse::<u64>().with_context(|| format!("--check-until {u}: N must be a count"))?;
+            Ok((t.to_string(), n))
+        })
+        .collect::<Result<_>>()?;
     let v = Viewer::connect(&host, port, 1, 0, Duration::from_secs(10));
     let mut v = v.with_context(|| format!("--check {addr}"))?;
     let mut info: Vec<_> = v.info.iter().collect();
@@ -660,12 +668,17 @@ pub fn check_job(addr: &str, seconds: f64) -> Result<()> {
     let topics: Vec<String> = v.channels.iter().map(|c| c.topic.clone()).collect();
     v.subscribe(&topics.iter().map(String::as_str).collect::<Vec<_>>())?;
     let mut counts: std::collections::BTreeMap<String, u64> = topics.iter().map(|t| (t.clone(), 0)).collect();
-    let end = Instant::now() + Duration::from_secs_f64(positive("--check-seconds", seconds)?);
-    while Instant::now() < end {
+    let start = Instant::now();
+    let end = start + Duration::from_secs_f64(positive("--check-seconds", seconds)?);
+    let reached = |c: &std::collections::BTreeMap<String, u64>| {
+        !until.is_empty() && until.iter().all(|(t, n)| c.get(t).is_some_and(|&k| k >= *n))
+    };
+    while Instant::now() < end && !reached(&counts) {
         if let Some(Got::Data { topic, .. }) = v.next()? {
             *counts.entry(topic).or_default() += 1;
         }
     }
+    let seconds = start.elapsed().as_secs_f64();
     for c in &v.channels {
         out!(
             "{:<36} {:<32} {:>7} messages ({:.0}/s)",

@@ -1,23 +1,25 @@
 //! The controller port and the reference AMB controller.
 //!
-//! A controller sees what a real rig's data acquisition gives (probe volts, coil currents, speed)
-//! and answers each tick with one control current per magnetic-bearing axis; the rig adds the
-//! bias and drives the amplifiers. Its answer to tick k is applied at tick k+1 (one-sample
-//! delay, as on a real digital controller).
+//! A controller sees what a real rig's data acquisition gives (probe volts, coil currents, speed,
+//! the key-phasor) and answers each sample with one control current per magnetic-bearing axis;
+//! the rig adds the bias and drives the amplifiers. When its answer acts is the timing contract's
+//! ([`super::runner`]): the answer to sample k drives the plant from tick k + d on
+//! (`rig.command_delay_ticks`, 3 by default).
 //!
 //! The reference controller is a decentralised PD per axis with a filtered derivative, plus
-//! integral action and a weight feedforward on the axial axis. Gains (for the default rig, from
-//! the AMB's linearisation F = k_i i_c + k_x x, k_i ≈ 216 N/A, k_x ≈ 1.70e6 N/m radial;
-//! 292 N/A and 2.30e6 N/m axial):
-//! - radial: net stiffness k_i K_p − k_x = 1.5e6 N/m per axis, so the rigid assembly (31.75 kg at
-//!   low frequency, both bearings) sits at ≈ 49 Hz; damping K_d k_i = 3900 N s/m per axis, ζ ≈ 0.4
-//!   on that mode. The derivative is filtered at 1.5 kHz: the 100 µs sample delay plus the filter
-//!   keep positive phase below ≈ 1 kHz, above the 667 Hz spin frequency.
-//! - axial: 1.5e6 N/m net, 5500 N s/m, integral time 0.2 s, and the weight feedforward.
+//! integral action and a weight feedforward on the axial axis. Gains (`[rig.controller]` in
+//! `config/rig.toml`, which records how they were chosen), from the AMB's linearisation
+//! F = k_i i_c + k_x x (k_i ≈ 216 N/A, k_x ≈ 1.70e6 N/m radial; 292 N/A and 2.46e6 N/m axial):
+//! - radial: K_p 9500 A/m, net stiffness k_i K_p − k_x ≈ 3.5e5 N/m per axis; K_d 7 A s/m, damping
+//!   k_i K_d ≈ 1.5e3 N s/m. The derivative is filtered at 2.5 kHz: a slower filter's lag, added
+//!   to the contract's delay, turns the loop unstable one tick of delay sooner.
+//! - axial: K_p 13550 A/m (net ≈ 1.5e6 N/m), K_d 14 A s/m, integral time 0.2 s, and the weight
+//!   feedforward.
 //!
-//! The flywheel's gyroscopics split the rotor's conical mode into a slow backward precession
-//! (≈ 0.4 Hz, damped by the bearings' damping) and a fast forward nutation (≈ 1 kHz) that the
-//! flywheel's hub damping carries; decentralised PD holds both at 40,000 rev/min
+//! It levitates the rotor at 40,000 rev/min for delays d = 1 to 4 (largest orbit 8.5–10.8 µm over
+//! 3 s); d = 5 touches down. The flywheel's gyroscopics split the rotor's conical mode into a slow
+//! backward precession (≈ 0.4 Hz, damped by the bearings' damping) and a fast forward nutation
+//! (≈ 1 kHz) that the flywheel's hub damping carries; decentralised PD holds both
 //! (`tests/rig.rs` shows 2 s of levitation).
 
 use serde::{Deserialize, Serialize};

@@ -118,7 +118,7 @@ pub struct RigConfig {
     #[serde(default)]
     pub steps_per_tick: u32,
     /// The timing contract's delay d: the answer to sample k drives the plant from tick k + d on
-    /// (1..=32; [`runner`]). Absent: 2.
+    /// (1..=32; [`runner`]). Absent: 3.
     #[serde(default = "default_command_delay_ticks")]
     pub command_delay_ticks: u32,
     /// Realtime: how long a tick waits past its start for a due answer that has not come, before
@@ -193,7 +193,7 @@ impl RigConfig {
 }
 
 fn default_command_delay_ticks() -> u32 {
-    2
+    3
 }
 
 /// Something that happened, for `events.json`.

@@ -695,10 +695,13 @@ pub fn run<C: Clock, P: Port>(
             let i = (k as usize) % RING;
             match r.slots[i] {
                 Slot::Held { tick, command, arrived_ns } if tick == k => {
-                    applied = Some(command);
                     r.slots[i] = Slot::Used { tick: k };
-                    r.last_applied_arrival_ns = arrived_ns.max(r.armed_at_ns);
-                    r.last_applied_tick = n;
+                    // A lost controller (the fault) reaches nothing: its silence goes on.
+                    if !rig.controller_lost() {
+                        applied = Some(command);
+                        r.last_applied_arrival_ns = arrived_ns.max(r.armed_at_ns);
+                        r.last_applied_tick = n;
+                    }
                     r.status.last_answered_tick = k;
                     if was_there {
                         r.status.commands_on_time += 1;
@@ -745,8 +748,7 @@ pub fn run<C: Clock, P: Port>(
             (n - r.last_applied_tick) as f64 * period_ns as f64 / 1e9
         };
         let cpu0 = clock.cpu_ns();
-        let cmd = if rig.controller_lost() { None } else { applied };
-        let obs = *rig.tick_timed(cmd.as_ref(), silent_s)?;
+        let obs = *rig.tick_timed(applied.as_ref(), silent_s)?;
         let cpu_physics = clock.cpu_ns().saturating_sub(cpu0);
         r.publish(port, clock, &obs, ctl.epoch);
         r.obs_ring[(obs.tick as usize) % RING] = obs;

@@ -211,8 +211,12 @@ mod tests {
         bad.control_current_a.pop();
         encode_into(&bad, &mut buf);
         assert!(matches!(decode_command(&buf, 4.0), Err(CodecError::Shape { got: 4, .. })));
-        encode_into(&command("ctl", 0, &c), &mut buf);
-        assert!(decode_command(&buf, 4.0).unwrap_err().to_string().contains("answers_tick"));
+        // Sample 0 is the one the rig arms on: a command may answer it; the sender's id comes back.
+        let mut m = command("ctl", 0, &c);
+        m.epoch = 3;
+        encode_into(&m, &mut buf);
+        let d = decode_command_from(&buf, 4.0).unwrap();
+        assert_eq!((d.controller_id.as_str(), d.tick, d.epoch, d.command), ("ctl", 0, 3, c));
         // Garbage bytes, and a message of the wrong type, are refused with a reason.
         assert!(matches!(decode_command(&[0xff, 0xff, 0xff], 4.0), Err(CodecError::Decode { .. })));
         encode_into(&fast_sample("rig-1", 0, &obs(), false), &mut buf);
