@@ -11,6 +11,7 @@
 //! - the rig in real time at each delay of `--delays` (1,2,3): the share of due commands on time,
 //!   the late-command streaks, whether the run stayed valid under the overload policy (it runs on
 //!   to the end either way), overruns, task execution time and round trip.
+//! `--poll-slack-us` (150) sets how much of each wait the loop polls instead of sleeping.
 //! Reports, never asserts.
 
 mod common;
@@ -174,10 +175,27 @@ fn rig_run(rate_hz: f64, secs: f64, mode: LoopMode, d: u32, extra: &[String]) ->
     let mut ctl = ctl.stdout(Stdio::null()).spawn().unwrap();
     let mut o = ServiceOptions::new("bench", mode, cfg.tick_rate_hz);
     o.ticks = Some((secs * rate_hz) as u64);
+    let slack_us: f64 = common::arg("--poll-slack-us", 150.0);
+    o.poll_slack = Duration::from_secs_f64(slack_us * 1e-6);
     let out = service::start(p, cfg, &s, o).unwrap().join().unwrap();
     let _ = ctl.kill();
     let _ = ctl.wait();
     out.report
+}
+
+/// Late streaks counted in bands of length: 1, 2, 3–5, 6–10, 11–100, > 100.
+fn streaks(m: &std::collections::BTreeMap<u64, u64>) -> String {
+    if m.is_empty() {
+        return "none".into();
+    }
+    let bands = [(1, 1, "1"), (2, 2, "2"), (3, 5, "3–5"), (6, 10, "6–10"), (11, 100, "11–100"), (101, u64::MAX, "> 100")];
+    bands
+        .iter()
+        .map(|&(lo, hi, name)| (name, m.range(lo..=hi).map(|(_, n)| n).sum::<u64>()))
+        .filter(|&(_, n)| n > 0)
+        .map(|(name, n)| format!("{name}: {n}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn t(p: &service::Percentiles) -> String {
@@ -240,12 +258,8 @@ fn main() {
             r.invalid_reason.as_deref().map(|w| format!(" ({w})")).unwrap_or_default(),
         );
         println!(
-            "  late streaks (length × count): {}; longest {}; late arrivals {}",
-            if r.late_streaks.is_empty() {
-                "none".to_string()
-            } else {
-                r.late_streaks.iter().map(|(l, n)| format!("{l}×{n}")).collect::<Vec<_>>().join(", ")
-            },
+            "  late streaks by length: {}; longest {}; late arrivals {}",
+            streaks(&r.late_streaks),
             r.max_late_streak,
             r.late_arrivals
         );

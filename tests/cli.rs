@@ -221,3 +221,32 @@ fn rig_run_writes_truth_events_summary_and_the_drop() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown bearing `sideways`"));
 }
+
+#[test]
+fn modes_that_cannot_do_the_job_are_refused_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    // A soak in free mode would score drops the rig's own late commands caused.
+    let st = bin().args(["soak", "--mode", "free", "--episodes", "2", "--out"]).arg(dir.path()).output().unwrap();
+    assert!(!st.status.success());
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(err.contains("--mode free") && err.contains("lockstep"), "{err}");
+    // The demo runs paced or in real time.
+    let st = bin().args(["demo", "--mode", "lockstep", "--out"]).arg(dir.path()).output().unwrap();
+    assert!(!st.status.success());
+    assert!(String::from_utf8_lossy(&st.stderr).contains("paced or realtime"));
+    // A delay outside the contract is named.
+    let st = bin()
+        .args(["rig", "--duration", "0.01", "--set", "rig.command_delay_ticks=0", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(!st.status.success());
+    assert!(String::from_utf8_lossy(&st.stderr).contains("rig.command_delay_ticks = 0"));
+    let st = bin()
+        .args(["rig", "--duration", "0.01", "--set", "rig.command_wait_s=1e-3", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(!st.status.success());
+    assert!(String::from_utf8_lossy(&st.stderr).contains("rig.command_wait_s"));
+}

@@ -98,6 +98,11 @@ pub struct RtArgs {
     /// Lock the process's memory (mlockall); a warning where not permitted.
     #[arg(long)]
     pub lock_memory: bool,
+    /// The last part of every wait the loop spends polling instead of in an OS wait [µs]:
+    /// polling keeps ticks on time on a host with a core to spare; on a small shared machine
+    /// an OS wait leaves the core to the controller (docs/performance.md).
+    #[arg(long, default_value_t = 150.0)]
+    pub poll_slack_us: f64,
 }
 
 impl RtArgs {
@@ -154,6 +159,10 @@ fn options(
     specs.extend(faults.iter().cloned());
     o.faults = specs.iter().map(|s| parse_fault(s)).collect::<Result<_, _>>()?;
     o.rt = rt.options()?;
+    if !(rt.poll_slack_us.is_finite() && (0.0..=10_000.0).contains(&rt.poll_slack_us)) {
+        bail!("--poll-slack-us {}: must be within 0..=10000", rt.poll_slack_us);
+    }
+    o.poll_slack = Duration::from_secs_f64(rt.poll_slack_us * 1e-6);
     Ok(o)
 }
 
@@ -696,4 +705,40 @@ pub fn check_job(addr: &str, seconds: f64, until: &[String]) -> Result<()> {
         bail!("--check {addr}: no message arrived in {seconds} s (is the rig running?)");
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::verdict;
+    use crate::transport::service::{Orbit, ServiceReport};
+
+    fn report(valid: bool, contact: Option<f64>) -> ServiceReport {
+        ServiceReport {
+            mode: "paced".into(),
+            command_delay_ticks: 3,
+            valid,
+            invalid_reason: (!valid).then(|| "5 late commands in a row (limit 5)".into()),
+            realtime_factor: 0.8,
+            commands_due: 9998,
+            first_contact_s: contact,
+            levitated_max_orbit_um: Orbit { top: 9.5, bottom: 9.7 },
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn the_verdict_shows_the_drop_only_when_the_failure_caused_it() {
+        let v = verdict(&report(true, Some(0.3118)), 0.3);
+        assert!(v.failure.is_none());
+        assert!(v.line.contains("levitated until the failure at 0.3 s (max orbit 9.5 µm top, 9.7 µm bottom)"), "{}", v.line);
+        assert!(v.line.contains("first contact 11.8 ms after it") && v.line.contains("mode paced (d = 3)"), "{}", v.line);
+        // Touchdown before the failure, an invalid run, or no touchdown at all: never shown.
+        let early = verdict(&report(true, Some(0.12)), 0.3);
+        assert!(early.failure.as_deref().is_some_and(|w| w.contains("at 0.1200 s, before the failure")));
+        let invalid = verdict(&report(false, Some(0.3118)), 0.3);
+        assert!(invalid.failure.as_deref().is_some_and(|w| w.contains("invalid (5 late commands in a row")));
+        assert!(invalid.line.starts_with("verdict: NOT SHOWN"));
+        let none = verdict(&report(true, None), 0.3);
+        assert!(none.failure.as_deref().is_some_and(|w| w.contains("never touched")));
+    }
 }

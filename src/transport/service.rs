@@ -68,6 +68,10 @@ pub struct ServiceOptions {
     pub arm_timeout: Duration,
     /// Paced: simulated seconds per wall second.
     pub speed: f64,
+    /// The last part of every wait that the loop spends polling (yielding) instead of in an OS
+    /// wait, whose wake-up can be late by about this much on a loaded machine. Polling keeps the
+    /// tick on time but takes a core from the controller on a small machine.
+    pub poll_slack: Duration,
     /// A status message every this many ticks.
     pub status_every_ticks: u64,
     pub rt: RtOptions,
@@ -89,6 +93,7 @@ impl ServiceOptions {
             lockstep_timeout: Duration::from_secs(2),
             arm_timeout: Duration::from_secs(30),
             speed: 1.0,
+            poll_slack: Duration::from_nanos(SLACK_NS),
             // 10 status messages a second.
             status_every_ticks: (tick_rate_hz / 10.0).round().max(1.0) as u64,
             rt: RtOptions::default(),
@@ -834,8 +839,9 @@ impl Port for ZenohPort {
             // The OS wait while more than its wake-up slack remains (an answer ends it at once),
             // then yielding to the deadline.
             let left = until_ns - now;
-            if left > SLACK_NS {
-                match self.answers.recv_timeout(Duration::from_nanos(left - SLACK_NS)) {
+            let slack = self.opts.poll_slack.as_nanos() as u64;
+            if left > slack {
+                match self.answers.recv_timeout(Duration::from_nanos(left - slack)) {
                     Ok(a) => return Some(a),
                     Err(RecvTimeoutError::Timeout) => {}
                     Err(RecvTimeoutError::Disconnected) => {
