@@ -378,3 +378,19 @@ fn fixed_imex_steps_keep_the_dampers_whirl_where_fixed_explicit_steps_do_not() {
     assert!((imex_fixed - adaptive).abs() < 0.05 * adaptive, "IMEX fixed {imex_fixed} vs {adaptive}");
     assert!(explicit_fixed < 0.85 * adaptive, "explicit fixed {explicit_fixed} vs {adaptive}");
 }
+
+#[test]
+fn the_reference_controller_holds_the_rotor_a_tick_either_side_of_the_default_delay() {
+    // Tuned for d = 3 (config/rig.toml); d = 2 and 4 must hold too, so that a controller a tick
+    // faster or slower than the contract's default still levitates.
+    let (_, cfg) = load(&[]);
+    assert_eq!(cfg.command_delay_ticks, 3, "the default the tuning is for");
+    for d in [2, 3, 4] {
+        let set = format!("rig.command_delay_ticks={d}");
+        let (mut r, mut c) = rig(&[set.as_str()]);
+        run(&mut r, &mut c, 0.5);
+        let o = r.levitated_max_orbit_m();
+        assert!(r.first_contact_s().is_none(), "d = {d}: touched down");
+        assert!(o[0] < 15e-6 && o[1] < 15e-6, "d = {d}: orbit {o:?} m");
+    }
+}

@@ -285,6 +285,7 @@ pub struct LoopStatus {
     pub mode: String,
     pub command_delay_ticks: u32,
     pub armed: bool,
+    pub paused: bool,
     /// False once the overload policy judged the run invalid (see `invalid_reason`).
     pub valid: bool,
     pub invalid_reason: Option<String>,
@@ -573,10 +574,20 @@ pub fn run<C: Clock, P: Port>(
     let mut run_started_ns = 0u64;
     let mut sim_at_arming = rig.time_s();
     let mut wall_before_ns = 0u64;
+    // While no tick runs (arming, paused), the status still goes out ten times a second.
+    let mut idle_status_at = 0u64;
     while r.opts.ticks.is_none_or(|n| done < n) {
         port.between_ticks(rig, &mut ctl, &r.status)?;
         if ctl.stop {
             break;
+        }
+        r.status.paused = ctl.paused;
+        if ctl.paused || !r.status.armed {
+            let now = clock.now_ns();
+            if now >= idle_status_at {
+                port.status(rig, &r.status, &r.window);
+                idle_status_at = now + 100_000_000;
+            }
         }
         if ctl.rearm {
             // A new rig: nothing carried over.

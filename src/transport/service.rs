@@ -910,7 +910,7 @@ impl Port for ZenohPort {
             duplicate_commands: st.duplicate_commands,
             stale_commands: st.stale_commands + sh.stale.load(Ordering::Relaxed),
             dropped_outputs: self.dropped + sh.dropped.load(Ordering::Relaxed),
-            paused: false,
+            paused: st.paused,
             mode: st.mode.clone(),
             armed: st.armed,
             valid: st.valid,
