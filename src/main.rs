@@ -154,7 +154,7 @@ enum Command {
     Serve {
         #[arg(long, default_value = "rig-1")]
         rig_id: String,
-        /// realtime | paced | lockstep | free (default: rig.mode of the config).
+        /// realtime | paced | lockstep | free (default: rig.mode of the config, paced).
         #[arg(long, value_parser = parse_mode)]
         mode: Option<LoopMode>,
         /// The controller the rig arms with and drives from (others are refused and counted).

@@ -4,6 +4,9 @@
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+use prost::Message;
+use zenoh::Wait;
+
 /// Waits for `child` to exit within `limit` and returns its output; on timeout kills it and
 /// `others`, then fails the test.
 fn finish(mut child: Child, limit: Duration, others: &mut [&mut Child]) -> Output {
@@ -111,23 +114,38 @@ fn killing_the_controller_trips_the_watchdog_and_a_new_one_takes_over() {
             .spawn()
             .unwrap()
     };
-    // The first controller dies after tick 3000 of 10000, whenever that is in wall time; from
-    // then on every tick waits out its 1 ms timeout, which leaves the second controller seconds
-    // to come up before the run ends.
+    // The rig's events, heard as a client of the rig: the takeover waits for the touchdown in
+    // simulated time, whatever the wall clock does.
+    let session = {
+        let mut c = flywheel_hil::transport::node::loopback_config(&[], &[ep.clone()]).unwrap();
+        c.insert_json5("mode", "\"client\"").unwrap();
+        c.insert_json5("connect/timeout_ms", "30000").unwrap();
+        flywheel_hil::transport::node::open(c).unwrap()
+    };
+    let keys = flywheel_hil::transport::keys::RigKeys::new("wd-rig").unwrap();
+    let events = session
+        .declare_subscriber(keys.event())
+        .with(zenoh::handlers::FifoChannel::new(10_000))
+        .wait()
+        .unwrap();
+    // The first controller dies after tick 3000 of 10000; from then on every tick waits out its
+    // 1 ms timeout. The second comes up once the rotor has touched down.
     let mut first = controller(&["--exit-after-tick", "3000"]);
     let start = Instant::now();
     loop {
-        if first.try_wait().unwrap().is_some() {
+        let heard = events.recv_timeout(Duration::from_millis(50)).ok().flatten().and_then(|s| {
+            flywheel_hil::transport::pb::RigEvent::decode(s.payload().to_bytes().as_ref()).ok()
+        });
+        if heard.is_some_and(|e| e.kind == "first_contact") {
             break;
         }
         if start.elapsed() > Duration::from_secs(60) {
             let _ = rig.kill();
             let _ = first.kill();
-            panic!("the first controller did not reach tick 3000 within 60 s");
+            panic!("no touchdown within 60 s of wall time after the controller died");
         }
-        std::thread::sleep(Duration::from_millis(10));
     }
-    std::thread::sleep(Duration::from_millis(100));
+    assert!(first.try_wait().unwrap().is_some() || first.wait().is_ok(), "the first controller exited");
     let mut second = controller(&[]);
     let out = finish(rig, Duration::from_secs(90), &mut [&mut second]);
     let _ = second.kill();
