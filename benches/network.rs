@@ -188,7 +188,14 @@ fn streaks(m: &std::collections::BTreeMap<u64, u64>) -> String {
     if m.is_empty() {
         return "none".into();
     }
-    let bands = [(1, 1, "1"), (2, 2, "2"), (3, 5, "3–5"), (6, 10, "6–10"), (11, 100, "11–100"), (101, u64::MAX, "> 100")];
+    let bands = [
+        (1, 1, "1"),
+        (2, 2, "2"),
+        (3, 5, "3–5"),
+        (6, 10, "6–10"),
+        (11, 100, "11–100"),
+        (101, u64::MAX, "> 100"),
+    ];
     bands
         .iter()
         .map(|&(lo, hi, name)| (name, m.range(lo..=hi).map(|(_, n)| n).sum::<u64>()))
@@ -199,7 +206,10 @@ fn streaks(m: &std::collections::BTreeMap<u64, u64>) -> String {
 }
 
 fn t(p: &service::Percentiles) -> String {
-    format!("p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs", p.p50_us, p.p99_us, p.p999_us, p.max_us)
+    format!(
+        "p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs",
+        p.p50_us, p.p99_us, p.p999_us, p.max_us
+    )
 }
 
 fn main() {
@@ -211,7 +221,8 @@ fn main() {
     let secs: f64 = common::arg("--seconds", 60.0);
     let rate: f64 = common::arg("--rate", 10_000.0);
     let delays: String = common::arg("--delays", "1,2,3".to_string());
-    let delays: Vec<u32> = delays.split(',').map(|d| d.trim().parse().expect("--delays: a list of integers")).collect();
+    let delays: Vec<u32> =
+        delays.split(',').map(|d| d.trim().parse().expect("--delays: a list of integers")).collect();
     let paced_d: u32 = common::arg("--paced-delay", 3);
     println!("== {rate:.0} Hz, {secs} s a run ==");
     let (o1, o10, worst) = stall_probe(secs.min(10.0));

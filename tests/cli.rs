@@ -226,7 +226,8 @@ fn rig_run_writes_truth_events_summary_and_the_drop() {
 fn modes_that_cannot_do_the_job_are_refused_with_the_reason() {
     let dir = tempfile::tempdir().unwrap();
     // A soak in free mode would score drops the rig's own late commands caused.
-    let st = bin().args(["soak", "--mode", "free", "--episodes", "2", "--out"]).arg(dir.path()).output().unwrap();
+    let st =
+        bin().args(["soak", "--mode", "free", "--episodes", "2", "--out"]).arg(dir.path()).output().unwrap();
     assert!(!st.status.success());
     let err = String::from_utf8_lossy(&st.stderr);
     assert!(err.contains("--mode free") && err.contains("lockstep"), "{err}");

@@ -8,7 +8,9 @@ use std::cell::RefCell;
 use flywheel_hil::config;
 use flywheel_hil::rig::clock::{Clock, MockClock};
 use flywheel_hil::rig::controller::{Controller, Observation, ReferenceController};
-use flywheel_hil::rig::runner::{self, Answer, LoopControl, LoopError, LoopStatus, Port, RunOptions, RunReport};
+use flywheel_hil::rig::runner::{
+    self, Answer, LoopControl, LoopError, LoopStatus, Port, RunOptions, RunReport,
+};
 use flywheel_hil::rig::{run_loop, LoopMode, Rig, RigEvent};
 
 const T: u64 = 100_000; // the 10 kHz period [ns]
@@ -163,8 +165,11 @@ fn a_late_answer_is_counted_the_last_one_held_and_never_applied_afterwards() {
         let clock = MockClock::new();
         let (mut r, c) = rig(&set);
         // Samples 100, 200, …, 500 are answered a period past their tick's wait; the rest at once.
-        let mut p =
-            Scripted::new(&clock, c, Box::new(move |k, _| Some(if k % 100 == 0 && k > 0 { (d + 1) * T } else { 0 })));
+        let mut p = Scripted::new(
+            &clock,
+            c,
+            Box::new(move |k, _| Some(if k % 100 == 0 && k > 0 { (d + 1) * T } else { 0 })),
+        );
         p.cost = Box::new(|_| 10_000);
         let rep = run(&mut r, &mut p, LoopMode::Realtime, 600).unwrap();
         let s = &rep.status;
@@ -243,7 +248,8 @@ fn the_startup_window_tolerates_overruns_and_late_answers() {
     let clock = MockClock::new();
     let (mut r, c) = rig(&[]);
     // Within the first 0.2 s: 100 overruns in a row and 30 late answers in a row.
-    let mut p = Scripted::new(&clock, c, Box::new(|k, _| Some(if (500..530).contains(&k) { 10 * T } else { 0 })));
+    let mut p =
+        Scripted::new(&clock, c, Box::new(|k, _| Some(if (500..530).contains(&k) { 10 * T } else { 0 })));
     p.cost = Box::new(|k| if (1000..1100).contains(&k) { 150_000 } else { 10_000 });
     let rep = run(&mut r, &mut p, LoopMode::Realtime, 2500).unwrap();
     let s = &rep.status;
@@ -254,7 +260,8 @@ fn the_startup_window_tolerates_overruns_and_late_answers() {
     // The same late streak after the window is judged.
     let clock = MockClock::new();
     let (mut r, c) = rig(&[]);
-    let mut p = Scripted::new(&clock, c, Box::new(|k, _| Some(if (2500..2530).contains(&k) { 10 * T } else { 0 })));
+    let mut p =
+        Scripted::new(&clock, c, Box::new(|k, _| Some(if (2500..2530).contains(&k) { 10 * T } else { 0 })));
     p.cost = Box::new(|_| 10_000);
     let rep = run(&mut r, &mut p, LoopMode::Realtime, 5000).unwrap();
     assert_eq!(rep.status.invalid_reason.as_deref(), Some("5 late commands in a row (limit 5)"));
@@ -265,7 +272,8 @@ fn late_answers_spread_out_trip_the_per_second_limit() {
     let clock = MockClock::new();
     let (mut r, c) = rig(&[]);
     // One late answer every 50 ticks (200 a second) from 0.3 s on: never two in a row.
-    let mut p = Scripted::new(&clock, c, Box::new(|k, _| Some(if k >= 3000 && k % 50 == 0 { 5 * T } else { 0 })));
+    let mut p =
+        Scripted::new(&clock, c, Box::new(|k, _| Some(if k >= 3000 && k % 50 == 0 { 5 * T } else { 0 })));
     p.cost = Box::new(|_| 10_000);
     let rep = run(&mut r, &mut p, LoopMode::Realtime, 10_000).unwrap();
     let s = &rep.status;

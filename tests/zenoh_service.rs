@@ -44,8 +44,13 @@ fn start(n: &Net, id: &str, mode: LoopMode, ticks: Option<u64>, set: &[&str]) ->
 fn controller(n: &Net, id: &str, set: &[&str]) -> node::ControllerGuard {
     let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
     let (_, cfg) = config::load_rig(None, &set).unwrap();
-    node::serve_controller(&n.peer, id, "reference", ReferenceController::new(cfg.controller, cfg.tick_rate_hz))
-        .unwrap()
+    node::serve_controller(
+        &n.peer,
+        id,
+        "reference",
+        ReferenceController::new(cfg.controller, cfg.tick_rate_hz),
+    )
+    .unwrap()
 }
 
 /// Sends a query and decodes the reply.

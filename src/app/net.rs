@@ -666,7 +666,8 @@ pub fn check_job(addr: &str, seconds: f64, until: &[String]) -> Result<()> {
     let until: Vec<(String, u64)> = until
         .iter()
         .map(|u| {
-            let (t, n) = u.rsplit_once('=').with_context(|| format!("--check-until {u}: expected TOPIC=N"))?;
+            let (t, n) =
+                u.rsplit_once('=').with_context(|| format!("--check-until {u}: expected TOPIC=N"))?;
             let n = n.parse::<u64>().with_context(|| format!("--check-until {u}: N must be a count"))?;
             Ok((t.to_string(), n))
         })
@@ -734,8 +735,16 @@ mod tests {
     fn the_verdict_shows_the_drop_only_when_the_failure_caused_it() {
         let v = verdict(&report(true, Some(0.3118)), 0.3);
         assert!(v.failure.is_none());
-        assert!(v.line.contains("levitated until the failure at 0.3 s (max orbit 9.5 µm top, 9.7 µm bottom)"), "{}", v.line);
-        assert!(v.line.contains("first contact 11.8 ms after it") && v.line.contains("mode paced (d = 3)"), "{}", v.line);
+        assert!(
+            v.line.contains("levitated until the failure at 0.3 s (max orbit 9.5 µm top, 9.7 µm bottom)"),
+            "{}",
+            v.line
+        );
+        assert!(
+            v.line.contains("first contact 11.8 ms after it") && v.line.contains("mode paced (d = 3)"),
+            "{}",
+            v.line
+        );
         // Touchdown before the failure, an invalid run, or no touchdown at all: never shown.
         let early = verdict(&report(true, Some(0.12)), 0.3);
         assert!(early.failure.as_deref().is_some_and(|w| w.contains("at 0.1200 s, before the failure")));

@@ -200,17 +200,46 @@ fn default_command_delay_ticks() -> u32 {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case", tag = "event")]
 pub enum RigEvent {
-    FaultInjected { time_s: f64, id: u32, at_s: f64, fault: Fault },
-    FaultActivated { time_s: f64, id: u32, fault: Fault },
-    FaultCleared { time_s: f64, id: u32 },
-    FirstContact { time_s: f64 },
-    Watchdog { time_s: f64, silent_s: f64, policy: WatchdogPolicy },
-    CommandRejected { time_s: f64, reason: String },
-    MotorTripped { time_s: f64 },
+    FaultInjected {
+        time_s: f64,
+        id: u32,
+        at_s: f64,
+        fault: Fault,
+    },
+    FaultActivated {
+        time_s: f64,
+        id: u32,
+        fault: Fault,
+    },
+    FaultCleared {
+        time_s: f64,
+        id: u32,
+    },
+    FirstContact {
+        time_s: f64,
+    },
+    Watchdog {
+        time_s: f64,
+        silent_s: f64,
+        policy: WatchdogPolicy,
+    },
+    CommandRejected {
+        time_s: f64,
+        reason: String,
+    },
+    MotorTripped {
+        time_s: f64,
+    },
     /// The controller answered sample `tick`: the run starts (or goes on after a pause).
-    Armed { time_s: f64, tick: u64 },
+    Armed {
+        time_s: f64,
+        tick: u64,
+    },
     /// The overload policy judged the run invalid.
-    RunInvalid { time_s: f64, reason: String },
+    RunInvalid {
+        time_s: f64,
+        reason: String,
+    },
 }
 
 /// Why the rig could not be built.
@@ -541,7 +570,11 @@ impl Rig {
     /// One tick: `command` is the answer due now (None: none came); `silent_s` is how long the
     /// controller has been silent as the caller's loop counts it (wall time in real time), which
     /// the watchdog judges when no command came.
-    pub fn tick_timed(&mut self, command: Option<&Command>, silent_s: f64) -> Result<&Observation, IntegrationError> {
+    pub fn tick_timed(
+        &mut self,
+        command: Option<&Command>,
+        silent_s: f64,
+    ) -> Result<&Observation, IntegrationError> {
         let t0 = self.time_s();
         let phi0 = self.integrator.y[ix::PHR];
         // Faults due now.

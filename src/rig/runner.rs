@@ -165,7 +165,12 @@ pub trait Port {
     fn next_answer(&mut self, until_ns: u64) -> Option<Answer>;
     /// Before each tick and while idle: requests that act on the rig (may replace it, then calling
     /// [`LoopControl::new_epoch`]), pause, stop.
-    fn between_ticks(&mut self, _rig: &mut Rig, _ctl: &mut LoopControl, _status: &LoopStatus) -> Result<(), LoopError> {
+    fn between_ticks(
+        &mut self,
+        _rig: &mut Rig,
+        _ctl: &mut LoopControl,
+        _status: &LoopStatus,
+    ) -> Result<(), LoopError> {
         Ok(())
     }
     /// After each tick, once its sample is out: the slower outputs.
@@ -729,15 +734,23 @@ pub fn run<C: Clock, P: Port>(
                     r.status.late_commands += 1;
                     r.late_streak += 1;
                     r.status.max_late_streak = r.status.max_late_streak.max(r.late_streak);
-                    if mode == LoopMode::Realtime && tick_start >= r.armed_at_ns + secs_ns(policy.startup_window_s) {
+                    if mode == LoopMode::Realtime
+                        && tick_start >= r.armed_at_ns + secs_ns(policy.startup_window_s)
+                    {
                         if r.late_streak >= u64::from(policy.max_consecutive_late) {
                             let s = r.late_streak;
-                            r.invalidate(rig, format!("{s} late commands in a row (limit {})", policy.max_consecutive_late));
+                            r.invalidate(
+                                rig,
+                                format!("{s} late commands in a row (limit {})", policy.max_consecutive_late),
+                            );
                         }
                         if r.late_window.record(tick_start) {
                             r.invalidate(
                                 rig,
-                                format!("more than {} late commands within one second", policy.max_late_per_s),
+                                format!(
+                                    "more than {} late commands within one second",
+                                    policy.max_late_per_s
+                                ),
                             );
                         }
                     }
@@ -843,7 +856,8 @@ pub fn run<C: Clock, P: Port>(
     }
     let mut report = std::mem::take(&mut r.report);
     report.realtime_factor = r.status.realtime_factor();
-    report.achieved_rate_hz = if r.status.wall_s > 0.0 { r.status.ticks as f64 / r.status.wall_s } else { 0.0 };
+    report.achieved_rate_hz =
+        if r.status.wall_s > 0.0 { r.status.ticks as f64 / r.status.wall_s } else { 0.0 };
     report.tet_wall = Percentiles::of(&r.tet_wall);
     report.tet_cpu = Percentiles::of(&r.tet_cpu);
     report.tet_cpu_physics = Percentiles::of(&r.tet_physics);
@@ -905,7 +919,12 @@ impl<K: Controller, F: FnMut(&mut Rig), C: Clock> Port for InProcess<'_, K, F, C
             }
         };
         if self.pending.len() < RING {
-            self.pending.push_back(Answer { tick: obs.tick, epoch, command, arrived_ns: self.clock.now_ns() });
+            self.pending.push_back(Answer {
+                tick: obs.tick,
+                epoch,
+                command,
+                arrived_ns: self.clock.now_ns(),
+            });
         }
     }
     fn next_answer(&mut self, until_ns: u64) -> Option<Answer> {

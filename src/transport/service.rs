@@ -445,7 +445,14 @@ fn forward(tx: &SyncSender<Request>, r: Request, key: &str, rejected: &AtomicU64
 
 /// The command callback: decode and check (sender, epoch, a published sample), stamp the arrival
 /// and hand the answer to the loop, which judges whether it is on time.
-fn on_command(shared: &Shared, tx: &SyncSender<Answer>, clock: &RealClock, id: &str, bytes: &[u8], limit: f64) {
+fn on_command(
+    shared: &Shared,
+    tx: &SyncSender<Answer>,
+    clock: &RealClock,
+    id: &str,
+    bytes: &[u8],
+    limit: f64,
+) {
     let arrived_ns = clock.now_ns();
     let Ok(d) = codec::decode_command_from(bytes, limit) else {
         shared.rejected.fetch_add(1, Ordering::Relaxed);
@@ -638,7 +645,8 @@ impl ZenohPort {
             self.events_sent += 1;
             let json = serde_json::to_value(&e).unwrap_or_default();
             let kind = json.get("event").and_then(|k| k.as_str()).unwrap_or("unknown").to_string();
-            let m = pb::RigEvent { header: self.header(tick, rig.time_s()), kind, detail_json: json.to_string() };
+            let m =
+                pb::RigEvent { header: self.header(tick, rig.time_s()), kind, detail_json: json.to_string() };
             self.send(Out::Event(m.encode_to_vec()));
         }
     }
@@ -682,7 +690,8 @@ impl ZenohPort {
             missed_commands: st.late_commands,
             last_answered_tick: st.last_answered_tick,
             armings: st.armings,
-            rejected_messages: sh.rejected.load(Ordering::Relaxed) + self.rejected_req.load(Ordering::Relaxed),
+            rejected_messages: sh.rejected.load(Ordering::Relaxed)
+                + self.rejected_req.load(Ordering::Relaxed),
             rejected_commands: rig.rejected_commands(),
             foreign_commands: sh.foreign.load(Ordering::Relaxed),
             duplicate_commands: st.duplicate_commands,
@@ -691,7 +700,8 @@ impl ZenohPort {
             dropped_outputs: self.dropped + sh.dropped.load(Ordering::Relaxed),
             fault_requests: self.fault_requests,
             control_requests: self.control_requests,
-            watchdog_events: rig.events.iter().filter(|e| matches!(e, RigEvent::Watchdog { .. })).count() as u64,
+            watchdog_events: rig.events.iter().filter(|e| matches!(e, RigEvent::Watchdog { .. })).count()
+                as u64,
             first_contact_s: rig.first_contact_s(),
             bearing_failed_at_s: rig.bearing_failed_at_s(),
             levitated_max_orbit_um: Orbit { top, bottom },
@@ -855,7 +865,12 @@ impl Port for ZenohPort {
         }
     }
 
-    fn between_ticks(&mut self, rig: &mut Rig, ctl: &mut LoopControl, _status: &LoopStatus) -> Result<(), LoopError> {
+    fn between_ticks(
+        &mut self,
+        rig: &mut Rig,
+        ctl: &mut LoopControl,
+        _status: &LoopStatus,
+    ) -> Result<(), LoopError> {
         if self.stop.load(Ordering::Relaxed) {
             ctl.stop = true;
         }
@@ -895,7 +910,8 @@ impl Port for ZenohPort {
             tet_max_us: wall.max_us,
             round_trip_p50_us: rtt.p50_us,
             round_trip_p99_us: rtt.p99_us,
-            rejected_messages: sh.rejected.load(Ordering::Relaxed) + self.rejected_req.load(Ordering::Relaxed),
+            rejected_messages: sh.rejected.load(Ordering::Relaxed)
+                + self.rejected_req.load(Ordering::Relaxed),
             rejected_commands: rig.rejected_commands(),
             watchdog_fired: rig.watchdog_fired(),
             active_fault_ids: rig.faults.active().map(|e| e.id).collect(),
