@@ -45,6 +45,9 @@ use super::controller::{Command, Controller, Observation};
 use super::{LoopMode, Rig, RigEvent};
 use crate::sim::ode::IntegrationError;
 
+/// Late streaks at least this long are counted together (the loop counts them in a fixed array).
+pub const LONG_STREAK: u64 = 128;
+
 /// The largest `rig.command_delay_ticks`.
 pub const MAX_DELAY_TICKS: u32 = 32;
 /// Answer slots: more than the largest delay, so a slot is never reused while it may be due.
@@ -371,7 +374,8 @@ pub struct RunReport {
     /// in percent.
     pub controller_share_p50_pct: f64,
     pub controller_share_p99_pct: f64,
-    /// Lengths of the late-answer streaks: streak length → how many.
+    /// Lengths of the late-answer streaks: streak length → how many (the key
+    /// [`LONG_STREAK`] counts that length and every longer one).
     pub late_streaks: std::collections::BTreeMap<u64, u64>,
     /// Every tick's wall execution time [ns], when asked for.
     #[serde(skip)]
@@ -444,6 +448,8 @@ struct Runner {
     last_applied_tick: u64,
     status: LoopStatus,
     late_streak: u64,
+    /// Late streaks by length (index: length, up to [`LONG_STREAK`]).
+    streaks: [u64; LONG_STREAK as usize + 1],
     overrun_streak: u64,
     overruns_window: PerSecond,
     late_window: PerSecond,
@@ -550,6 +556,7 @@ pub fn run<C: Clock, P: Port>(
             ..Default::default()
         },
         late_streak: 0,
+        streaks: [0; LONG_STREAK as usize + 1],
         overrun_streak: 0,
         overruns_window: PerSecond::new(o.max_overruns_per_s),
         late_window: PerSecond::new(o.max_late_per_s),
@@ -725,7 +732,7 @@ pub fn run<C: Clock, P: Port>(
                         r.status.commands_waited += 1;
                     }
                     if r.late_streak > 0 {
-                        *r.report.late_streaks.entry(r.late_streak).or_default() += 1;
+                        r.streaks[r.late_streak.min(LONG_STREAK) as usize] += 1;
                     }
                     r.late_streak = 0;
                 }
@@ -737,14 +744,14 @@ pub fn run<C: Clock, P: Port>(
                     if mode == LoopMode::Realtime
                         && tick_start >= r.armed_at_ns + secs_ns(policy.startup_window_s)
                     {
-                        if r.late_streak >= u64::from(policy.max_consecutive_late) {
+                        if r.status.valid && r.late_streak >= u64::from(policy.max_consecutive_late) {
                             let s = r.late_streak;
                             r.invalidate(
                                 rig,
                                 format!("{s} late commands in a row (limit {})", policy.max_consecutive_late),
                             );
                         }
-                        if r.late_window.record(tick_start) {
+                        if r.late_window.record(tick_start) && r.status.valid {
                             r.invalidate(
                                 rig,
                                 format!(
@@ -819,14 +826,14 @@ pub fn run<C: Clock, P: Port>(
                     r.status.max_lag_us = r.status.max_lag_us.max((now - start_at) as f64 / 1e3);
                     start_at = now;
                     if now >= r.armed_at_ns + secs_ns(policy.startup_window_s) {
-                        if r.overrun_streak >= u64::from(policy.max_consecutive_overruns) {
+                        if r.status.valid && r.overrun_streak >= u64::from(policy.max_consecutive_overruns) {
                             let s = r.overrun_streak;
                             r.invalidate(
                                 rig,
                                 format!("{s} overruns in a row (limit {})", policy.max_consecutive_overruns),
                             );
                         }
-                        if r.overruns_window.record(now) {
+                        if r.overruns_window.record(now) && r.status.valid {
                             r.invalidate(
                                 rig,
                                 format!("more than {} overruns within one second", policy.max_overruns_per_s),
@@ -852,9 +859,13 @@ pub fn run<C: Clock, P: Port>(
         }
     }
     if r.late_streak > 0 {
-        *r.report.late_streaks.entry(r.late_streak).or_default() += 1;
+        r.streaks[r.late_streak.min(LONG_STREAK) as usize] += 1;
     }
     let mut report = std::mem::take(&mut r.report);
+    report.late_streaks = (1..=LONG_STREAK)
+        .filter(|&l| r.streaks[l as usize] > 0)
+        .map(|l| (l, r.streaks[l as usize]))
+        .collect();
     report.realtime_factor = r.status.realtime_factor();
     report.achieved_rate_hz =
         if r.status.wall_s > 0.0 { r.status.ticks as f64 / r.status.wall_s } else { 0.0 };
