@@ -610,7 +610,9 @@ pub fn run<C: Clock, P: Port>(
             r.status.armed = false;
             arming = None;
             r.slots = [Slot::Empty; RING];
-            (r.published, r.next_due, r.last_applied_tick) = (rig.ticks(), rig.ticks(), rig.ticks());
+            (r.next_due, r.last_applied_tick) = (rig.ticks(), rig.ticks());
+            // Nothing of the new rig is out yet: arming publishes its first sample afresh.
+            r.published = u64::MAX;
             (r.late_streak, r.overrun_streak) = (0, 0);
         }
         if ctl.paused {
