@@ -651,10 +651,24 @@ impl ZenohPort {
         }
     }
 
+    /// Refusals counted on both sides of the command queue: (rejected messages, foreign, stale,
+    /// unpublished, dropped).
+    fn counts(&self, st: &LoopStatus) -> [u64; 5] {
+        let sh = &self.shared;
+        let load = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        [
+            load(&sh.rejected) + load(&self.rejected_req),
+            load(&sh.foreign),
+            st.stale_commands + load(&sh.stale),
+            st.unpublished_commands + load(&sh.unpublished),
+            self.dropped + load(&sh.dropped),
+        ]
+    }
+
     /// The final report: the loop's counts and timings, the port's, and the rig's outcome.
     fn report(&self, rig: &Rig, rr: runner::RunReport, warnings: Vec<String>) -> ServiceReport {
         let st = &rr.status;
-        let sh = &self.shared;
+        let [rejected, foreign, stale, unpublished, dropped] = self.counts(st);
         let [top, bottom] = rig.levitated_max_orbit_m().map(|m| m * 1e6);
         ServiceReport {
             mode: st.mode.clone(),
@@ -690,14 +704,13 @@ impl ZenohPort {
             missed_commands: st.late_commands,
             last_answered_tick: st.last_answered_tick,
             armings: st.armings,
-            rejected_messages: sh.rejected.load(Ordering::Relaxed)
-                + self.rejected_req.load(Ordering::Relaxed),
+            rejected_messages: rejected,
             rejected_commands: rig.rejected_commands(),
-            foreign_commands: sh.foreign.load(Ordering::Relaxed),
+            foreign_commands: foreign,
             duplicate_commands: st.duplicate_commands,
-            stale_commands: st.stale_commands + sh.stale.load(Ordering::Relaxed),
-            unpublished_commands: st.unpublished_commands + sh.unpublished.load(Ordering::Relaxed),
-            dropped_outputs: self.dropped + sh.dropped.load(Ordering::Relaxed),
+            stale_commands: stale,
+            unpublished_commands: unpublished,
+            dropped_outputs: dropped,
             fault_requests: self.fault_requests,
             control_requests: self.control_requests,
             watchdog_events: rig.events.iter().filter(|e| matches!(e, RigEvent::Watchdog { .. })).count()
@@ -901,7 +914,7 @@ impl Port for ZenohPort {
 
     fn status(&mut self, rig: &Rig, st: &LoopStatus, w: &Window) {
         let [wall, cpu, rtt] = [&w.tet_wall, &w.tet_cpu, &w.round_trip].map(Percentiles::of);
-        let sh = &self.shared;
+        let [rejected, foreign, stale, _, dropped] = self.counts(st);
         let m = pb::RigStatus {
             header: self.header(rig.ticks(), rig.time_s()),
             overruns: st.overruns,
@@ -910,8 +923,7 @@ impl Port for ZenohPort {
             tet_max_us: wall.max_us,
             round_trip_p50_us: rtt.p50_us,
             round_trip_p99_us: rtt.p99_us,
-            rejected_messages: sh.rejected.load(Ordering::Relaxed)
-                + self.rejected_req.load(Ordering::Relaxed),
+            rejected_messages: rejected,
             rejected_commands: rig.rejected_commands(),
             watchdog_fired: rig.watchdog_fired(),
             active_fault_ids: rig.faults.active().map(|e| e.id).collect(),
@@ -924,8 +936,8 @@ impl Port for ZenohPort {
             tet_cpu_p99_us: cpu.p99_us,
             missed_commands: st.late_commands,
             duplicate_commands: st.duplicate_commands,
-            stale_commands: st.stale_commands + sh.stale.load(Ordering::Relaxed),
-            dropped_outputs: self.dropped + sh.dropped.load(Ordering::Relaxed),
+            stale_commands: stale,
+            dropped_outputs: dropped,
             paused: st.paused,
             mode: st.mode.clone(),
             armed: st.armed,
@@ -934,7 +946,7 @@ impl Port for ZenohPort {
             command_delay_ticks: st.command_delay_ticks,
             late_commands: st.late_commands,
             realtime_factor: st.realtime_factor(),
-            foreign_commands: sh.foreign.load(Ordering::Relaxed),
+            foreign_commands: foreign,
         };
         self.send(Out::Status(m.encode_to_vec()));
     }
