@@ -518,6 +518,27 @@ impl Runner {
         self.published_ns[i] = clock.now_ns();
     }
 
+    /// Judges one more late answer or overrun (`what`) against the policy: `streak` of them in a
+    /// row against `max_streak`, and whether more than `max_per_s` fell within the last second.
+    fn judge(
+        &mut self,
+        rig: &mut Rig,
+        what: &str,
+        streak: u64,
+        max_streak: u32,
+        over_per_s: bool,
+        max_per_s: u32,
+    ) {
+        if !self.status.valid {
+            return;
+        }
+        if streak >= u64::from(max_streak) {
+            self.invalidate(rig, format!("{streak} {what} in a row (limit {max_streak})"));
+        } else if over_per_s {
+            self.invalidate(rig, format!("more than {max_per_s} {what} within one second"));
+        }
+    }
+
     fn invalidate(&mut self, rig: &mut Rig, reason: String) {
         if self.status.valid {
             rig.events.push(RigEvent::RunInvalid { time_s: rig.time_s(), reason: reason.clone() });
@@ -746,22 +767,10 @@ pub fn run<C: Clock, P: Port>(
                     if mode == LoopMode::Realtime
                         && tick_start >= r.armed_at_ns + secs_ns(policy.startup_window_s)
                     {
-                        if r.status.valid && r.late_streak >= u64::from(policy.max_consecutive_late) {
-                            let s = r.late_streak;
-                            r.invalidate(
-                                rig,
-                                format!("{s} late commands in a row (limit {})", policy.max_consecutive_late),
-                            );
-                        }
-                        if r.late_window.record(tick_start) && r.status.valid {
-                            r.invalidate(
-                                rig,
-                                format!(
-                                    "more than {} late commands within one second",
-                                    policy.max_late_per_s
-                                ),
-                            );
-                        }
+                        let over = r.late_window.record(tick_start);
+                        let (streak, max, per_s) =
+                            (r.late_streak, policy.max_consecutive_late, policy.max_late_per_s);
+                        r.judge(rig, "late commands", streak, max, over, per_s);
                     }
                 }
             }
@@ -828,19 +837,10 @@ pub fn run<C: Clock, P: Port>(
                     r.status.max_lag_us = r.status.max_lag_us.max((now - start_at) as f64 / 1e3);
                     start_at = now;
                     if now >= r.armed_at_ns + secs_ns(policy.startup_window_s) {
-                        if r.status.valid && r.overrun_streak >= u64::from(policy.max_consecutive_overruns) {
-                            let s = r.overrun_streak;
-                            r.invalidate(
-                                rig,
-                                format!("{s} overruns in a row (limit {})", policy.max_consecutive_overruns),
-                            );
-                        }
-                        if r.overruns_window.record(now) && r.status.valid {
-                            r.invalidate(
-                                rig,
-                                format!("more than {} overruns within one second", policy.max_overruns_per_s),
-                            );
-                        }
+                        let over = r.overruns_window.record(now);
+                        let (streak, max, per_s) =
+                            (r.overrun_streak, policy.max_consecutive_overruns, policy.max_overruns_per_s);
+                        r.judge(rig, "overruns", streak, max, over, per_s);
                     }
                 } else {
                     r.overrun_streak = 0;
