@@ -240,6 +240,31 @@ enum Command {
         #[command(flatten)]
         cfg: ConfigArgs,
     },
+    /// Drop over a grid of friction and damper viscosity: where the rotor goes into the
+    /// high-speed backward whirl (whirl-map.json and whirl-map.png)
+    WhirlMap {
+        /// Dynamic friction μd as start:stop:count (μs = μd + --static-excess)
+        #[arg(long, default_value = "0.05:0.5:10")]
+        mu: String,
+        /// Damper-oil viscosity at 40 °C in cP as start:stop:count
+        #[arg(long, default_value = "5:100:10")]
+        viscosity_cp: String,
+        /// The Table 4 case whose preload and side load every cell keeps
+        #[arg(long, default_value = "I-3")]
+        case: String,
+        /// μs − μd (Table 4's pairs are 0.2 apart)
+        #[arg(long, default_value_t = 0.2)]
+        static_excess: f64,
+        #[arg(long, default_value = "out/whirl-map")]
+        out: PathBuf,
+        /// Worker threads (default: one per core)
+        #[arg(long)]
+        jobs: Option<usize>,
+        #[arg(long)]
+        duration: Option<f64>,
+        #[command(flatten)]
+        cfg: ConfigArgs,
+    },
 }
 
 fn main() -> std::process::ExitCode {
@@ -333,6 +358,19 @@ fn run() -> anyhow::Result<()> {
         }
         Command::Sweep { cases, out, jobs, duration, cfg } => {
             app::sweep_job(&cfg.source(), &cases, &out, jobs, duration)
+        }
+        Command::WhirlMap { mu, viscosity_cp, case, static_excess, out, jobs, duration, cfg } => {
+            use app::whirl_map::{whirl_map_job, Axis, WhirlMapArgs};
+            let a = WhirlMapArgs {
+                mu: Axis::parse("--mu", &mu)?,
+                viscosity_cp: Axis::parse("--viscosity-cp", &viscosity_cp)?,
+                base_case: &case,
+                static_excess,
+                duration_s: duration,
+                jobs,
+                out: &out,
+            };
+            whirl_map_job(&cfg.source(), &a).map(|_| ())
         }
     }
 }

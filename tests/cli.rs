@@ -72,6 +72,37 @@ fn sweep_writes_summary_and_table() {
 }
 
 #[test]
+fn whirl_map_writes_every_cell_and_marks_the_table4_cases() {
+    let dir = tempfile::tempdir().unwrap();
+    let st = bin()
+        .args(["whirl-map", "--mu", "0.1:0.2:2", "--viscosity-cp", "8.7:30.5:2", "--duration", "0.01"])
+        .args(["--jobs", "2", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("whirl-map.json")).unwrap()).unwrap();
+    let cells = m["cells"].as_array().unwrap();
+    assert_eq!(cells.len(), 4);
+    // Row-major by μd, then viscosity; μs = μd + 0.2.
+    let at = |k: usize, key: &str| cells[k][key].as_f64().unwrap();
+    assert_eq!((at(0, "mu_dynamic"), at(0, "viscosity_cp")), (0.1, 8.7));
+    assert_eq!((at(1, "mu_dynamic"), at(1, "viscosity_cp")), (0.1, 30.5));
+    assert_eq!((at(3, "mu_dynamic"), at(3, "mu_static")), (0.2, 0.2 + 0.2));
+    assert!(cells.iter().all(|c| c["peak_normal_force_n"].as_f64().unwrap() >= 0.0));
+    // I-3's preload and side load: Cases I, II-1 and III are on the map, IV (side load) is not.
+    let on: Vec<&str> =
+        m["table4_on_map"].as_array().unwrap().iter().map(|c| c["case"].as_str().unwrap()).collect();
+    assert!(on.contains(&"I-3") && on.contains(&"III-1") && on.contains(&"II-1"), "{on:?}");
+    let off: Vec<&str> =
+        m["table4_off_map"].as_array().unwrap().iter().map(|c| c.as_str().unwrap()).collect();
+    assert!(off.contains(&"IV-3") && off.contains(&"II-2") && !off.contains(&"I-3"), "{off:?}");
+    let png = std::fs::metadata(dir.path().join("whirl-map.png")).unwrap();
+    assert!(png.len() > 10_000, "the heat map image is {} bytes", png.len());
+}
+
+#[test]
 fn bad_input_is_a_clear_error_not_a_panic() {
     let dir = tempfile::tempdir().unwrap();
     for (args, needle) in [
@@ -80,6 +111,9 @@ fn bad_input_is_a_clear_error_not_a_panic() {
         (vec!["drop", "--set", "sfd.viscosity_pa_s=-1"], "sfd.viscosity_pa_s"),
         (vec!["drop", "--duration=-1"], "--duration"),
         (vec!["sweep", "--cases", "I-1,IX-2"], "IX-2"),
+        (vec!["whirl-map", "--mu", "0.5:0.1:3"], "--mu `0.5:0.1:3`: start 0.5 is above stop 0.1"),
+        (vec!["whirl-map", "--viscosity-cp", "5:100"], "--viscosity-cp `5:100`: expected start:stop:count"),
+        (vec!["whirl-map", "--case", "V-9"], "unknown case `V-9`"),
         (vec!["demo", "--foxglove", "nonsense"], "--foxglove nonsense: expected HOST:PORT"),
         (vec!["demo", "--foxglove", "127.0.0.1:99999"], "port `99999`"),
         (vec!["demo", "--foxglove", "--display-hz", "0"], "display rate 0 Hz"),

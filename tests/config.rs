@@ -23,9 +23,26 @@ fn bundled_config_is_valid_and_has_every_table4_case() {
     ] {
         assert!(names.contains(&c), "case {c} missing");
     }
-    assert_eq!(names.len(), 20);
+    assert_eq!(names.len(), 23, "20 cases and Case II's three as-printed variants");
     // Table 4 values carried over: II-3's preload and III-7's viscosity.
     assert_eq!(p.cases["II-3"].preload_n, 355.86);
+    // Case II as the paper's results read it (II-1 = I-3), and the row as printed beside it.
+    let (i3, ii1, printed) = (&p.cases["I-3"], &p.cases["II-1"], &p.cases["II-1-as-printed"]);
+    assert_eq!(
+        (ii1.viscosity_cp_at_40c, ii1.side_load_n, ii1.preload_n),
+        (i3.viscosity_cp_at_40c, 0.0, i3.preload_n)
+    );
+    assert_eq!((printed.viscosity_cp_at_40c, printed.side_load_n), (95.7, 444.82));
+    assert_eq!(p.cases["II-3-as-printed"].preload_n, 355.86);
+    // The sweep runs the 20 (the reading of Case II the results imply), the variants when named.
+    let all = flywheel_hil::app::select_cases(&p, "all").unwrap();
+    assert_eq!(all.len(), 20);
+    assert!(all.iter().all(|n| !n.ends_with("as-printed")), "{all:?}");
+    assert_eq!(flywheel_hil::app::select_cases(&p, "II").unwrap(), ["II-1", "II-2", "II-3"]);
+    assert_eq!(
+        flywheel_hil::app::select_cases(&p, "II-2-as-printed,I-3").unwrap(),
+        ["II-2-as-printed", "I-3"]
+    );
     assert_eq!(p.cases["III-7"].viscosity_cp_at_40c, 194.9);
     let iv5 = config::with_case(&p, "IV-5", &[]).unwrap();
     assert_eq!((iv5.contact.mu_static, iv5.contact.mu_dynamic), (0.5, 0.3));

@@ -237,6 +237,7 @@ fn energy_balance_over_a_whole_drop() {
     let lost = e0.total_j() - e1.total_j() + y[acc::EXTERNAL_WORK];
     let dissipated = y[acc::RUB[0]]
         + y[acc::RUB[1]]
+        + y[acc::AXIAL_RUB]
         + y[acc::DRAG[0]]
         + y[acc::DRAG[1]]
         + y[acc::FILM]
@@ -263,11 +264,18 @@ fn slipping_rotor_spins_up_free_race_until_it_rolls() {
     // The rotor pressed sideways against both catcher bearings at 40,000 rev/min, races at rest,
     // no drag torque: while the contact slips, the race's angular momentum is exactly the
     // friction's angular impulse, I_b ω_b = μd R_b ∫F_n dt; then it must roll at matched surface
-    // speed.
-    let p = free_rig(&["scenario.side_load_n=200", "integrator.rtol=1e-9", "losses.f0=0", "losses.f1_z=0"]);
+    // speed. The bare rings' inertia, so that rolling comes within the run (the assembly's takes
+    // ≈ 3 s under this load; the law is the same).
+    let p = free_rig(&[
+        "scenario.side_load_n=200",
+        "integrator.rtol=1e-9",
+        "losses.f0=0",
+        "losses.f1_z=0",
+        "catcher.race_spin_inertia=\"bare_ring\"",
+    ]);
     let mut sim = DropSim::new(p.clone()).unwrap();
     let (r_r, r_b, i_b) =
-        (p.rotor.journal_radius_m, p.catcher.bore_radius_m, p.catcher.inner_race_polar_moi_kg_m2);
+        (p.rotor.journal_radius_m, p.catcher.bore_radius_m, p.catcher.race_polar_moi_kg_m2());
     let mu = p.contact.mu_dynamic;
     let mut rolled_at = None;
     let mut slip_checks = 0;
@@ -329,7 +337,12 @@ fn thermal_networks_conserve_the_drop_heat() {
     let mut sim = DropSim::new(p.clone()).unwrap();
     sim.advance_to(p.scenario.duration_s).unwrap();
     let y = sim.integrator.y;
-    let generated = y[acc::RUB[0]] + y[acc::RUB[1]] + y[acc::DRAG[0]] + y[acc::DRAG[1]] + y[acc::FILM];
+    let generated = y[acc::RUB[0]]
+        + y[acc::RUB[1]]
+        + y[acc::AXIAL_RUB]
+        + y[acc::DRAG[0]]
+        + y[acc::DRAG[1]]
+        + y[acc::FILM];
     let c = sim.model.thermal.heat_capacities_j_per_k();
     let mut stored = 0.0;
     for j in 0..2 {
@@ -346,4 +359,36 @@ fn thermal_networks_conserve_the_drop_heat() {
     // The bottom inner race heats up: rub heat goes half into it.
     let pis = sim.result().pis;
     assert!(pis.dt_inner_race_c > 0.5 && pis.dt_inner_lubricant_c > 0.0 && pis.dt_ball_c > 0.0);
+}
+
+/// The paper's central finding: above a friction level the rotor goes into the high-speed
+/// backward whirl, with contact forces several times those of the reference case. The races'
+/// long spin-up keeps the contact slipping, and the friction drives the whirl backward; at the
+/// reference friction the whirl stays slow.
+#[test]
+fn friction_above_a_level_drives_the_high_speed_backward_whirl() {
+    let base = config::load(None, &[]).unwrap();
+    let run = |mu_d: f64| {
+        let mut p = config::with_case(&base, "I-3", &[]).unwrap();
+        p.contact.mu_dynamic = mu_d;
+        p.contact.mu_static = mu_d + 0.2;
+        DropSim::new(p).unwrap().run_pis().unwrap()
+    };
+    let (i3, rough) = (run(0.2), run(0.5));
+    let whirl = |r: &flywheel_hil::sim::drop::DropResult| r.extras.peak_backward_whirl_rev_per_min;
+    eprintln!(
+        "μd 0.2: {:.0} N, {:.0} rev/min; μd 0.5: {:.0} N, {:.0} rev/min",
+        i3.pis.peak_normal_force_n,
+        whirl(&i3),
+        rough.pis.peak_normal_force_n,
+        whirl(&rough)
+    );
+    assert!(whirl(&i3) < 0.0 && whirl(&i3) > -6000.0, "I-3 whirls backward, slowly: {}", whirl(&i3));
+    assert!(whirl(&rough) < -10_000.0, "μd 0.5 must whirl backward fast: {}", whirl(&rough));
+    assert!(
+        rough.pis.peak_normal_force_n > 4.0 * i3.pis.peak_normal_force_n,
+        "whirl forces {} N against I-3's {} N",
+        rough.pis.peak_normal_force_n,
+        i3.pis.peak_normal_force_n
+    );
 }

@@ -6,8 +6,8 @@
 //!   `tests/data/golden/I-3.json` in the commit.
 //! - Literature: the same run against the paper's published I-3 values
 //!   (`../shared/paper/reference-case.md`), only for the PIs this model reproduces, at the
-//!   tolerance that agreement supports. The PIs it does not reproduce (2, 5, 8, 9, 10) are listed
-//!   with their values in the README; they are not asserted here.
+//!   tolerance that agreement supports. The PIs it does not reproduce (2, 5, 8, 13, 14) are
+//!   listed with their values in the README; they are not asserted here.
 
 use flywheel_hil::{app, config};
 
@@ -43,6 +43,13 @@ fn literature_case_i3() {
     close("peak_normal_force_n", 997.9, 0.10); // calibrated on this PI: must stay close
     close("min_mb_air_gap_mm", 0.1837, 0.20);
     close("max_rub_power_w", 11_334.0, 0.25);
+    // The races' spin-up heat (the inner-race assembly's inertia was identified from PI 9 by
+    // ½ I_b ω² per race, which holds only as far as both races end at their rolling speed): rub
+    // heat, total heat and the inner race's rises of the paper's order. The bare rings give 3%.
+    close("rub_heat_j", 1964.4, 0.30);
+    close("total_heat_j", 2032.2, 0.30);
+    close("dt_inner_race_c", 55.6, 0.30);
+    close("dt_inner_lubricant_c", 37.9, 0.30);
     // Backward whirl develops (the paper's central phenomenon), of the paper's order.
     let w = get("final_whirl_rev_per_min");
     assert!(w < 0.0, "final whirl must be backward, got {w}");

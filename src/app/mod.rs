@@ -19,6 +19,7 @@ use rayon::prelude::*;
 
 pub mod net;
 pub mod soak;
+pub mod whirl_map;
 
 use crate::config;
 use crate::model::params::RigParams;
@@ -117,12 +118,14 @@ pub fn drop_job(src: &RigSource, case: &str, out: &Path, duration_s: Option<f64>
 
 /// Expands a case selection: `all`, a group (`I`, `II`, `III`, `IV`) or a comma list.
 pub fn select_cases(params: &RigParams, spec: &str) -> Result<Vec<String>> {
-    let mut names: Vec<String> = params.cases.keys().cloned().collect();
+    let mut names: Vec<String> =
+        params.cases.iter().filter(|(_, c)| c.in_sweep).map(|(n, _)| n.clone()).collect();
     // Paper order: group, then number.
     names.sort_by_key(|n| {
         let (g, k) = n.split_once('-').unwrap_or((n.as_str(), "0"));
         let gi = ["I", "II", "III", "IV"].iter().position(|x| *x == g).unwrap_or(99);
-        (gi, k.parse::<u32>().unwrap_or(0))
+        let digits: String = k.chars().take_while(char::is_ascii_digit).collect();
+        (gi, digits.parse::<u32>().unwrap_or(0), k.to_string())
     });
     let spec = spec.trim();
     if spec == "all" {
@@ -134,7 +137,8 @@ pub fn select_cases(params: &RigParams, spec: &str) -> Result<Vec<String>> {
     let mut out = Vec::new();
     for part in spec.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         if !params.cases.contains_key(part) {
-            bail!("--cases: unknown case `{part}`; known: {}", names.join(", "));
+            let known: Vec<&str> = params.cases.keys().map(String::as_str).collect();
+            bail!("--cases: unknown case `{part}`; known: {}", known.join(", "));
         }
         out.push(part.to_string());
     }

@@ -43,7 +43,7 @@ use crate::sim::ode::{HybridSystem, LinearBlock, StiffCoordinate, MAX_LINEAR_BLO
 /// Number of generalised coordinates.
 pub const NQ: usize = 28;
 /// Number of power quadratures appended to the state.
-pub const NACC: usize = 12;
+pub const NACC: usize = 13;
 /// Thermal nodes of one catcher bearing's network.
 pub const NT: usize = thermal::NODES;
 /// State length: coordinates, rates, quadratures, then the two thermal networks' temperatures.
@@ -97,7 +97,7 @@ pub mod ix {
 /// force, starting at zero).
 pub mod acc {
     use super::NQ;
-    /// Rub heat of catcher j (radial contact; the bottom one includes the axial face) [J].
+    /// Rub heat of catcher j's radial rotor/inner-race contact (Eq. 15) [J].
     pub const RUB: [usize; 2] = [2 * NQ, 2 * NQ + 1];
     /// Drag-torque heat of catcher j [J].
     pub const DRAG: [usize; 2] = [2 * NQ + 2, 2 * NQ + 3];
@@ -116,6 +116,9 @@ pub mod acc {
     pub const AXIAL_IMPULSE: usize = 2 * NQ + 10;
     /// Heat convected to ambient by both thermal networks [J].
     pub const CONVECTED: usize = 2 * NQ + 11;
+    /// Friction heat of the bottom catcher bearing's axial face (rotor shoulder on the inner
+    /// race), which Eq. 15 leaves out and the thermal network takes in [J].
+    pub const AXIAL_RUB: usize = 2 * NQ + 12;
 }
 
 /// The event functions, by index.
@@ -233,7 +236,8 @@ pub struct CatcherState {
     pub normal: [f64; 2],
     /// Tangential relative velocity of rotor surface over race bore at the contact [m/s].
     pub relative_velocity_m_s: f64,
-    /// Rub power F_t · V_rel of Eq. 15 (radial contact; plus the axial face at the bottom) [W].
+    /// Rub power F_t · V_rel of Eq. 15, the radial contact (the bottom bearing's axial face is
+    /// [`AxialState::rub_power_w`]) [W].
     pub rub_power_w: f64,
     /// Drag torque of the pair on the inner races [N m].
     pub drag_torque_n_m: f64,
@@ -268,6 +272,7 @@ pub struct AxialState {
     pub friction_force_n: f64,
     /// Relative surface speed at the effective radius, R_a (ω_r − ω_b) [m/s].
     pub relative_velocity_m_s: f64,
+    /// Face friction power, friction force × relative velocity [W].
     pub rub_power_w: f64,
 }
 
@@ -326,6 +331,8 @@ pub struct FlywheelModel {
     /// Relative ball/raceway expansion per kelvin of each node's rise (m/K), Eqs. 18–21.
     induced_expansion_per_k: [f64; NT],
     bearing_speed_dependent: bool,
+    /// Spin inertia I_b of each inner-race assembly (`catcher.race_spin_inertia`) [kg m²].
+    race_moi_kg_m2: f64,
     /// The configured (eccentricity, phase) of the motor's and flywheel's unbalance.
     base_unbalance: [(f64, f64); 2],
     /// (cos, sin) of the motor's and the flywheel's unbalance phase.
@@ -415,6 +422,7 @@ impl FlywheelModel {
             unit[k] = 1.0;
             relative_expansion_of_rises_m(&thermal_params, &unit, contact_angle_rad.cos())
         });
+        let race_moi_kg_m2 = p.catcher.race_polar_moi_kg_m2();
         Ok(Self {
             p,
             bearing,
@@ -429,6 +437,7 @@ impl FlywheelModel {
             cot_contact_angle,
             induced_expansion_per_k,
             bearing_speed_dependent,
+            race_moi_kg_m2,
             unbalance_phase,
             base_unbalance,
             diag: Diagnostics::default(),
@@ -563,7 +572,7 @@ impl FlywheelModel {
         let r = &self.p.rotor;
         let cb = &self.p.catcher;
         let i_sys = r.system_polar_moi_kg_m2;
-        let i_b = cb.inner_race_polar_moi_kg_m2;
+        let i_b = self.race_moi_kg_m2;
         if k == FRICTION_AXIAL {
             let ra = self.p.contact.axial_friction_radius_m;
             a[ix::PHR] -= f * ra / i_sys;
@@ -843,25 +852,23 @@ impl FlywheelModel {
             }
             film_power += fpow;
 
-            // Drag torque: Palmgren's load and viscous terms summed over the pair's two rows. A
-            // DB pair under thrust F shares it as preload ± F/2 until a row unloads.
+            // Drag torque: Palmgren's load and viscous terms summed over the pair's two rows.
+            // Eq. 13's F_ex is the *external* load on the bearing, not its internal preload: the
+            // rotor's radial contact force F_n (a side load reaches the bearing through it),
+            // shared by the two rows, and at the bottom the shoulder's thrust F_cz, carried by
+            // the row it loads (the other row's external thrust is nil in a DB pair).
             let thrust = if j == 1 { f_cz } else { 0.0 };
-            let pre = self.p.bearing.preload_n;
             let lp = &self.p.losses;
             let dm = self.p.bearing.geometry.pitch_diameter_m;
             let cot = self.cot_contact_angle;
             // Eq. 22: the thermally induced load adds to each row's external load.
             let induced = self.induced_load_n(&Self::temperatures(y, j));
             let row = |fa: f64| {
-                let feq = losses::angular_contact_equivalent_load_n(fa, 0.5 * bearing_load, cot);
+                let feq = losses::angular_contact_equivalent_load_n(fa, 0.5 * f_n, cot);
                 losses::load_drag_torque_n_m(lp, dm, feq + induced)
             };
             // Without thrust both rows carry the same load: one evaluation (this runs every step).
-            let t_load = if thrust == 0.0 {
-                2.0 * row(pre)
-            } else {
-                row(pre + 0.5 * thrust) + row((pre - 0.5 * thrust).max(0.0))
-            };
+            let t_load = if thrust == 0.0 { 2.0 * row(0.0) } else { row(thrust) + row(0.0) };
             let t_visc = 2.0 * losses::viscous_drag_torque_n_m(lp, dm, w_b);
             let t_d = (t_load + t_visc) * losses::smooth_sign(w_b, lp.regularisation_speed_rad_s);
             drag[j] = t_d * w_b;
@@ -873,7 +880,7 @@ impl FlywheelModel {
             dy[v + ii + 1] = (f_n * n[1] - fb[1]) / mi;
             dy[v + io] = (fb[0] + fs[0]) / mo;
             dy[v + io + 1] = (fb[1] + fs[1]) / mo;
-            dy[v + ix::SPIN[j]] = -t_d / cb.inner_race_polar_moi_kg_m2;
+            dy[v + ix::SPIN[j]] = -t_d / self.race_moi_kg_m2;
 
             self.diag.catcher[j] = CatcherState {
                 penetration_m: s,
@@ -978,10 +985,11 @@ impl FlywheelModel {
         let v_rel_a = self.axial_relative_velocity_m_s(y);
         let rub_a = ft[FRICTION_AXIAL] * v_rel_a;
         self.diag.catcher[0].rub_power_w = rub[0];
-        self.diag.catcher[1].rub_power_w = rub[1] + rub_a;
+        self.diag.catcher[1].rub_power_w = rub[1];
 
         dy[acc::RUB[0]] = rub[0];
-        dy[acc::RUB[1]] = rub[1] + rub_a;
+        dy[acc::RUB[1]] = rub[1];
+        dy[acc::AXIAL_RUB] = rub_a;
         dy[acc::DRAG[0]] = drag[0];
         dy[acc::DRAG[1]] = drag[1];
         dy[acc::IMPULSE[0]] = self.diag.catcher[0].normal_force_n;
@@ -1012,8 +1020,10 @@ impl FlywheelModel {
         let mut convected = 0.0;
         for j in 0..2 {
             let temps = Self::temperatures(y, j);
+            // The bottom race's face friction heats the same two nodes as its bore's rub.
+            let face = if j == 1 { rub_a } else { 0.0 };
             let inputs = HeatInputs {
-                rub_power_w: self.diag.catcher[j].rub_power_w,
+                rub_power_w: self.diag.catcher[j].rub_power_w + face,
                 drag_power_w: drag[j],
                 damper_power_w: self.diag.catcher[j].film_power_w,
             };
@@ -1071,7 +1081,7 @@ impl FlywheelModel {
             let io = ix::OUTER[j];
             ke += 0.5 * cb.inner_race_mass_kg * (sq(y[v + ii]) + sq(y[v + ii + 1]))
                 + 0.5 * cb.outer_race_mass_kg * (sq(y[v + io]) + sq(y[v + io + 1]))
-                + 0.5 * cb.inner_race_polar_moi_kg_m2 * sq(y[v + ix::SPIN[j]]);
+                + 0.5 * self.race_moi_kg_m2 * sq(y[v + ix::SPIN[j]]);
             let k = self.bearing.at(y[v + ix::SPIN[j]]);
             el += 0.5 * k.radial_n_per_m * (sq(y[ii] - y[io]) + sq(y[ii + 1] - y[io + 1]));
             el += 0.5 * p.sfd.oring_stiffness_n_per_m * (sq(y[io]) + sq(y[io + 1]));

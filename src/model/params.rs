@@ -163,8 +163,13 @@ pub struct CatcherParams {
     pub inner_race_mass_kg: f64,
     /// Translating mass of the outer races and the damper journal cartridge [kg].
     pub outer_race_mass_kg: f64,
-    /// Spin inertia of the inner races (plus the balls' and cage's share) [kg m²].
-    pub inner_race_polar_moi_kg_m2: f64,
+    /// Which spin inertia I_b of the inner-race assembly the dynamics use (Appendix A,
+    /// `I_b θ̈_b = F_t R_b − T_d`).
+    pub race_spin_inertia: RaceSpinInertia,
+    /// I_b of the inner-race assembly as identified from the paper's reference case [kg m²].
+    pub assembly_polar_moi_kg_m2: f64,
+    /// I_b of the two bare inner rings (plus the balls' share) [kg m²].
+    pub bare_ring_polar_moi_kg_m2: f64,
     /// Radial damping of the bearing between the races, C_b [N s/m].
     pub bearing_damping_n_s_per_m: f64,
     /// Axial damping of the bearing between the races, C_ba [N s/m].
@@ -173,6 +178,26 @@ pub struct CatcherParams {
     pub axial_support_stiffness_n_per_m: f64,
     /// Axial damping of the outer-race support, C_sa [N s/m].
     pub axial_support_damping_n_s_per_m: f64,
+}
+
+/// The two readings of the inner-race spin inertia I_b the paper leaves out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RaceSpinInertia {
+    /// `assembly_polar_moi_kg_m2`: what the reference case's rub heat implies.
+    Assembly,
+    /// `bare_ring_polar_moi_kg_m2`: the rings of the bearing alone.
+    BareRing,
+}
+
+impl CatcherParams {
+    /// The spin inertia I_b the dynamics use [kg m²].
+    pub fn race_polar_moi_kg_m2(&self) -> f64 {
+        match self.race_spin_inertia {
+            RaceSpinInertia::Assembly => self.assembly_polar_moi_kg_m2,
+            RaceSpinInertia::BareRing => self.bare_ring_polar_moi_kg_m2,
+        }
+    }
 }
 
 /// Which bearing-stiffness model to use.
@@ -367,6 +392,14 @@ pub struct CaseParams {
     pub preload_n: f64,
     pub viscosity_cp_at_40c: f64,
     pub side_load_n: f64,
+    /// Whether `sweep --cases all` (and the case's group) runs it; a variant that is not (a
+    /// reading of Table 4 kept beside the one the sweep runs) runs only when named.
+    #[serde(default = "in_sweep_default")]
+    pub in_sweep: bool,
+}
+
+fn in_sweep_default() -> bool {
+    true
 }
 
 /// Everything the drop simulation needs.
@@ -461,7 +494,8 @@ impl RigParams {
         }
         c.positive("inner_race_mass_kg", cb.inner_race_mass_kg)?;
         c.positive("outer_race_mass_kg", cb.outer_race_mass_kg)?;
-        c.positive("inner_race_polar_moi_kg_m2", cb.inner_race_polar_moi_kg_m2)?;
+        c.positive("assembly_polar_moi_kg_m2", cb.assembly_polar_moi_kg_m2)?;
+        c.positive("bare_ring_polar_moi_kg_m2", cb.bare_ring_polar_moi_kg_m2)?;
         c.non_negative("bearing_damping_n_s_per_m", cb.bearing_damping_n_s_per_m)?;
         c.non_negative("bearing_axial_damping_n_s_per_m", cb.bearing_axial_damping_n_s_per_m)?;
         c.positive("axial_support_stiffness_n_per_m", cb.axial_support_stiffness_n_per_m)?;

@@ -35,7 +35,10 @@ pub struct Sample {
     pub whirl_bottom_rev_per_min: f64,
     /// The same at the top catcher plane [rev/min].
     pub whirl_top_rev_per_min: f64,
+    /// Radial rub power of both catcher bearings (Eq. 15) [W].
     pub rub_power_w: f64,
+    /// Friction power of the bottom bearing's axial face [W].
+    pub axial_rub_power_w: f64,
     pub drag_power_w: f64,
     pub eccentricity_top: f64,
     pub eccentricity_bottom: f64,
@@ -81,6 +84,7 @@ pub fn sample_at(model: &mut FlywheelModel, t: f64, y: &[f64; N], modes: &Modes)
         whirl_bottom_rev_per_min: whirl_at(1),
         whirl_top_rev_per_min: whirl_at(0),
         rub_power_w: d.catcher[0].rub_power_w + d.catcher[1].rub_power_w,
+        axial_rub_power_w: d.axial.rub_power_w,
         drag_power_w: d.catcher[0].drag_power_w + d.catcher[1].drag_power_w,
         eccentricity_top: d.catcher[0].eccentricity_ratio,
         eccentricity_bottom: d.catcher[1].eccentricity_ratio,

@@ -14,9 +14,11 @@
 //!    run: the unwrapped change of the orbit angle divided by the window. Negative = backward
 //!    (opposite to the spin).
 //! 5.–7. `max_drag_power_w`, `max_rub_power_w`, `max_total_power_w`: the largest value over the
-//!    run of the drag power Σ T_d ω_b, the rub power Σ F_t V_rel (Eq. 15, radial contacts plus
-//!    the bottom axial face), and their sum (Eq. 16), each summed over both catcher bearings at
-//!    the same instant.
+//!    run of the drag power Σ T_d ω_b, the rub power Σ F_t V_rel (Eq. 15: the radial
+//!    rotor/inner-race contacts), and their sum (Eq. 16), each summed over both catcher bearings
+//!    at the same instant. The bottom bearing's axial face friction is not in Eq. 15: its peak
+//!    power and heat are `max_axial_rub_power_w` and `axial_rub_heat_j` in the extras (the
+//!    thermal network takes that heat in all the same).
 //! 8.–10. `drag_heat_j`, `rub_heat_j`, `total_heat_j`: the time integrals of those powers at the
 //!    end of the run (heat only accumulates, so the maximum is the final value).
 //! 11.–14. `dt_inner_race_c`, `dt_inner_lubricant_c`, `dt_ball_c`, `dt_outer_lubricant_c`: the
@@ -61,6 +63,14 @@ pub struct Extras {
     pub final_rotor_speed_rev_per_min: f64,
     pub final_race_speed_rev_per_min: [f64; 2],
     pub max_eccentricity_ratio: [f64; 2],
+    /// Peak friction power of the bottom bearing's axial face [W].
+    pub max_axial_rub_power_w: f64,
+    /// Friction heat of the bottom bearing's axial face, ∫ F_ta V_a dt [J].
+    pub axial_rub_heat_j: f64,
+    /// The most backward instantaneous whirl rate of the rotor centre about the housing axis,
+    /// (x ẏ − y ẋ)/r², at either catcher plane while it touches that bearing [rev/min] (0 when it
+    /// never whirls backward in contact). PI 4 is the mean over the last window only.
+    pub peak_backward_whirl_rev_per_min: f64,
 }
 
 /// Running maxima and the whirl window.
@@ -76,6 +86,9 @@ pub struct PiTracker {
     max_drag_w: f64,
     max_rub_w: f64,
     max_total_w: f64,
+    max_axial_rub_w: f64,
+    /// Most negative contact whirl rate so far [rad/s].
+    min_contact_whirl_rad_s: f64,
     max_ecc: [f64; 2],
     first_contact_s: Option<f64>,
     whirl_angle: Option<(f64, f64, f64)>, // (t_start, unwrapped angle at start, current unwrapped)
@@ -90,6 +103,7 @@ struct LastPoint {
     t_s: f64,
     drag_heat_j: f64,
     rub_heat_j: f64,
+    axial_rub_heat_j: f64,
     impulse_n_s: [f64; 2],
     axial_impulse_n_s: f64,
     /// Bottom catcher: inner race, inner lubricant, ball, outer lubricant [°C].
@@ -112,6 +126,8 @@ impl PiTracker {
             max_drag_w: 0.0,
             max_rub_w: 0.0,
             max_total_w: 0.0,
+            max_axial_rub_w: 0.0,
+            min_contact_whirl_rad_s: 0.0,
             max_ecc: [0.0; 2],
             first_contact_s: None,
             whirl_angle: None,
@@ -126,8 +142,14 @@ impl PiTracker {
             let c = &d.catcher[j];
             self.max_fn[j] = self.max_fn[j].max(c.normal_force_n);
             self.max_ecc[j] = self.max_ecc[j].max(c.eccentricity_ratio);
-            if c.normal_force_n > 0.0 && self.first_contact_s.is_none() {
-                self.first_contact_s = Some(t);
+            if c.normal_force_n > 0.0 {
+                if self.first_contact_s.is_none() {
+                    self.first_contact_s = Some(t);
+                }
+                // In contact the centre is at least the clearance away from the axis: r² > 0.
+                let (p, v) = (c.rotor_position_m, c.rotor_velocity_m_s);
+                let whirl = (p[0] * v[1] - p[1] * v[0]) / (p[0] * p[0] + p[1] * p[1]);
+                self.min_contact_whirl_rad_s = self.min_contact_whirl_rad_s.min(whirl);
             }
         }
         self.max_fa = self.max_fa.max(d.axial.force_n);
@@ -140,6 +162,7 @@ impl PiTracker {
         self.max_drag_w = self.max_drag_w.max(drag);
         self.max_rub_w = self.max_rub_w.max(rub);
         self.max_total_w = self.max_total_w.max(drag + rub);
+        self.max_axial_rub_w = self.max_axial_rub_w.max(d.axial.rub_power_w);
 
         if t >= self.whirl_start_s {
             let p = d.catcher[1].rotor_position_m;
@@ -159,6 +182,7 @@ impl PiTracker {
             t_s: t,
             drag_heat_j: y[acc::DRAG[0]] + y[acc::DRAG[1]],
             rub_heat_j: y[acc::RUB[0]] + y[acc::RUB[1]],
+            axial_rub_heat_j: y[acc::AXIAL_RUB],
             impulse_n_s: [y[acc::IMPULSE[0]], y[acc::IMPULSE[1]]],
             axial_impulse_n_s: y[acc::AXIAL_IMPULSE],
             temps_c: [
@@ -213,6 +237,9 @@ impl PiTracker {
                     last.race_speed_rad_s[1] * rpm,
                 ],
                 max_eccentricity_ratio: self.max_ecc,
+                max_axial_rub_power_w: self.max_axial_rub_w,
+                axial_rub_heat_j: last.axial_rub_heat_j,
+                peak_backward_whirl_rev_per_min: self.min_contact_whirl_rad_s * rpm,
             },
         )
     }
