@@ -46,11 +46,13 @@ fn main() {
     let dopri = with("integrator.method=dormand_prince5");
     let implicit = with("integrator.method=rosenbrock_w");
     let fixed = with("integrator.fixed_step_s=1.25e-5");
+    let bare_ring = with("catcher.race_spin_inertia=\"bare_ring\"");
     // Each with the paper's 40 µs output samples (`drop`'s time series); I-3 also as the
     // parametric study runs it, PIs only (`DropSim::run_pis`).
     for (case, label, base, samples) in [
         ("I-3", "I-3", &base, true),
         ("I-3", "I-3 (PIs only, no time series)", &base, false),
+        ("I-3", "I-3 (bare-ring race inertia)", &bare_ring, true),
         ("I-5", "I-5", &base, true),
         ("I-3", "I-3 (Dormand–Prince)", &dopri, true),
         ("I-3", "I-3 (Rosenbrock-W)", &implicit, true),
