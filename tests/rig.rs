@@ -370,9 +370,16 @@ fn whirl_eccentricity(extra: &[&str]) -> f64 {
 /// explicit method puts it, with fixed steps too.
 #[test]
 fn fixed_imex_steps_keep_the_dampers_whirl_where_fixed_explicit_steps_do_not() {
-    let adaptive = whirl_eccentricity(&["rig.integrator_method=kutta_merson4"]);
-    let imex_fixed = whirl_eccentricity(&["rig.steps_per_tick=7"]);
-    let explicit_fixed = whirl_eccentricity(&["rig.integrator_method=kutta_merson4", "rig.steps_per_tick=8"]);
+    // The bare-ring races: they roll within milliseconds and the rotor whirls on the dampers at
+    // ε ≈ 0.7–0.8 in this window (with the assembly's inertia the races' slow spin-up holds the
+    // top damper near 0.4 here, where the film's damping mode is too slow to tell the methods
+    // apart).
+    let rings = ["catcher.race_spin_inertia=\"bare_ring\""];
+    let with = |extra: &[&'static str]| [&rings[..], extra].concat();
+    let adaptive = whirl_eccentricity(&with(&["rig.integrator_method=kutta_merson4"]));
+    let imex_fixed = whirl_eccentricity(&with(&["rig.steps_per_tick=7"]));
+    let explicit_fixed =
+        whirl_eccentricity(&with(&["rig.integrator_method=kutta_merson4", "rig.steps_per_tick=8"]));
     eprintln!("top damper ε: adaptive {adaptive:.3}, IMEX fixed {imex_fixed:.3}, explicit fixed {explicit_fixed:.3}");
     assert!(adaptive > 0.5, "the whirl loads the damper: ε {adaptive}");
     assert!((imex_fixed - adaptive).abs() < 0.05 * adaptive, "IMEX fixed {imex_fixed} vs {adaptive}");
