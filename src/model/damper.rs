@@ -6,7 +6,7 @@
 //! With h = c(1 − ε cos ψ) the film integrals ∫ cos²ψ/(1−ε cos ψ)³ etc. become trigonometric
 //! polynomials after the Sommerfeld substitution cos γ = (cos ψ − ε)/(1 − ε cos ψ), which keeps
 //! them exact and free of cancellation at ε → 0. The finite-element film of the paper's Eqs. 7–12
-//! is a separate model (issue 4) behind the same call.
+//! is a separate model ([`FeFilms`]) behind the same call.
 //!
 //! The o-ring in parallel, the switch-off above the cut-off eccentricity and the hard contact with
 //! the housing are applied by the caller ([`crate::model::flywheel`]).

@@ -776,7 +776,7 @@ impl Workspace {
     /// update may run past the diagonal into scratch: the lengths are rounded up to whole
     /// groups of four, which keeps the loops short, regular and vectorised. Against the
     /// left-looking inner-product form it replaced: 48.3 → 43.6 µs a re-factorisation with a
-    /// third of the film cavitated, 77 → 65 µs uncavitated (`cargo bench --bench sfd`, session 7;
+    /// third of the film cavitated, 77 → 65 µs uncavitated (`cargo bench --bench sfd`;
     /// the kernel alone, on a plain band, takes half the time).
     fn factor_from(&mut self, md: &MeshData, k0: usize) -> bool {
         self.factor_begin(md, k0);

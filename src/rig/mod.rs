@@ -9,7 +9,7 @@
 //! (real or mock) and whether it waits for the wall (`realtime`), for the controller
 //! (`lockstep`) or for nothing (`free`) belongs to the caller's loop ([`run_loop`]).
 //!
-//! Left to others: the network transport (issue 7), detector scoring (issue 8).
+//! Left to others: the network transport (`crate::transport`), detector scoring (`crate::soak`).
 
 pub mod clock;
 pub mod controller;

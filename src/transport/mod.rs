@@ -1,7 +1,7 @@
 //! The rig's network face: the protobuf contract (`proto/flywheel/v1`), one module that builds
 //! every key expression ([`keys`]) and one codec ([`codec`]) between the contract and the rig's
-//! types. Call sites never name the wire format. The zenoh session that carries these bytes is
-//! the next layer (issue 7); nothing here opens a socket.
+//! types. Call sites never name the wire format. [`node`] is a controller's zenoh session and
+//! [`service`] the rig's.
 
 pub mod codec;
 pub mod keys;
