@@ -2,21 +2,28 @@
 //! bearings, with the catcher-bearing rotor-drop physics of G. Sun's drop study.
 //!
 //! # Layout
-//! - [`model`]: pure physics. Parameters ([`model::params`]), contact and friction laws
-//!   ([`model::contact`]), squeeze-film damper ([`model::damper`]), bearing stiffness
-//!   ([`model::bearing`]), Palmgren losses ([`model::losses`]) and the assembled 28-dof hybrid
-//!   system with its events ([`model::flywheel`]).
-//! - [`sim`]: the adaptive Runge–Kutta integrator with event location ([`sim::ode`]), the drop
-//!   scenario ([`sim::drop`]) and the performance indices ([`sim::pis`]).
+//! - [`model`]: the physics. Parameters ([`model::params`]), contact and friction laws
+//!   ([`model::contact`]), the squeeze-film damper ([`model::damper`], [`model::sfd_fe`],
+//!   [`model::sfd_table`]), bearing stiffness ([`model::bearing`], [`model::ball_bearing`]), the
+//!   thermal network ([`model::thermal`]), Palmgren losses ([`model::losses`]), the magnetic
+//!   bearings ([`model::amb`]) and the assembled 28-dof hybrid system with its events
+//!   ([`model::flywheel`]).
+//! - [`sim`]: the Runge–Kutta integrators with event location ([`sim::ode`]), the drop scenario
+//!   ([`sim::drop`]) and the performance indices ([`sim::pis`]).
 //! - [`config`]: the bundled default rig, config files, `--set` overrides and Table 4 cases.
+//! - [`rig`]: the virtual rig: magnetic bearings driven by a controller port, sensors with seeded
+//!   noise, faults, the watchdog, and one loop for every mode on an injected clock
+//!   ([`rig::runner`], [`rig::clock`]).
+//! - [`transport`]: the wire contract (`proto/`), the key expressions, the codec, a controller's
+//!   zenoh session ([`transport::node`]) and the rig's ([`transport::service`]).
+//! - [`record`]: MCAP recording and CSV conversion. [`view`]: the Foxglove bridge and display
+//!   topics. [`soak`]: fault-detector campaigns and scoring.
 //! - [`report`]: writing results: JSON, CSV time series, PNG plots, Markdown tables.
-//! - [`rig`]: the virtual rig — magnetic bearings driven by a controller port, sensors with
-//!   seeded noise, faults, the watchdog and the fixed-rate loop with an injected clock.
-//! - [`transport`]: the wire contract (`proto/`), the key expressions and the codec; the zenoh
-//!   session that carries them comes next.
-//! - [`app`]: the command-line jobs (`drop`, `sweep`), the only place that reads the wall clock.
+//! - [`app`]: the command-line jobs.
 //!
-//! Dependencies point one way: `app → transport → rig → sim → model` (and `report` beside `app`).
+//! The wall clock is read by the real clock of [`rig::clock`] (the loop's time comes only through
+//! its `Clock`), by the network sessions and the bridge for their timeouts and latencies, and by
+//! the jobs for progress and wall-time reports.
 
 // Index loops over the fixed-size state arrays read as the equations do; NaN-aware negated
 // comparisons (`!(err <= 1.0)`) are deliberate.

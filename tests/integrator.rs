@@ -47,7 +47,7 @@ fn fixed_kutta_merson_steps_of_12_5_us_keep_i3_pis_within_two_percent() {
 }
 
 /// The rig's real-time option with its method: fixed IMEX steps, 7 per 100 µs tick, the held
-/// film's damping implicit (stable on every mode, docs/integrator.md §10).
+/// film's damping implicit (stable on every mode, docs/integrator.md §2.4).
 #[test]
 fn fixed_imex_steps_of_14_3_us_keep_i3_pis_within_two_percent() {
     let got = pis(&["integrator.method=imex_ark4", "integrator.fixed_step_s=1.4285714285714285e-5"]);

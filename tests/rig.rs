@@ -364,7 +364,7 @@ fn whirl_eccentricity(extra: &[&str]) -> f64 {
 }
 
 /// Through a drop's whirl the dampers run at ε ≈ 0.7–0.8, where the held film's damping over
-/// the outer race's mass is a real mode near −1e6 1/s (docs/integrator.md §10.3). Fixed
+/// the outer race's mass is a real mode near −1e6 1/s (docs/integrator.md §1.3, §5.2). Fixed
 /// Kutta–Merson steps of 12.5 µs are unstable on it, and the instability holds the damper
 /// lower; the rig's IMEX pair, which takes that damping implicitly, keeps it where the adaptive
 /// explicit method puts it, with fixed steps too.

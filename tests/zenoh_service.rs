@@ -376,3 +376,45 @@ fn a_question_asked_before_the_queryable_exists_is_answered_once_it_does() {
     let e = node::ask(&n.peer, "flywheel/v1/nobody/describe", None, Duration::from_millis(300)).unwrap_err();
     assert!(e.to_string().contains("flywheel/v1/nobody/describe"), "{e}");
 }
+
+/// A physics error inside the service is said on the network before the service ends: a
+/// `physics_error` event, then an invalid status with the reason, and the report up to the tick
+/// that failed comes back with the error. (A minimum step larger than a touchdown needs makes the
+/// integrator give up at the first contact after the bearings fail.)
+#[test]
+fn a_physics_error_is_published_and_reported_before_the_service_ends() {
+    let n = net();
+    let keys = RigKeys::new("err-rig").unwrap();
+    let events = n.peer.declare_subscriber(keys.event()).wait().unwrap();
+    let status = n.peer.declare_subscriber(keys.status()).wait().unwrap();
+    let _c = controller(&n, "err-rig", &[]);
+    let set: Vec<String> = ["integrator.min_step_s=5e-6"].iter().map(|s| s.to_string()).collect();
+    let (p, cfg) = config::load_rig(None, &set).unwrap();
+    let p = config::with_case(&p, "I-3", &set).unwrap();
+    let mut o = ServiceOptions::new("err-rig", LoopMode::Lockstep, cfg.tick_rate_hz);
+    o.ticks = Some(5000);
+    o.lockstep_timeout = Duration::from_secs(2);
+    o.arm_timeout = Duration::from_secs(10);
+    o.faults = vec![flywheel_hil::rig::faults::parse_fault("mb:all:power_loss@0.005").unwrap()];
+    let out = service::start(p, cfg, &n.rig, o).unwrap().join().unwrap();
+    let e = out.physics_error.as_deref().expect("the run ended with a physics error");
+    eprintln!("{e}");
+    assert!(e.contains("step size collapsed"), "{e}");
+    let r = &out.report;
+    assert!(!r.valid);
+    assert!(r.invalid_reason.as_deref().is_some_and(|s| s.contains("physics error at tick")), "{r:?}");
+    // The bearings fail at tick 50; the error comes with the drop, long before the 5000 asked.
+    assert!(r.ticks > 50 && r.ticks < 5000, "it ran until the touchdown: {} ticks", r.ticks);
+    // The event came out before the end.
+    let start = Instant::now();
+    let mut seen = false;
+    while !seen && start.elapsed() < Duration::from_secs(10) {
+        if let Ok(Some(s)) = events.recv_timeout(Duration::from_millis(200)) {
+            let m = pb::RigEvent::decode(s.payload().to_bytes().as_ref()).unwrap();
+            seen = m.kind == "physics_error" && m.detail_json.contains("step size collapsed");
+        }
+    }
+    assert!(seen, "no physics_error event");
+    let st = status_until(&status, "the invalid final status", |m| !m.valid);
+    assert!(st.invalid_reason.contains("physics error"), "{}", st.invalid_reason);
+}

@@ -1,7 +1,7 @@
 //! Table 4 cases integrated with a candidate setting and with a tight reference (Dormand–Prince
 //! at `--reference-rtol`, every absolute tolerance times `--atol-scale`): evaluations, steps,
 //! wall time and the largest PI difference per case. This is the measurement behind
-//! `docs/integrator.md` §5.3–5.4.
+//! `docs/integrator.md` §2.2 and §5.1.
 //!
 //! `method-comparison [--case I-3]... [--set integrator.method=dormand_prince5]...`
 

@@ -185,7 +185,10 @@ pub fn serve_job(src: &RigSource, z: &ZenohArgs, a: ServeArgs<'_>) -> Result<()>
         std::fs::write(p, hex + "\n").with_context(|| format!("writing {}", p.display()))?;
     }
     out!("{}", serde_json::to_string_pretty(&out.report)?);
-    Ok(())
+    match out.physics_error {
+        Some(e) => bail!("the rig stopped: {e}"),
+        None => Ok(()),
+    }
 }
 
 /// The reference controller as a zenoh participant: `flywheel-hil controller` and the
@@ -329,6 +332,9 @@ pub fn demo_job(src: &RigSource, z: &ZenohArgs, d: DemoArgs<'_>, rt: &RtArgs, vi
     let rig = &output.rig;
     crate::report::write_json(&out.join("rig.json"), &output.report)?;
     crate::report::write_json(&out.join("events.json"), &rig.events)?;
+    if let Some(e) = &output.physics_error {
+        bail!("the rig stopped: {e} (rig.json and events.json are in {})", out.display());
+    }
     write_drop_outputs(rig, &output.truth, out, output.report.wall_time_s, "demo drop")?;
     let r = &output.report;
     out!(

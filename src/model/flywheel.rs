@@ -1355,7 +1355,7 @@ impl HybridSystem<N, NE> for FlywheelModel {
     }
 
     /// The held FE film's damping on each outer race, ∂v̇/∂v = B/m_o: at high eccentricity its
-    /// real eigenvalue reaches −1e6 1/s (docs/integrator.md §10.3), the stiffest mode of a drop.
+    /// real eigenvalue reaches −1e6 1/s (docs/integrator.md §1.3), the stiffest mode of a drop.
     fn linear_blocks(&self, modes: &Modes, blocks: &mut [LinearBlock; MAX_LINEAR_BLOCKS]) -> usize {
         let FilmModel::FiniteElement(f) = &self.film else {
             return 0;

@@ -374,8 +374,9 @@ pub struct IntegratorParams {
     pub max_step_s: f64,
     /// Most events allowed at one instant before the run is declared Zeno.
     pub max_events_per_instant: u32,
-    /// `kutta_merson4` or `dormand_prince5` (explicit), or `rosenbrock_w` (the catcher bearings'
-    /// races implicit).
+    /// `kutta_merson4` (the offline default) or `dormand_prince5` (explicit), `rosenbrock_w` (the
+    /// catcher bearings' races and the rotor linearly implicit), or `imex_ark4` (the held film's
+    /// damping implicit, the rest explicit: the rig's method).
     pub method: crate::sim::ode::Method,
     /// Rosenbrock-W: accepted steps a race-block Jacobian is held for.
     pub jacobian_max_age: u32,

@@ -168,7 +168,10 @@ pub enum CavitationRule {
 #[serde(deny_unknown_fields)]
 pub struct FeSfdOptions {
     pub mesh: Mesh,
-    /// Fraction used by `refactor_criterion` (paper: 0.05). 0 re-factorises on any motion.
+    /// Fraction used by `refactor_criterion`. 0 re-factorises on any motion. The default is the
+    /// paper's rule (Section 3: journal displacement, 5% of the clearance); the bundled config
+    /// takes 1% of |e|'s change instead (`sfd.fe_refactor_fraction` and
+    /// `sfd.fe_refactor_criterion` record the measurements why).
     pub refactor_fraction: f64,
     pub refactor_criterion: RefactorCriterion,
     pub cavitation_rule: CavitationRule,
@@ -2433,8 +2436,8 @@ mod tests {
         let geom = SfdGeometry::paper_table2();
         let c = geom.clearance_m;
         let opts = FeSfdOptions {
-            refactor_fraction: 0.01,
-            refactor_criterion: RefactorCriterion::EccentricityChange,
+            refactor_fraction: 0.05,
+            refactor_criterion: RefactorCriterion::JournalDisplacement,
             ..FeSfdOptions::default()
         };
         let run = |budget: usize| {

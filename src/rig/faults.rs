@@ -28,6 +28,41 @@ pub enum MbSelect {
     All,
 }
 
+/// A radial magnetic bearing: where a side load can act.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RadialBearing {
+    Top,
+    Bottom,
+}
+
+impl RadialBearing {
+    pub fn select(self) -> MbSelect {
+        match self {
+            RadialBearing::Top => MbSelect::Top,
+            RadialBearing::Bottom => MbSelect::Bottom,
+        }
+    }
+}
+
+/// A radial bearing's axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RadialAxis {
+    X,
+    Y,
+}
+
+impl RadialAxis {
+    /// 0 for x, 1 for y: the axis' place in a radial bearing's pair.
+    pub fn index(self) -> usize {
+        match self {
+            RadialAxis::X => 0,
+            RadialAxis::Y => 1,
+        }
+    }
+}
+
 /// How it fails.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -48,10 +83,25 @@ pub enum Body {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case", tag = "type")]
 pub enum Fault {
-    MagneticBearing { which: MbSelect, failure: MbFailure },
-    SideLoad { bearing: MbSelect, axis: usize, force_n: f64 },
-    Sensor { channel: Channel, fault: SensorFault },
-    Unbalance { body: Body, eccentricity_m: f64, phase_deg: f64 },
+    MagneticBearing {
+        which: MbSelect,
+        failure: MbFailure,
+    },
+    /// A steady force commanded through a radial bearing's coils (the types admit no axial one).
+    SideLoad {
+        bearing: RadialBearing,
+        axis: RadialAxis,
+        force_n: f64,
+    },
+    Sensor {
+        channel: Channel,
+        fault: SensorFault,
+    },
+    Unbalance {
+        body: Body,
+        eccentricity_m: f64,
+        phase_deg: f64,
+    },
     ControllerLoss,
 }
 
@@ -108,13 +158,14 @@ pub fn parse_fault(spec: &str) -> Result<(Fault, Option<f64>), FaultSpecError> {
             Fault::MagneticBearing { which: bearing(which)?, failure }
         }
         ["side_load", which, axis, force] => {
-            let b = bearing(which)?;
-            if !matches!(b, MbSelect::Top | MbSelect::Bottom) {
-                return Err(err("a side load acts on the top or bottom radial bearing"));
-            }
+            let b = match bearing(which)? {
+                MbSelect::Top => RadialBearing::Top,
+                MbSelect::Bottom => RadialBearing::Bottom,
+                _ => return Err(err("a side load acts on the top or bottom radial bearing")),
+            };
             let axis = match *axis {
-                "x" => 0,
-                "y" => 1,
+                "x" => RadialAxis::X,
+                "y" => RadialAxis::Y,
                 a => return Err(err(&format!("unknown axis `{a}` (x, y)"))),
             };
             Fault::SideLoad { bearing: b, axis, force_n: num(spec, "force", force)? }
@@ -246,7 +297,7 @@ mod tests {
         );
         assert_eq!(
             parse_fault("side_load:top:x:444.82").unwrap().0,
-            Fault::SideLoad { bearing: MbSelect::Top, axis: 0, force_n: 444.82 }
+            Fault::SideLoad { bearing: RadialBearing::Top, axis: RadialAxis::X, force_n: 444.82 }
         );
         assert!(matches!(
             parse_fault("sensor:probe.top_x:offset=0.5").unwrap().0,

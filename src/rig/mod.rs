@@ -109,7 +109,7 @@ pub struct RigConfig {
     pub film_table: bool,
     /// The rig's integration method, replacing `integrator.method` (the offline default) when
     /// given: the IMEX pair treats the held film's damping implicitly, the mode that bounds an
-    /// explicit method's step through a drop's whirl (docs/integrator.md §10).
+    /// explicit method's step through a drop's whirl (docs/integrator.md §1.3, §2.4).
     #[serde(default)]
     pub integrator_method: Option<crate::sim::ode::Method>,
     /// Fixed steps a tick (replacing `integrator.fixed_step_s`) when above 0, so that a tick's
@@ -238,6 +238,12 @@ pub enum RigEvent {
     /// The overload policy judged the run invalid.
     RunInvalid {
         time_s: f64,
+        reason: String,
+    },
+    /// The physics could not advance tick `tick` (the integrator's error): the run ends here.
+    PhysicsError {
+        time_s: f64,
+        tick: u64,
         reason: String,
     },
 }
@@ -511,7 +517,7 @@ impl Rig {
                 }
             }
             Fault::SideLoad { bearing, axis, force_n } => {
-                let k = Self::axes(bearing)[axis];
+                let k = Self::axes(bearing.select())[axis.index()];
                 let ki = amb::linearised(&self.cfg.amb.radial).current_stiffness_n_per_a;
                 self.side_load_a[k] += force_n / ki;
             }
@@ -534,7 +540,7 @@ impl Rig {
                 }
             }
             Fault::SideLoad { bearing, axis, force_n } => {
-                let k = Self::axes(bearing)[axis];
+                let k = Self::axes(bearing.select())[axis.index()];
                 let ki = amb::linearised(&self.cfg.amb.radial).current_stiffness_n_per_a;
                 self.side_load_a[k] -= force_n / ki;
             }

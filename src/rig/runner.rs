@@ -148,8 +148,10 @@ impl LoopControl {
 /// Why the loop ended early.
 #[derive(Debug, thiserror::Error)]
 pub enum LoopError {
-    #[error(transparent)]
-    Physics(#[from] IntegrationError),
+    /// The physics failed at a tick. The run's report up to there comes with it: the loop
+    /// published a `physics_error` event and a final status (invalid, with the reason) first.
+    #[error("{error}")]
+    Physics { error: IntegrationError, report: Box<RunReport> },
     #[error("not armed: {who} did not answer sample {tick} within {waited_s:.1} s")]
     NotArmed { who: String, tick: u64, waited_s: f64 },
     #[error("{0}")]
@@ -609,6 +611,7 @@ pub fn run<C: Clock, P: Port>(
     let mut wall_before_ns = 0u64;
     // While no tick runs (arming, paused), the status still goes out ten times a second.
     let mut idle_status_at = 0u64;
+    let mut failure: Option<IntegrationError> = None;
     while r.opts.ticks.is_none_or(|n| done < n) {
         port.between_ticks(rig, &mut ctl, &r.status)?;
         if ctl.stop {
@@ -790,7 +793,24 @@ pub fn run<C: Clock, P: Port>(
             (n - r.last_applied_tick) as f64 * period_ns as f64 / 1e9
         };
         let cpu0 = clock.cpu_ns();
-        let obs = *rig.tick_timed(applied.as_ref(), silent_s)?;
+        let obs = match rig.tick_timed(applied.as_ref(), silent_s).map(|o| *o) {
+            Ok(o) => o,
+            Err(e) => {
+                // Said on the network before the loop ends: the event, then a final status.
+                let reason = format!("physics error at tick {n}: {e}");
+                rig.events.push(RigEvent::PhysicsError {
+                    time_s: rig.time_s(),
+                    tick: n,
+                    reason: reason.clone(),
+                });
+                r.status.valid = false;
+                r.status.invalid_reason = Some(reason);
+                port.after_tick(rig, &mut ctl, &r.status);
+                port.status(rig, &r.status, &r.window);
+                failure = Some(e);
+                break;
+            }
+        };
         let cpu_physics = clock.cpu_ns().saturating_sub(cpu0);
         r.publish(port, clock, &obs, ctl.epoch);
         r.obs_ring[(obs.tick as usize) % RING] = obs;
@@ -883,7 +903,10 @@ pub fn run<C: Clock, P: Port>(
         report.controller_share_p99_pct = r.share.value_at_quantile(0.99) as f64 / 1000.0;
     }
     report.status = r.status;
-    Ok(report)
+    match failure {
+        Some(error) => Err(LoopError::Physics { error, report: Box::new(report) }),
+        None => Ok(report),
+    }
 }
 
 fn secs_ns(s: f64) -> u64 {

@@ -119,7 +119,6 @@ pub enum IntegrationError {
 #[serde(rename_all = "snake_case")]
 pub enum Method {
     /// Explicit Dormand–Prince 5(4) with Hairer's 4th-order dense output.
-    #[default]
     DormandPrince5,
     /// Linearly implicit ROS34PW2 on the system's stiff block ([`HybridSystem::stiff_block`]),
     /// explicit elsewhere; cubic Hermite dense output.
@@ -132,7 +131,9 @@ pub enum Method {
     /// Explicit Kutta–Merson 4(3): five stages, order 4, with Merson's error estimate; cubic
     /// Hermite dense output. Its stability region reaches ±3.46i on the imaginary axis, where
     /// Dormand–Prince's reaches only ≈ ±1 (±1.95 at 1.3% damping): for lightly damped fast
-    /// modes it allows 1.8× the step for 5/6 of the evaluations per step.
+    /// modes it allows 1.8× the step for 5/6 of the evaluations per step. The default, as in the
+    /// bundled config.
+    #[default]
     KuttaMerson4,
 }
 

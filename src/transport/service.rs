@@ -193,7 +193,11 @@ pub struct ServiceReport {
 /// What a finished service hands back.
 pub struct ServiceOutput {
     pub rig: Rig,
+    /// The run's report; after a physics error, up to the tick that failed.
     pub report: ServiceReport,
+    /// The physics error that ended the run (already published as a `physics_error` event and
+    /// an invalid final status); `None` when the run ended as asked.
+    pub physics_error: Option<String>,
     /// The decimated ground truth, when [`ServiceOptions::keep_truth`] asked for it.
     pub truth: Vec<GroundTruth>,
 }
@@ -379,13 +383,18 @@ pub fn start(
             };
             let mut rig = rig;
             let r = runner::run(&mut rig, &mut port, &clock, run);
-            // Dropping the sender ends the outbox once it has sent what is queued.
+            // A physics error keeps its report: the caller writes it, then ends with the error.
+            let (r, physics_error) = match r {
+                Err(LoopError::Physics { error, report }) => (Ok(*report), Some(error.to_string())),
+                other => (other, None),
+            };
             let report = r.map(|rr| port.report(&rig, rr, warnings));
+            // Dropping the sender ends the outbox once it has sent what is queued.
             let ZenohPort { out_tx, truth, .. } = port;
             drop(out_tx);
             let _ = outbox.join();
             drop((cmd_sub, fault_q, control_q, describe_q, alive));
-            Ok(ServiceOutput { rig, report: report?, truth })
+            Ok(ServiceOutput { rig, report: report?, physics_error, truth })
         })
         .map_err(|e| NodeError::Zenoh(format!("spawning the rig loop: {e}")))?;
     Ok(ServiceHandle { stop, thread })
