@@ -2436,8 +2436,8 @@ mod tests {
         let geom = SfdGeometry::paper_table2();
         let c = geom.clearance_m;
         let opts = FeSfdOptions {
-            refactor_fraction: 0.05,
-            refactor_criterion: RefactorCriterion::JournalDisplacement,
+            refactor_fraction: 0.01,
+            refactor_criterion: RefactorCriterion::EccentricityChange,
             ..FeSfdOptions::default()
         };
         let run = |budget: usize| {
