@@ -11,6 +11,7 @@
 //!   arrival), the path every zenoh participant pays;
 //! - rig publish → viewer receive for the fast samples shown, and what the bridge adds over the
 //!   floor (same clock: one machine).
+//!
 //! Reports, never asserts.
 
 mod common;
@@ -95,7 +96,7 @@ fn main() {
     let phases = [0usize, 1, 3];
     let ep = format!("tcp/127.0.0.1:{}", free_port());
     let ws_port = free_port();
-    let rig_session = node::open(node::loopback_config(&[ep.clone()], &[]).unwrap()).unwrap();
+    let rig_session = node::open(node::loopback_config(std::slice::from_ref(&ep), &[]).unwrap()).unwrap();
     let mut ctl = Command::new(env!("CARGO_BIN_EXE_flywheel-hil"))
         .args(["controller", "--rig-id", "bench", "--connect", &ep])
         .stdout(Stdio::null())
@@ -120,7 +121,7 @@ fn main() {
     let rig = service::start(p, cfg, &rig_session, o).unwrap();
 
     // The floor: a plain zenoh subscriber on its own session, like any participant.
-    let floor_session = node::open(node::loopback_config(&[], &[ep.clone()]).unwrap()).unwrap();
+    let floor_session = node::open(node::loopback_config(&[], std::slice::from_ref(&ep)).unwrap()).unwrap();
     let floor = Arc::new(Mutex::new(hist()));
     let f2 = floor.clone();
     let keys = RigKeys::new("bench").unwrap();
@@ -149,7 +150,7 @@ fn main() {
                     v.subscribe(&t).unwrap();
                     let (mut h, mut msgs) = (hist(), 0u64);
                     while !stop.load(Ordering::Relaxed) {
-                        if let Ok(Some(Got::Data { topic, data })) = v.next() {
+                        if let Ok(Some(Got::Data { topic, data })) = v.next_message() {
                             msgs += 1;
                             if topic == "/flywheel/sample/fast" {
                                 if let Some(us) = age_us(&data) {

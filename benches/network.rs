@@ -11,6 +11,7 @@
 //! - the rig in real time at each delay of `--delays` (1,2,3): the share of due commands on time,
 //!   the late-command streaks, whether the run stayed valid under the overload policy (it runs on
 //!   to the end either way), overruns, task execution time and round trip.
+//!
 //! `--poll-slack-us` (150) sets how much of each wait the loop polls instead of sleeping.
 //! Reports, never asserts.
 
@@ -90,7 +91,7 @@ fn pong(ep: &str) {
 /// Pings at `rate_hz` for `secs`; returns the round-trip histogram [ns] and lost pings.
 fn ping_pong(rate_hz: f64, secs: f64) -> (Histogram<u64>, u64) {
     let ep = free_endpoint();
-    let s = node::open(node::loopback_config(&[ep.clone()], &[]).unwrap()).unwrap();
+    let s = node::open(node::loopback_config(std::slice::from_ref(&ep), &[]).unwrap()).unwrap();
     let mut child = Command::new(std::env::current_exe().unwrap())
         .args(["--pong", &ep])
         .stdout(Stdio::null())
@@ -166,7 +167,7 @@ fn rig_run(rate_hz: f64, secs: f64, mode: LoopMode, d: u32, extra: &[String]) ->
     set.extend(extra.iter().cloned());
     let (p, cfg) = config::load_rig(None, &set).unwrap();
     let p = config::with_case(&p, "I-3", &set).unwrap();
-    let s = node::open(node::loopback_config(&[ep.clone()], &[]).unwrap()).unwrap();
+    let s = node::open(node::loopback_config(std::slice::from_ref(&ep), &[]).unwrap()).unwrap();
     let mut ctl = Command::new(env!("CARGO_BIN_EXE_flywheel-hil"));
     ctl.args(["controller", "--rig-id", "bench", "--connect", &ep]);
     for x in &set {

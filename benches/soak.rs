@@ -27,7 +27,7 @@ fn main() {
     let p = config::with_case(&p, "I-3", &[]).unwrap();
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let ep = format!("tcp/127.0.0.1:{port}");
-    let rig = node::open(node::loopback_config(&[ep.clone()], &[]).unwrap()).unwrap();
+    let rig = node::open(node::loopback_config(std::slice::from_ref(&ep), &[]).unwrap()).unwrap();
     let peer = node::open(node::loopback_config(&[], &[ep]).unwrap()).unwrap();
     let rss0 = rss_mb();
     let warm = Rc::new(RefCell::new(0.0));

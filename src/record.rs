@@ -273,7 +273,6 @@ impl Recorder {
                     _ => break,
                 }
             }
-            drop(write);
             files.writer.finish().context("finishing the MCAP file")?;
             Ok(stats)
         })?;

@@ -24,7 +24,7 @@ struct Net {
 fn net() -> Net {
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let ep = format!("tcp/127.0.0.1:{port}");
-    let rig = node::open(node::loopback_config(&[ep.clone()], &[]).unwrap()).unwrap();
+    let rig = node::open(node::loopback_config(std::slice::from_ref(&ep), &[]).unwrap()).unwrap();
     let peer = node::open(node::loopback_config(&[], &[ep]).unwrap()).unwrap();
     Net { rig, peer }
 }
@@ -87,7 +87,7 @@ impl Viewer {
     }
 
     fn next(&mut self) -> Option<Got> {
-        self.v.next().unwrap()
+        self.v.next_message().unwrap()
     }
 
     fn call(&mut self, service: &str, encoding: &str, payload: &[u8]) -> Result<(String, Vec<u8>), String> {

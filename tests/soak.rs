@@ -160,8 +160,8 @@ struct Net {
 fn net() -> Net {
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let ep = format!("tcp/127.0.0.1:{port}");
-    let rig = node::open(node::loopback_config(&[ep.clone()], &[]).unwrap()).unwrap();
-    let peer = node::open(node::loopback_config(&[], &[ep.clone()]).unwrap()).unwrap();
+    let rig = node::open(node::loopback_config(std::slice::from_ref(&ep), &[]).unwrap()).unwrap();
+    let peer = node::open(node::loopback_config(&[], std::slice::from_ref(&ep)).unwrap()).unwrap();
     Net { ep, sessions: [rig, peer] }
 }
 
@@ -223,7 +223,7 @@ fn the_reference_detector_in_another_process_detects_every_power_loss_and_no_fal
     let mix = "[[fault]]\nkind = \"mb_failure\"\nweight = 1.0\nwhich = [\"all\"]\nfailure = [\"power_loss\"]\nstuck_voltage_v = [0.0, 0.0]\n";
     let eps = small(5, 6, mix, 0.5);
     let faults = eps.iter().filter(|e| e.fault.is_some()).count() as u64;
-    assert!(faults >= 1 && faults < 6, "a mix of faulty and fault-free episodes: {faults}");
+    assert!((1..6).contains(&faults), "a mix of faulty and fault-free episodes: {faults}");
     let n = net();
     let mut child = detector_process(&n.ep, &[]);
     std::thread::sleep(Duration::from_millis(500));

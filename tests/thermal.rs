@@ -467,8 +467,8 @@ fn rotor_contact_switches_the_shaft_race_link() {
     net.derivatives(&t, amb, &none, false, &mut d);
     assert_eq!(d[INNER_RACE], 0.0, "no heat shaft -> race out of contact");
     assert!(rel(-d[SHAFT] * c[SHAFT], g_sa * 100.0) < 1e-12);
-    for k in INNER_RACE..NODES {
-        assert_eq!(d[k], 0.0);
+    for (k, dk) in d.iter().enumerate().skip(INNER_RACE) {
+        assert_eq!(*dk, 0.0, "node {k}");
     }
 
     net.derivatives(&t, amb, &none, true, &mut d);
@@ -508,8 +508,8 @@ fn heat_sources_enter_the_documented_nodes() {
     assert_eq!(net.convection_h_w_per_m2_k(0.0), 0.0);
     // No heat in, nothing moves; the steady state is ambient even with the rotor isolated.
     let s = net.steady_state(amb, &HeatInputs::default(), false).unwrap();
-    for k in 0..NODES {
-        assert!((s[k] - amb).abs() < 1e-9);
+    for (k, sk) in s.iter().enumerate() {
+        assert!((sk - amb).abs() < 1e-9, "node {k}: {sk}");
     }
 }
 

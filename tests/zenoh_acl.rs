@@ -24,7 +24,7 @@ fn every_shipped_zenoh_config_parses() {
         zenoh::Config::from_file(file(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
     }
     let bad = ZenohArgs { zenoh_config: Some(file("no-such.json5")), ..Default::default() };
-    let e = bad.open().err().expect("a missing file is an error").to_string();
+    let e = bad.open().expect_err("a missing file is an error").to_string();
     assert!(e.contains("no-such.json5"), "{e}");
 }
 

@@ -117,7 +117,7 @@ fn killing_the_controller_trips_the_watchdog_and_a_new_one_takes_over() {
     // The rig's events, heard as a client of the rig: the takeover waits for the touchdown in
     // simulated time, whatever the wall clock does.
     let session = {
-        let mut c = flywheel_hil::transport::node::loopback_config(&[], &[ep.clone()]).unwrap();
+        let mut c = flywheel_hil::transport::node::loopback_config(&[], std::slice::from_ref(&ep)).unwrap();
         c.insert_json5("mode", "\"client\"").unwrap();
         c.insert_json5("connect/timeout_ms", "30000").unwrap();
         flywheel_hil::transport::node::open(c).unwrap()
@@ -184,7 +184,7 @@ fn a_fault_from_the_injector_is_acknowledged_reaches_the_rig_and_shows_in_truth(
         .unwrap();
     // Watch the truth from this process.
     let s = flywheel_hil::transport::node::open(
-        flywheel_hil::transport::node::loopback_config(&[], &[ep.clone()]).unwrap(),
+        flywheel_hil::transport::node::loopback_config(&[], std::slice::from_ref(&ep)).unwrap(),
     )
     .unwrap();
     use zenoh::Wait;

@@ -25,7 +25,7 @@ struct Net {
 
 fn net() -> Net {
     let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let rig = node::open(node::loopback_config(&[ep.clone()], &[]).unwrap()).unwrap();
+    let rig = node::open(node::loopback_config(std::slice::from_ref(&ep), &[]).unwrap()).unwrap();
     let peer = node::open(node::loopback_config(&[], &[ep]).unwrap()).unwrap();
     Net { rig, peer }
 }
@@ -93,7 +93,7 @@ fn reference_controller_levitates_the_rig_through_zenoh_in_lockstep() {
     assert_eq!(r.missed_commands, 0, "every tick answered");
     let d = r.command_delay_ticks as u64;
     assert_eq!(r.last_answered_tick, 3000 - d, "the answer to sample k drives tick k + d");
-    assert!(r.round_trip.count >= 3000 - d + 1, "a round trip per answer");
+    assert!(r.round_trip.count > 3000 - d, "a round trip per answer");
     assert!(r.first_contact_s.is_none(), "levitated through the network");
     let o = r.levitated_max_orbit_um;
     assert!(o.top < 25.0 && o.bottom < 25.0, "{o:?}");

@@ -41,7 +41,7 @@ fn run(p: &RigParams) -> Result<Run> {
     let start = Instant::now();
     let r = sim.run_pis()?;
     Ok(Run {
-        pis: serde_json::to_value(&r.pis)?,
+        pis: serde_json::to_value(r.pis)?,
         wall_s: start.elapsed().as_secs_f64(),
         steps: r.stats.accepted_steps,
         evaluations: r.stats.rhs_evaluations,
@@ -86,7 +86,8 @@ fn main() -> Result<()> {
         for (k, v) in r.pis.as_object().into_iter().flatten() {
             let (x, y) = (v.as_f64().unwrap_or(f64::NAN), c.pis[k].as_f64().unwrap_or(f64::NAN));
             let d = (y - x) / x.abs().max(1e-12);
-            if !(d.abs() <= worst.1.abs()) {
+            // A NaN difference (a PI missing on one side) counts as the worst.
+            if d.is_nan() || d.abs() > worst.1.abs() {
                 worst = (k.clone(), d);
             }
         }

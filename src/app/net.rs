@@ -694,7 +694,7 @@ pub fn check_job(addr: &str, seconds: f64, until: &[String]) -> Result<()> {
         !until.is_empty() && until.iter().all(|(t, n)| c.get(t).is_some_and(|&k| k >= *n))
     };
     while Instant::now() < end && !reached(&counts) {
-        if let Some(Got::Data { topic, .. }) = v.next()? {
+        if let Some(Got::Data { topic, .. }) = v.next_message()? {
             *counts.entry(topic).or_default() += 1;
         }
     }

@@ -670,9 +670,7 @@ impl FlywheelModel {
         let mut external = 0.0;
         let mut contact_damping = 0.0;
 
-        for i in 0..NQ {
-            dy[i] = y[v + i];
-        }
+        dy[..NQ].copy_from_slice(&y[v..v + NQ]);
         for i in 0..NQ {
             dy[v + i] = 0.0;
         }

@@ -210,13 +210,16 @@ pub fn plot_orbits(path: &Path, samples: &[Sample], clearance_um: f64, title: &s
     Ok(())
 }
 
+/// One signal of [`plot_series`]: its label and how to read it from a sample.
+pub type Series<'a> = (&'a str, fn(&Sample) -> f64);
+
 /// Several signals against time in one chart.
 pub fn plot_series(
     path: &Path,
     samples: &[Sample],
     title: &str,
     y_desc: &str,
-    series: &[(&str, fn(&Sample) -> f64)],
+    series: &[Series],
 ) -> Result<()> {
     register_fonts();
     let root = BitMapBackend::new(path, (1200, 500)).into_drawing_area();
@@ -393,9 +396,13 @@ pub fn plot_bearing_stiffness(path: &Path, rows: &[crate::app::BearingRow], prel
     Ok(())
 }
 
+/// One curve of [`plot_sfd_orbit`]: its label and (journal position [deg], radial force [N],
+/// tangential force [N]) points.
+pub type OrbitCurve = (String, Vec<(f64, f64, f64)>);
+
 /// Radial and tangential film force against journal position on an offset orbit, one curve per
 /// mesh (as the paper's Fig. 5).
-pub fn plot_sfd_orbit(path: &Path, curves: &[(String, Vec<(f64, f64, f64)>)]) -> Result<()> {
+pub fn plot_sfd_orbit(path: &Path, curves: &[OrbitCurve]) -> Result<()> {
     register_fonts();
     let root = BitMapBackend::new(path, (1200, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;

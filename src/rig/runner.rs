@@ -793,7 +793,7 @@ pub fn run<C: Clock, P: Port>(
             (n - r.last_applied_tick) as f64 * period_ns as f64 / 1e9
         };
         let cpu0 = clock.cpu_ns();
-        let obs = match rig.tick_timed(applied.as_ref(), silent_s).map(|o| *o) {
+        let obs = match rig.tick_timed(applied.as_ref(), silent_s).copied() {
             Ok(o) => o,
             Err(e) => {
                 // Said on the network before the loop ends: the event, then a final status.

@@ -149,10 +149,10 @@ pub struct Tolerances {
     /// re-evaluated (it is also re-evaluated after every event and after a rejected step).
     pub jacobian_max_age: u32,
     /// > 0: fixed steps of this size [s] (cut at events and at the target; `max_step_s` does
-    /// not apply), every step accepted whatever its error estimate; only a non-finite trial
-    /// step is retried smaller. 0: adaptive.
-    /// The real-time rig's option: a tick then costs the same number of evaluations whatever
-    /// the motion, and the method must be stable at this step for the system's fastest modes.
+    /// > not apply), every step accepted whatever its error estimate; only a non-finite trial
+    /// > step is retried smaller. 0: adaptive.
+    /// > The real-time rig's option: a tick then costs the same number of evaluations whatever
+    /// > the motion, and the method must be stable at this step for the system's fastest modes.
     pub fixed_step_s: f64,
 }
 

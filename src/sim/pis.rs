@@ -13,14 +13,17 @@
 //!    catcher bearing's centre (the housing axis) over the last `scenario.whirl_window_s` of the
 //!    run: the unwrapped change of the orbit angle divided by the window. Negative = backward
 //!    (opposite to the spin).
+//!
 //! 5.–7. `max_drag_power_w`, `max_rub_power_w`, `max_total_power_w`: the largest value over the
 //!    run of the drag power Σ T_d ω_b, the rub power Σ F_t V_rel (Eq. 15: the radial
 //!    rotor/inner-race contacts), and their sum (Eq. 16), each summed over both catcher bearings
 //!    at the same instant. The bottom bearing's axial face friction is not in Eq. 15: its peak
 //!    power and heat are `max_axial_rub_power_w` and `axial_rub_heat_j` in the extras (the
 //!    thermal network takes that heat in all the same).
+//!
 //! 8.–10. `drag_heat_j`, `rub_heat_j`, `total_heat_j`: the time integrals of those powers at the
 //!    end of the run (heat only accumulates, so the maximum is the final value).
+//!
 //! 11.–14. `dt_inner_race_c`, `dt_inner_lubricant_c`, `dt_ball_c`, `dt_outer_lubricant_c`: the
 //!    bottom catcher bearing's node temperatures T_i, T_Li, T_b, T_Le at the end of the run minus
 //!    the initial temperature (Section 3 and reference-case.md: bottom CB, end of run).

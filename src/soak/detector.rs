@@ -14,6 +14,7 @@
 //!   a value frozen bit-for-bit for 50 samples (stuck: live probes always carry noise).
 //! - **side_load**: the differential (control) current of a radial axis, low-passed at 5 ms,
 //!   departs by more than 0.3 A from its 200 ms baseline for 20 samples, after a 50 ms warm-up.
+//!
 //! Each alarm is raised once per episode (latched); an epoch change (rig reset) clears them.
 
 use std::sync::Mutex;

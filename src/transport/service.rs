@@ -294,21 +294,21 @@ pub fn start(
     let fault_q = request_queryable(session, keys.fault(), req_tx.clone(), rejected_req.clone(), |b, q| {
         match pb::FaultRequest::decode(b) {
             Ok(r) if r.action.is_some() => Ok(Request::Fault(r, q)),
-            _ => Err((
+            _ => Err(Box::new((
                 q,
                 pb::FaultReply { error: "not a FaultRequest with an action".into(), ..Default::default() }
                     .encode_to_vec(),
-            )),
+            ))),
         }
     })?;
     let control_q = request_queryable(session, keys.control(), req_tx, rejected_req.clone(), |b, q| {
         match pb::RigControl::decode(b) {
             Ok(r) if r.action.is_some() => Ok(Request::Control(r, q)),
-            _ => Err((
+            _ => Err(Box::new((
                 q,
                 pb::ControlReply { error: "not a RigControl with an action".into(), ..Default::default() }
                     .encode_to_vec(),
-            )),
+            ))),
         }
     })?;
     let description = describe(&opts.rig_id, &params, &cfg).encode_to_vec();
@@ -405,7 +405,8 @@ fn z<E: std::fmt::Display>(e: E) -> NodeError {
 }
 
 /// What a request queryable makes of a query: the request for the loop, or the refusal to reply.
-type ParseRequest = fn(&[u8], Query) -> Result<Request, (Query, Vec<u8>)>;
+/// (A refusal is rare, and boxed: a query is large.)
+type ParseRequest = fn(&[u8], Query) -> Result<Request, Box<(Query, Vec<u8>)>>;
 
 /// A queryable on `key` whose well-formed queries go to the loop; a malformed one is counted and
 /// refused at once, from zenoh's thread.
@@ -422,7 +423,8 @@ fn request_queryable(
             let bytes = q.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
             match parse(&bytes, q) {
                 Ok(r) => forward(&tx, r, &key, &rejected),
-                Err((q, refusal)) => {
+                Err(refused) => {
+                    let (q, refusal) = *refused;
                     rejected.fetch_add(1, Ordering::Relaxed);
                     let _ = q.reply(&key, refusal).wait();
                 }

@@ -365,7 +365,7 @@ impl Bridge {
             r.described = p.display.clearance_um().is_some();
         }
         let h = self.shared.latency.lock().expect("bridge latency");
-        if h.len() > 0 {
+        if !h.is_empty() {
             r.publish_to_log_p50_us = h.value_at_quantile(0.5) as f64;
             r.publish_to_log_p99_us = h.value_at_quantile(0.99) as f64;
         }
@@ -565,7 +565,7 @@ fn decode<M: Message + Default>(bytes: &[u8]) -> Result<M, String> {
 
 fn json_object(bytes: &[u8]) -> Result<serde_json::Map<String, Value>, String> {
     match serde_json::from_slice::<Value>(bytes) {
-        Ok(Value::Object(m)) if m.len() >= 1 => Ok(m),
+        Ok(Value::Object(m)) if !m.is_empty() => Ok(m),
         Ok(_) => Err("the request must be a JSON object with one action".into()),
         Err(e) => Err(format!("the request is not JSON: {e}")),
     }

@@ -178,7 +178,7 @@ impl Viewer {
     }
 
     /// What the server sent next, or None after 200 ms of silence.
-    pub fn next(&mut self) -> Result<Option<Got>> {
+    pub fn next_message(&mut self) -> Result<Option<Got>> {
         let Some(msg) = self.read()? else { return Ok(None) };
         let parse = |e| anyhow!("a server message: {e}");
         Ok(Some(match msg {
@@ -232,7 +232,7 @@ impl Viewer {
         self.ws.send(Message::binary(req.to_bytes()))?;
         let start = Instant::now();
         while start.elapsed() < timeout {
-            if let Some(Got::Reply { call_id: c, result }) = self.next()? {
+            if let Some(Got::Reply { call_id: c, result }) = self.next_message()? {
                 if c == call_id {
                     return Ok(result);
                 }
