@@ -1,9 +1,12 @@
-//! The Python example client (tools/python_client.py) decodes live samples of a rig served over
-//! zenoh on loopback, from the .proto files as they are. It needs python3 and PyPI: where
-//! either is missing the test says "SKIPPED: <reason>" on stderr and returns.
+//! The Python examples on a rig served over zenoh on loopback: the client
+//! (tools/python_client.py) decodes live samples from the .proto files as they are, and the
+//! controller (tools/python_controller.py) levitates the rotor with its own PD law from the
+//! `describe` reply alone, fails the bearings and reports the drop. They need python3 and PyPI
+//! (the pinned packages of tools/requirements.txt, in a venv under target/): where either is
+//! missing the tests fail with the reason. They never pass by skipping.
 
 use std::fs::File;
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
@@ -108,16 +111,7 @@ fn venv() -> Result<PathBuf, String> {
 
 #[test]
 fn python_client_decodes_live_fast_samples() {
-    let python = match venv() {
-        Ok(p) => p,
-        Err(reason) => {
-            // Straight to the process's stderr: the test harness captures eprintln! of a test
-            // that passes, and a skip must be seen.
-            let msg = format!("SKIPPED: python_client_decodes_live_fast_samples: {reason}\n");
-            let _ = std::io::stderr().write_all(msg.as_bytes());
-            return;
-        }
-    };
+    let python = venv().unwrap_or_else(|reason| panic!("the Python set-up could not be done: {reason}"));
     let deadline = Instant::now() + Duration::from_secs(120);
     let logs = tempfile::tempdir().unwrap();
     let log = |name: &str| File::create(logs.path().join(name)).unwrap();
@@ -206,5 +200,57 @@ fn python_client_decodes_live_fast_samples() {
         }
         let speed = s["speed_rev_per_min"].as_f64().unwrap_or_else(|| panic!("no finite speed: {s}"));
         assert!((speed - 40000.0).abs() <= 400.0, "speed within 1 % of 40000 rev/min: {s}");
+    }
+}
+
+#[test]
+fn python_controller_levitates_the_rig_fails_it_and_reports_the_drop() {
+    let python = venv().unwrap_or_else(|reason| panic!("the Python set-up could not be done: {reason}"));
+    let logs = tempfile::tempdir().unwrap();
+    let log = |name: &str| File::create(logs.path().join(name)).unwrap();
+    let read_log = |name: &str| std::fs::read_to_string(logs.path().join(name)).unwrap_or_default();
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    // Lockstep: the rig waits for each answer, so the Python loop's speed changes nothing.
+    let _rig = Killed(
+        Command::new(env!("CARGO_BIN_EXE_flywheel-hil"))
+            .args(["serve", "--mode", "lockstep", "--rig-id", "py-ctl", "--controller-id", "py"])
+            .args(["--duration", "0.4", "--listen", &ep])
+            .stdout(log("rig.out"))
+            .stderr(log("rig.err"))
+            .spawn()
+            .unwrap(),
+    );
+    let mut ctl = Killed(
+        Command::new(&python)
+            .arg(Path::new(ROOT).join("tools/python_controller.py"))
+            .args(["--connect", &ep, "--rig-id", "py-ctl", "--controller-id", "py"])
+            .args(["--fail-at", "0.2", "--after", "0.15", "--timeout", "100"])
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let (out, err) = (drain(ctl.0.stdout.take().unwrap()), drain(ctl.0.stderr.take().unwrap()));
+    let status = wait_until(&mut ctl.0, Instant::now() + Duration::from_secs(150));
+    let Some(status) = status else {
+        panic!("the controller did not finish within 150 s\nrig stderr:\n{}", read_log("rig.err"));
+    };
+    let (out, err) = (out.join().unwrap(), err.join().unwrap());
+    eprintln!("{err}");
+    assert!(status.success(), "the controller failed: {status}\n{err}\nrig stderr:\n{}", read_log("rig.err"));
+    let line = out.lines().last().unwrap_or_else(|| panic!("no summary on stdout:\n{err}"));
+    let s: serde_json::Value = serde_json::from_str(line).unwrap_or_else(|e| panic!("not JSON ({e}): {line}"));
+    eprintln!("{s}");
+    // Levitated by the Python PD law: an orbit of micrometres, not the 254 µm clearance.
+    let orbit = s["levitated_max_orbit_um"].as_f64().unwrap();
+    assert!(orbit > 0.5 && orbit < 25.0, "{s}");
+    let failed = s["failed_at_tick"].as_u64().unwrap();
+    assert!(failed >= 2000, "{s}");
+    let contact = s["first_contact"]["tick"].as_u64().unwrap_or_else(|| panic!("no touchdown: {s}"));
+    assert!(contact > failed, "the touchdown follows the failure: {s}");
+    let events: Vec<&str> = s["events"].as_array().unwrap().iter().map(|e| e.as_str().unwrap()).collect();
+    for e in ["armed", "fault_injected", "fault_activated", "first_contact"] {
+        assert!(events.contains(&e), "event {e} missing: {events:?}");
     }
 }
