@@ -23,7 +23,7 @@ pub mod whirl_map;
 
 use crate::config;
 use crate::model::params::RigParams;
-use crate::report;
+use crate::report::{self, BearingRow};
 use crate::sim::drop::{DropResult, DropSim, Sample};
 use crate::sim::pis::PerformanceIndices;
 
@@ -202,16 +202,6 @@ pub fn case_pis(params: &RigParams, case: &str, duration_s: Option<f64>) -> Resu
     Ok(run_case(params, &[], case, duration_s, false)?.0.pis)
 }
 
-/// One row of `flywheel-hil bearing`.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct BearingRow {
-    pub preload_n: f64,
-    pub speed_rev_per_min: f64,
-    pub radial_stiffness_n_per_m: f64,
-    pub axial_stiffness_n_per_m: f64,
-    pub contact_angle_inner_deg: f64,
-    pub contact_angle_outer_deg: f64,
-}
 
 /// Parses a comma list of numbers for option `name`.
 pub fn parse_list(name: &str, text: &str) -> Result<Vec<f64>> {

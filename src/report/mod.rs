@@ -12,6 +12,17 @@ use serde::Serialize;
 use crate::sim::drop::Sample;
 use crate::sim::pis::{Extras, PerformanceIndices};
 
+/// One row of `flywheel-hil bearing`.
+#[derive(Debug, Clone, Serialize)]
+pub struct BearingRow {
+    pub preload_n: f64,
+    pub speed_rev_per_min: f64,
+    pub radial_stiffness_n_per_m: f64,
+    pub axial_stiffness_n_per_m: f64,
+    pub contact_angle_inner_deg: f64,
+    pub contact_angle_outer_deg: f64,
+}
+
 /// The `pis.json` document.
 #[derive(Debug, Clone, Serialize)]
 pub struct PisDocument<'a> {
@@ -337,7 +348,7 @@ pub fn plot_drop(dir: &Path, samples: &[Sample], clearance_um: f64, case: &str) 
 
 /// Radial and axial pair stiffness against speed, one curve per preload, non-dimensionalised by
 /// the zero-speed value of the lowest preload (as the paper's Fig. 9).
-pub fn plot_bearing_stiffness(path: &Path, rows: &[crate::app::BearingRow], preloads: &[f64]) -> Result<()> {
+pub fn plot_bearing_stiffness(path: &Path, rows: &[BearingRow], preloads: &[f64]) -> Result<()> {
     register_fonts();
     let lowest = preloads.iter().cloned().fold(f64::INFINITY, f64::min);
     let base = rows
@@ -351,7 +362,7 @@ pub fn plot_bearing_stiffness(path: &Path, rows: &[crate::app::BearingRow], prel
     let (left, right) = root.split_horizontally(600);
     let top = rows.iter().map(|r| r.speed_rev_per_min).fold(0.0, f64::max);
     for (area, name, radial) in [(left, "radial", true), (right, "axial", false)] {
-        let val = |r: &crate::app::BearingRow| {
+        let val = |r: &BearingRow| {
             if radial {
                 r.radial_stiffness_n_per_m / kr0
             } else {
