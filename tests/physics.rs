@@ -2,9 +2,10 @@
 
 use flywheel_hil::config;
 use flywheel_hil::model::contact::{static_penetration_m, Friction};
-use flywheel_hil::model::flywheel::{acc, ix, FlywheelModel, Modes, SystemIntegrator, N, NQ};
+use flywheel_hil::model::flywheel::{acc, ix, FlywheelModel, Modes, N, NQ};
 use flywheel_hil::model::params::RigParams;
 use flywheel_hil::sim::drop::{initial_state, tolerances, DropSim};
+use flywheel_hil::sim::system::SystemIntegrator;
 use nalgebra::{DMatrix, SymmetricEigen};
 
 fn rig(overrides: &[&str]) -> RigParams {

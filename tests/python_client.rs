@@ -240,7 +240,8 @@ fn python_controller_levitates_the_rig_fails_it_and_reports_the_drop() {
     eprintln!("{err}");
     assert!(status.success(), "the controller failed: {status}\n{err}\nrig stderr:\n{}", read_log("rig.err"));
     let line = out.lines().last().unwrap_or_else(|| panic!("no summary on stdout:\n{err}"));
-    let s: serde_json::Value = serde_json::from_str(line).unwrap_or_else(|e| panic!("not JSON ({e}): {line}"));
+    let s: serde_json::Value =
+        serde_json::from_str(line).unwrap_or_else(|e| panic!("not JSON ({e}): {line}"));
     eprintln!("{s}");
     // Levitated by the Python PD law: an orbit of micrometres, not the 254 µm clearance.
     let orbit = s["levitated_max_orbit_um"].as_f64().unwrap();

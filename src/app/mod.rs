@@ -202,7 +202,6 @@ pub fn case_pis(params: &RigParams, case: &str, duration_s: Option<f64>) -> Resu
     Ok(run_case(params, &[], case, duration_s, false)?.0.pis)
 }
 
-
 /// Parses a comma list of numbers for option `name`.
 pub fn parse_list(name: &str, text: &str) -> Result<Vec<f64>> {
     let mut out = Vec::new();

@@ -38,7 +38,6 @@ use crate::model::planar_norm;
 use crate::model::sfd_fe::{FeSfd, FeSfdOptions, Mesh, SfdError};
 use crate::model::sfd_table::{FilmTable, TableError};
 use crate::model::thermal::{self, HeatInputs, ThermalError, ThermalNetwork, ThermalParams};
-use crate::sim::ode::{HybridSystem, LinearBlock, StiffCoordinate, MAX_LINEAR_BLOCKS};
 
 /// Number of generalised coordinates.
 pub const NQ: usize = 28;
@@ -61,9 +60,6 @@ pub const NE: usize = 10;
 /// in the block because the contacts couple it to the races as stiffly as the races to it
 /// (∂a_race/∂x_rotor ≈ k_c/m_race ≈ 4e10 s⁻²): left explicit, it carries the stiff modes' error.
 pub const NB: usize = 15;
-
-/// The integrator of the assembled system.
-pub type SystemIntegrator = crate::sim::ode::Integrator<N, NE, Modes, NB>;
 
 /// Indices of the generalised coordinates (rates are at `NQ + index`).
 pub mod ix {
@@ -144,7 +140,7 @@ pub fn relative_expansion_of_rises_m(tp: &ThermalParams, rise_k: &[f64; NT], cos
 }
 
 /// Rotor/inner-race kinematics of one catcher bearing (see `FlywheelModel::radial_kinematics`).
-struct RadialKinematics {
+pub(crate) struct RadialKinematics {
     z: f64,
     pr: [f64; 2],
     pv: [f64; 2],
@@ -155,9 +151,9 @@ struct RadialKinematics {
     n: [f64; 2],
     t: [f64; 2],
     /// Penetration (m, > 0 in contact).
-    s: f64,
+    pub(crate) s: f64,
     /// Tangential slip velocity of the journal on the bore (m/s).
-    v_rel: f64,
+    pub(crate) v_rel: f64,
 }
 
 /// The discrete state of the hybrid system.
@@ -337,7 +333,7 @@ pub struct FlywheelModel {
     base_unbalance: [(f64, f64); 2],
     /// (cos, sin) of the motor's and the flywheel's unbalance phase.
     unbalance_phase: [[f64; 2]; 2],
-    diag: Diagnostics,
+    pub(crate) diag: Diagnostics,
     geom: [RadialGeom; 2],
 }
 
@@ -355,9 +351,9 @@ pub enum ModelError {
 }
 
 /// Indices of the three frictional contacts in the stick solve.
-const FRICTION_TOP: usize = 0;
-const FRICTION_BOTTOM: usize = 1;
-const FRICTION_AXIAL: usize = 2;
+pub(crate) const FRICTION_TOP: usize = 0;
+pub(crate) const FRICTION_BOTTOM: usize = 1;
+pub(crate) const FRICTION_AXIAL: usize = 2;
 
 impl FlywheelModel {
     /// Builds the model; fails if the bearing-stiffness table cannot be solved or the damper
@@ -519,10 +515,10 @@ impl FlywheelModel {
     }
 
     /// The rotor/inner-race geometry of catcher `j` at state `y`. [`FlywheelModel::eval`] and the
-    /// state-only event values ([`HybridSystem::state_event_value`]) both use it, so an event's
+    /// state-only event values (`HybridSystem::state_event_value` in `crate::sim::system`) both use it, so an event's
     /// value is the same number whichever computed it.
     #[inline(always)]
-    fn radial_kinematics(&self, y: &[f64; N], j: usize) -> RadialKinematics {
+    pub(crate) fn radial_kinematics(&self, y: &[f64; N], j: usize) -> RadialKinematics {
         let v = NQ;
         let cb = &self.p.catcher;
         let z = self.z_cb[j];
@@ -547,19 +543,19 @@ impl FlywheelModel {
 
     /// Penetration of the rotor shoulder into the bottom inner race's face (m, > 0 in contact).
     #[inline]
-    fn axial_penetration_m(&self, y: &[f64; N]) -> f64 {
+    pub(crate) fn axial_penetration_m(&self, y: &[f64; N]) -> f64 {
         y[ix::ZR] - y[ix::ZI2] - self.p.catcher.axial_clearance_m
     }
 
     /// Slip velocity of the axial contact at its friction radius (m/s).
     #[inline]
-    fn axial_relative_velocity_m_s(&self, y: &[f64; N]) -> f64 {
+    pub(crate) fn axial_relative_velocity_m_s(&self, y: &[f64; N]) -> f64 {
         self.p.contact.axial_friction_radius_m * (y[NQ + ix::PHR] - y[NQ + ix::SPIN[1]])
     }
 
     /// Distance of catcher `j`'s outer race from the damper's centre (m).
     #[inline]
-    fn outer_race_eccentricity_m(y: &[f64; N], j: usize) -> f64 {
+    pub(crate) fn outer_race_eccentricity_m(y: &[f64; N], j: usize) -> f64 {
         let io = ix::OUTER[j];
         planar_norm(y[io], y[io + 1])
     }
@@ -1104,7 +1100,14 @@ impl FlywheelModel {
     /// Decides the friction state of contact k at a point where it starts touching or where its
     /// relative velocity just crossed zero: rolling if the rolling force fits within μs F_n,
     /// otherwise slip in the direction the rolling force would have opposed.
-    fn settle_friction(&mut self, t: f64, y: &[f64; N], modes: &mut Modes, k: usize, try_stick: bool) {
+    pub(crate) fn settle_friction(
+        &mut self,
+        t: f64,
+        y: &[f64; N],
+        modes: &mut Modes,
+        k: usize,
+        try_stick: bool,
+    ) {
         let set = |m: &mut Modes, f: Friction| match k {
             FRICTION_TOP | FRICTION_BOTTOM => m.radial_friction[k] = f,
             _ => m.axial_friction = f,
@@ -1158,247 +1161,6 @@ fn solve_small(a: &mut [[f64; 3]; 3], b: &mut [f64; 3], n: usize) -> [f64; 3] {
         x[c] = s / a[c][c];
     }
     x
-}
-
-impl HybridSystem<N, NE> for FlywheelModel {
-    type Modes = Modes;
-
-    fn event_changes_stiffness(&self, which: usize) -> bool {
-        // A change of friction regime leaves every spring and damper of the block as it was.
-        !(ev::RADIAL_FRICTION.contains(&which) || which == ev::AXIAL_FRICTION)
-    }
-
-    fn stiff_block(&self, block: &mut [StiffCoordinate]) -> bool {
-        let (i, o) = (ix::INNER, ix::OUTER);
-        let coords: [usize; NB] = [
-            ix::XR,
-            ix::YR,
-            ix::ZR,
-            ix::TXR,
-            ix::TYR,
-            i[0],
-            i[0] + 1,
-            o[0],
-            o[0] + 1,
-            i[1],
-            i[1] + 1,
-            o[1],
-            o[1] + 1,
-            ix::ZI2,
-            ix::ZO2,
-        ];
-        if block.len() != NB {
-            return false;
-        }
-        for (b, &q) in block.iter_mut().zip(&coords) {
-            *b = StiffCoordinate { position: q, rate: NQ + q };
-        }
-        true
-    }
-
-    fn rhs(&mut self, t: f64, y: &[f64; N], modes: &Modes, dy: &mut [f64; N]) {
-        self.eval(t, y, modes, dy);
-    }
-
-    fn event_values(&self, m: &Modes, g: &mut [f64; NE]) {
-        let d = &self.diag;
-        let mu_s = self.p.contact.mu_static;
-        for j in 0..2 {
-            let c = &d.catcher[j];
-            g[ev::RADIAL_CONTACT[j]] = if m.radial_contact[j] { c.penetration_m } else { -c.penetration_m };
-            g[ev::RADIAL_FRICTION[j]] = if !m.radial_contact[j] {
-                1.0
-            } else {
-                match m.radial_friction[j] {
-                    Friction::Slip(dir) => dir as f64 * c.relative_velocity_m_s,
-                    Friction::Stick => mu_s * c.normal_force_n - c.friction_force_n.abs(),
-                }
-            };
-            let cut = self.p.sfd.cutoff_eccentricity;
-            g[ev::FILM_CUTOFF[j]] =
-                if m.film_on[j] { cut - c.eccentricity_ratio } else { c.eccentricity_ratio - cut };
-            g[ev::HOUSING[j]] =
-                if m.housing_contact[j] { c.eccentricity_ratio - 1.0 } else { 1.0 - c.eccentricity_ratio };
-        }
-        let a = &d.axial;
-        g[ev::AXIAL_CONTACT] = if m.axial_contact { a.penetration_m } else { -a.penetration_m };
-        g[ev::AXIAL_FRICTION] = if !m.axial_contact {
-            1.0
-        } else {
-            match m.axial_friction {
-                Friction::Slip(dir) => dir as f64 * a.relative_velocity_m_s,
-                Friction::Stick => mu_s * a.force_n - a.friction_force_n.abs(),
-            }
-        };
-    }
-
-    fn state_event_value(&self, _t: f64, y: &[f64; N], m: &Modes, which: usize) -> Option<f64> {
-        // Each value as `event_values` forms it; a stuck contact's margin needs the forces.
-        let slip = |in_contact: bool, f: Friction, v_rel: &dyn Fn() -> f64| match (in_contact, f) {
-            (false, _) => Some(1.0),
-            (true, Friction::Slip(dir)) => Some(dir as f64 * v_rel()),
-            (true, Friction::Stick) => None,
-        };
-        for j in 0..2 {
-            if which == ev::RADIAL_CONTACT[j] {
-                let s = self.radial_kinematics(y, j).s;
-                return Some(if m.radial_contact[j] { s } else { -s });
-            }
-            if which == ev::RADIAL_FRICTION[j] {
-                return slip(m.radial_contact[j], m.radial_friction[j], &|| {
-                    self.radial_kinematics(y, j).v_rel
-                });
-            }
-            let eps = || Self::outer_race_eccentricity_m(y, j) / self.p.sfd.clearance_m;
-            if which == ev::FILM_CUTOFF[j] {
-                let cut = self.p.sfd.cutoff_eccentricity;
-                return Some(if m.film_on[j] { cut - eps() } else { eps() - cut });
-            }
-            if which == ev::HOUSING[j] {
-                return Some(if m.housing_contact[j] { eps() - 1.0 } else { 1.0 - eps() });
-            }
-        }
-        match which {
-            ev::AXIAL_CONTACT => {
-                let s = self.axial_penetration_m(y);
-                Some(if m.axial_contact { s } else { -s })
-            }
-            ev::AXIAL_FRICTION => {
-                slip(m.axial_contact, m.axial_friction, &|| self.axial_relative_velocity_m_s(y))
-            }
-            _ => None,
-        }
-    }
-
-    fn handle_event(&mut self, t: f64, y: &[f64; N], m: &mut Modes, which: usize) {
-        let band = self.p.contact.stick_band_m_s;
-        match which {
-            w if w == ev::RADIAL_CONTACT[0] || w == ev::RADIAL_CONTACT[1] => {
-                let j = if w == ev::RADIAL_CONTACT[0] { 0 } else { 1 };
-                m.radial_contact[j] = !m.radial_contact[j];
-                if m.radial_contact[j] {
-                    let small = self.diag.catcher[j].relative_velocity_m_s.abs() < band;
-                    self.settle_friction(t, y, m, j, small);
-                }
-            }
-            ev::AXIAL_CONTACT => {
-                m.axial_contact = !m.axial_contact;
-                if m.axial_contact {
-                    let small = self.diag.axial.relative_velocity_m_s.abs() < band;
-                    self.settle_friction(t, y, m, FRICTION_AXIAL, small);
-                }
-            }
-            w if w == ev::RADIAL_FRICTION[0] || w == ev::RADIAL_FRICTION[1] || w == ev::AXIAL_FRICTION => {
-                let k = if w == ev::RADIAL_FRICTION[0] {
-                    FRICTION_TOP
-                } else if w == ev::RADIAL_FRICTION[1] {
-                    FRICTION_BOTTOM
-                } else {
-                    FRICTION_AXIAL
-                };
-                let current = match k {
-                    FRICTION_AXIAL => m.axial_friction,
-                    _ => m.radial_friction[k],
-                };
-                match current {
-                    // Relative velocity reached zero: roll if the rolling force fits.
-                    Friction::Slip(_) => self.settle_friction(t, y, m, k, true),
-                    // The rolling force outgrew μs F_n: slip the way it was pushing.
-                    Friction::Stick => {
-                        let f = match k {
-                            FRICTION_AXIAL => self.diag.axial.friction_force_n,
-                            _ => self.diag.catcher[k].friction_force_n,
-                        };
-                        let fr = Friction::slip_for(f);
-                        match k {
-                            FRICTION_AXIAL => m.axial_friction = fr,
-                            _ => m.radial_friction[k] = fr,
-                        }
-                    }
-                }
-            }
-            w if w == ev::FILM_CUTOFF[0] || w == ev::FILM_CUTOFF[1] => {
-                let j = if w == ev::FILM_CUTOFF[0] { 0 } else { 1 };
-                m.film_on[j] = !m.film_on[j];
-            }
-            w if w == ev::HOUSING[0] || w == ev::HOUSING[1] => {
-                let j = if w == ev::HOUSING[0] { 0 } else { 1 };
-                m.housing_contact[j] = !m.housing_contact[j];
-            }
-            _ => {}
-        }
-    }
-
-    fn after_step(&mut self, t: f64, y: &[f64; N], modes: &Modes) -> bool {
-        let mut changed = false;
-        for j in 0..2 {
-            let FilmModel::FiniteElement(f) = &self.film else {
-                return false;
-            };
-            let io = ix::OUTER[j];
-            let o = [y[io], y[io + 1]];
-            let v = [y[NQ + io], y[NQ + io + 1]];
-            if !(modes.film_on[j] && f.due(j, t, o, v)) {
-                continue;
-            }
-            // The viscosity (an exponential of the oil's rise) only when a solve is due: most
-            // steps need none.
-            let mu = self.film_viscosity_pa_s(y, j);
-            if let FilmModel::FiniteElement(f) = &mut self.film {
-                f.refresh(j, t, o, v, mu);
-                changed = true;
-            }
-        }
-        changed
-    }
-
-    /// The held FE film's damping on each outer race, ∂v̇/∂v = B/m_o: at high eccentricity its
-    /// real eigenvalue reaches −1e6 1/s (docs/integrator.md §1.3), the stiffest mode of a drop.
-    fn linear_blocks(&self, modes: &Modes, blocks: &mut [LinearBlock; MAX_LINEAR_BLOCKS]) -> usize {
-        let FilmModel::FiniteElement(f) = &self.film else {
-            return 0;
-        };
-        let mut n = 0;
-        for j in 0..2 {
-            if let (true, Some(b)) = (modes.film_on[j], f.held_velocity_jacobian(j)) {
-                let io = ix::OUTER[j];
-                let inv_m = 1.0 / self.p.catcher.outer_race_mass_kg;
-                blocks[n] = LinearBlock {
-                    idx: [NQ + io, NQ + io + 1],
-                    m: [[b[0][0] * inv_m, b[0][1] * inv_m], [b[1][0] * inv_m, b[1][1] * inv_m]],
-                };
-                n += 1;
-            }
-        }
-        n
-    }
-
-    fn absolute_tolerance(&self, a: &mut [f64; N]) {
-        let t = &self.p.integrator;
-        for (i, v) in a.iter_mut().enumerate() {
-            *v = if i < NQ {
-                let angle = matches!(i, ix::TXR | ix::TYR | ix::PHR | 9 | 10 | 14 | 15 | 20 | 25);
-                if angle {
-                    t.atol_angle_rad
-                } else {
-                    t.atol_position_m
-                }
-            } else if i < 2 * NQ {
-                let q = i - NQ;
-                let rate = matches!(q, ix::TXR | ix::TYR | ix::PHR | 9 | 10 | 14 | 15 | 20 | 25);
-                if rate {
-                    t.atol_rate_rad_s
-                } else {
-                    t.atol_velocity_m_s
-                }
-            } else if i < TEMP[0] {
-                // Quadratures: energies [J] and impulses [N s] share one tolerance.
-                t.atol_energy_j
-            } else {
-                t.atol_temperature_c
-            };
-        }
-    }
 }
 
 #[cfg(test)]

@@ -357,6 +357,29 @@ pub struct ScenarioParams {
     pub ambient_temperature_c: f64,
 }
 
+/// The one-step method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Explicit Dormand–Prince 5(4) with Hairer's 4th-order dense output.
+    DormandPrince5,
+    /// Linearly implicit ROS34PW2 on the system's stiff block (`HybridSystem::stiff_block` in `crate::sim::ode`),
+    /// explicit elsewhere; cubic Hermite dense output.
+    RosenbrockW,
+    /// Kennedy & Carpenter's additive ARK4(3)6L[2]SA: the system's linear blocks
+    /// (`HybridSystem::linear_blocks`, a held film damping) by its L-stable ESDIRK, the rest
+    /// by its explicit table (stable along the imaginary axis to ±4.0); six evaluations a step,
+    /// cubic Hermite dense output.
+    ImexArk4,
+    /// Explicit Kutta–Merson 4(3): five stages, order 4, with Merson's error estimate; cubic
+    /// Hermite dense output. Its stability region reaches ±3.46i on the imaginary axis, where
+    /// Dormand–Prince's reaches only ≈ ±1 (±1.95 at 1.3% damping): for lightly damped fast
+    /// modes it allows 1.8× the step for 5/6 of the evaluations per step. The default, as in the
+    /// bundled config.
+    #[default]
+    KuttaMerson4,
+}
+
 /// Adaptive Runge–Kutta error control.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -377,7 +400,7 @@ pub struct IntegratorParams {
     /// `kutta_merson4` (the offline default) or `dormand_prince5` (explicit), `rosenbrock_w` (the
     /// catcher bearings' races and the rotor linearly implicit), or `imex_ark4` (the held film's
     /// damping implicit, the rest explicit: the rig's method).
-    pub method: crate::sim::ode::Method,
+    pub method: Method,
     /// Rosenbrock-W: accepted steps a race-block Jacobian is held for.
     pub jacobian_max_age: u32,
     /// > 0: fixed steps of this size [s], each accepted (events still located); 0: adaptive.

@@ -21,13 +21,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::amb::{self, AmbParams, AmplifierMode, CoilState};
 use crate::model::damper::FilmModel;
-use crate::model::flywheel::{
-    amb_axis, ix, AmbActuators, FlywheelModel, ModelError, Modes, SystemIntegrator, NQ,
-};
+use crate::model::flywheel::{amb_axis, ix, AmbActuators, FlywheelModel, ModelError, Modes, NQ};
 use crate::model::params::{DamperModelKind, RigParams};
 use crate::sim::drop::{initial_state, sample_at, tolerances, Sample};
 use crate::sim::ode::{IntegrationError, Integrator};
 use crate::sim::pis::PiTracker;
+use crate::sim::system::SystemIntegrator;
 use controller::{Command, Observation, ReferenceGains};
 use faults::{Fault, FaultEntry, FaultManager, MbFailure, MbSelect};
 use sensors::{SensorBank, SensorError, SensorParams};

@@ -8,10 +8,11 @@
 
 use serde::Serialize;
 
-use crate::model::flywheel::{ix, FlywheelModel, ModelError, Modes, SystemIntegrator, N, NQ, NT, TEMP};
+use crate::model::flywheel::{ix, FlywheelModel, ModelError, Modes, N, NQ, NT, TEMP};
 use crate::model::params::{BodyParams, RigParams};
 use crate::sim::ode::{HybridSystem, IntegrationError, Integrator, Stats, StepView, Tolerances};
 use crate::sim::pis::{Extras, PerformanceIndices, PiTracker};
+use crate::sim::system::SystemIntegrator;
 
 /// One output sample: the main signals of the drop.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

@@ -4,3 +4,4 @@
 pub mod drop;
 pub mod ode;
 pub mod pis;
+pub mod system;
