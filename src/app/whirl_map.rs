@@ -126,11 +126,10 @@ pub struct WhirlMap {
 /// Runs the grid; returns the map (also written to `out`).
 pub fn whirl_map_job(src: &RigSource, a: &WhirlMapArgs) -> Result<WhirlMap> {
     let params = src.load()?;
-    let base = config::with_case(&params, a.base_case, &src.set)?;
+    let mut base = config::with_case(&params, a.base_case, &src.set)?;
     if !(a.static_excess.is_finite() && a.static_excess >= 0.0) {
         bail!("--static-excess {}: must be a number >= 0", a.static_excess);
     }
-    let mut base = base;
     if let Some(d) = a.duration_s {
         if !(d.is_finite() && d > 0.0) {
             bail!("--duration {d}: must be a positive number of seconds");
