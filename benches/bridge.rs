@@ -28,7 +28,7 @@ use flywheel_hil::transport::{keys::RigKeys, node, pb};
 use flywheel_hil::view::display;
 use flywheel_hil::view::viewer::{Got, Viewer};
 use hdrhistogram::Histogram;
-use prost::Message;
+use flywheel_hil::transport::codec::Wire;
 use zenoh::Wait;
 
 fn free_port() -> u16 {
@@ -70,7 +70,7 @@ fn cpu_s(pid: u32) -> f64 {
 
 /// Microseconds since the fast sample in `data` was published.
 fn age_us(data: &[u8]) -> Option<u64> {
-    let h = pb::FastSample::decode(data).ok()?.header?;
+    let h = pb::FastSample::from_wire(data).ok()?.header?;
     Some(((wall_ns() - h.wall_time_unix_ns) / 1000).max(1) as u64)
 }
 

@@ -18,7 +18,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
-use prost::Message;
+use crate::transport::codec::Wire;
 use serde::Serialize;
 use zenoh::Wait;
 
@@ -238,10 +238,10 @@ impl Recorder {
                 let _ = display.push(tail, &data, |out| match out {
                     Output::Stream { .. } => {}
                     Output::Orbit { plane, view } => {
-                        derived.push((ORBIT_TOPICS[plane], true, view.encode_to_vec()))
+                        derived.push((ORBIT_TOPICS[plane], true, view.to_wire()))
                     }
                     Output::Event(log) => {
-                        derived.push((display::EVENT_LOG_TOPIC, false, log.encode_to_vec()))
+                        derived.push((display::EVENT_LOG_TOPIC, false, log.to_wire()))
                     }
                 });
                 for (topic, orbit, bytes) in derived.drain(..) {
@@ -296,11 +296,11 @@ fn wall_ns() -> u64 {
 /// The sender's wall-clock stamp of a message that has a header.
 fn header_wall_ns(ty: &str, data: &[u8]) -> Option<u64> {
     let h = match ty {
-        "flywheel.v1.FastSample" => pb::FastSample::decode(data).ok()?.header,
-        "flywheel.v1.GroundTruth" => pb::GroundTruth::decode(data).ok()?.header,
-        "flywheel.v1.RigStatus" => pb::RigStatus::decode(data).ok()?.header,
-        "flywheel.v1.ThermocoupleSample" => pb::ThermocoupleSample::decode(data).ok()?.header,
-        "flywheel.v1.RigEvent" => pb::RigEvent::decode(data).ok()?.header,
+        "flywheel.v1.FastSample" => pb::FastSample::from_wire(data).ok()?.header,
+        "flywheel.v1.GroundTruth" => pb::GroundTruth::from_wire(data).ok()?.header,
+        "flywheel.v1.RigStatus" => pb::RigStatus::from_wire(data).ok()?.header,
+        "flywheel.v1.ThermocoupleSample" => pb::ThermocoupleSample::from_wire(data).ok()?.header,
+        "flywheel.v1.RigEvent" => pb::RigEvent::from_wire(data).ok()?.header,
         _ => None,
     }?;
     u64::try_from(h.wall_time_unix_ns).ok()
@@ -338,7 +338,7 @@ fn row(ty: &str, data: &[u8]) -> Result<Row> {
     let mut r = Row::new();
     match ty {
         "flywheel.v1.FastSample" => {
-            let m = pb::FastSample::decode(data)?;
+            let m = pb::FastSample::from_wire(data)?;
             r.header(&m.header);
             r.list("probe_v", &m.probe_v);
             r.list("coil_current_a", &m.coil_current_a);
@@ -346,7 +346,7 @@ fn row(ty: &str, data: &[u8]) -> Result<Row> {
             r.push("keyphasor", m.keyphasor);
         }
         "flywheel.v1.GroundTruth" => {
-            let m = pb::GroundTruth::decode(data)?;
+            let m = pb::GroundTruth::from_wire(data)?;
             r.header(&m.header);
             r.list("probe_true_um", &m.probe_true_um);
             r.list("speed_rev_per_min", &m.speed_rev_per_min);
@@ -360,13 +360,13 @@ fn row(ty: &str, data: &[u8]) -> Result<Row> {
             r.push("whirl_top_rev_per_min", m.whirl_top_rev_per_min);
         }
         "flywheel.v1.ThermocoupleSample" => {
-            let m = pb::ThermocoupleSample::decode(data)?;
+            let m = pb::ThermocoupleSample::from_wire(data)?;
             r.header(&m.header);
             r.list("temperature_c", &m.temperature_c);
             r.list("valid", &m.valid);
         }
         "flywheel.v1.RigStatus" => {
-            let m = pb::RigStatus::decode(data)?;
+            let m = pb::RigStatus::from_wire(data)?;
             r.header(&m.header);
             r.push("overruns", m.overruns);
             r.push("overruns_rig", m.overruns_rig);
@@ -381,19 +381,19 @@ fn row(ty: &str, data: &[u8]) -> Result<Row> {
             r.push("watchdog_fired", m.watchdog_fired);
         }
         "flywheel.v1.RigEvent" => {
-            let m = pb::RigEvent::decode(data)?;
+            let m = pb::RigEvent::from_wire(data)?;
             r.header(&m.header);
             r.push("kind", m.kind);
             r.push("detail_json", m.detail_json);
         }
         "flywheel.v1.Command" => {
-            let m = pb::Command::decode(data)?;
+            let m = pb::Command::from_wire(data)?;
             r.push("controller_id", m.controller_id);
             r.push("answers_tick", m.answers_tick);
             r.list("control_current_a", &m.control_current_a);
         }
         "flywheel.v1.Alarm" => {
-            let m = pb::Alarm::decode(data)?;
+            let m = pb::Alarm::from_wire(data)?;
             r.push("detector_id", m.detector_id);
             r.push("tick", m.tick);
             r.push("epoch", m.epoch);

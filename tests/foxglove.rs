@@ -14,7 +14,7 @@ use flywheel_hil::transport::{node, pb};
 use flywheel_hil::view::bridge::{Bridge, BridgeOptions, CONTROL_SERVICE, FAULT_SERVICE};
 use flywheel_hil::view::display;
 use flywheel_hil::view::viewer::{self, Got};
-use prost::Message as _;
+use flywheel_hil::transport::codec::Wire;
 
 struct Net {
     rig: zenoh::Session,
@@ -290,9 +290,9 @@ fn fault_injection_through_the_bridge_needs_allow_inject_and_returns_the_rigs_ac
 
     // Protobuf in, protobuf out.
     let req = pb::FaultRequest { action: Some(pb::fault_request::Action::Clear(id as u32)) };
-    let (enc, body) = yes.call(FAULT_SERVICE, "protobuf", &req.encode_to_vec()).unwrap();
+    let (enc, body) = yes.call(FAULT_SERVICE, "protobuf", &req.to_wire()).unwrap();
     assert_eq!(enc, "protobuf");
-    let reply = pb::FaultReply::decode(body.as_slice()).unwrap();
+    let reply = pb::FaultReply::from_wire(body.as_slice()).unwrap();
     assert!(reply.error.is_empty(), "{}", reply.error);
     assert!(reply.faults.iter().all(|f| f.id != id as u32 || f.state == "cleared"), "{:?}", reply.faults);
 

@@ -11,7 +11,7 @@ use flywheel_hil::rig::LoopMode;
 use flywheel_hil::transport::keys::RigKeys;
 use flywheel_hil::transport::pb;
 use flywheel_hil::transport::service::{self, ServiceOptions};
-use prost::Message;
+use flywheel_hil::transport::codec::Wire;
 use zenoh::Wait;
 
 fn file(name: &str) -> PathBuf {
@@ -31,9 +31,9 @@ fn every_shipped_zenoh_config_parses() {
 /// The first reply to a fault-list query, or None when nothing answers within 2 s.
 fn list_faults(s: &zenoh::Session, key: &str) -> Option<pb::FaultReply> {
     let req = pb::FaultRequest { action: Some(pb::fault_request::Action::List(true)) };
-    let r = s.get(key).payload(req.encode_to_vec()).timeout(Duration::from_secs(2)).wait().unwrap();
+    let r = s.get(key).payload(req.to_wire()).timeout(Duration::from_secs(2)).wait().unwrap();
     let reply = r.recv().ok()?;
-    Some(pb::FaultReply::decode(reply.result().ok()?.payload().to_bytes().as_ref()).unwrap())
+    Some(pb::FaultReply::from_wire(reply.result().ok()?.payload().to_bytes().as_ref()).unwrap())
 }
 
 #[test]
@@ -64,7 +64,7 @@ fn only_the_authenticated_injector_may_inject_faults() {
     assert!(list_faults(&operator, &keys.fault()).is_none(), "the operator's fault query is refused");
     // The operator may do everything else: the description answers it.
     let r = operator.get(keys.describe()).timeout(Duration::from_secs(5)).wait().unwrap();
-    let d = pb::RigDescription::decode(r.recv().unwrap().result().unwrap().payload().to_bytes().as_ref())
+    let d = pb::RigDescription::from_wire(r.recv().unwrap().result().unwrap().payload().to_bytes().as_ref())
         .unwrap();
     assert_eq!(d.rig_id, "acl-rig");
     h.stop();

@@ -4,7 +4,7 @@
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use prost::Message;
+use flywheel_hil::transport::codec::Wire;
 use zenoh::Wait;
 
 /// Waits for `child` to exit within `limit` and returns its output; on timeout kills it and
@@ -134,7 +134,7 @@ fn killing_the_controller_trips_the_watchdog_and_a_new_one_takes_over() {
     let start = Instant::now();
     loop {
         let heard = events.recv_timeout(Duration::from_millis(50)).ok().flatten().and_then(|s| {
-            flywheel_hil::transport::pb::RigEvent::decode(s.payload().to_bytes().as_ref()).ok()
+            flywheel_hil::transport::pb::RigEvent::from_wire(s.payload().to_bytes().as_ref()).ok()
         });
         if heard.is_some_and(|e| e.kind == "first_contact") {
             break;
@@ -208,9 +208,9 @@ fn a_fault_from_the_injector_is_acknowledged_reaches_the_rig_and_shows_in_truth(
     let mut active_at = None;
     while active_at.is_none() && start.elapsed() < Duration::from_secs(60) {
         if let Ok(Some(m)) = truth.recv_timeout(Duration::from_millis(200)) {
-            use prost::Message;
+            use flywheel_hil::transport::codec::Wire;
             let g =
-                flywheel_hil::transport::pb::GroundTruth::decode(m.payload().to_bytes().as_ref()).unwrap();
+                flywheel_hil::transport::pb::GroundTruth::from_wire(m.payload().to_bytes().as_ref()).unwrap();
             if g.active_fault_ids.contains(&1) {
                 active_at = Some(g.header.unwrap().sim_time_s);
             }

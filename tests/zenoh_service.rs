@@ -11,7 +11,7 @@ use flywheel_hil::rig::{LoopMode, Rig};
 use flywheel_hil::transport::keys::RigKeys;
 use flywheel_hil::transport::service::{self, ServiceHandle, ServiceOptions, ServiceOutput};
 use flywheel_hil::transport::{codec, node, pb};
-use prost::Message;
+use flywheel_hil::transport::codec::Wire;
 use zenoh::Wait;
 
 fn free_port() -> u16 {
@@ -54,10 +54,10 @@ fn controller(n: &Net, id: &str, set: &[&str]) -> node::ControllerGuard {
 }
 
 /// Sends a query and decodes the reply.
-fn ask<M: Message + Default>(s: &zenoh::Session, key: &str, payload: Vec<u8>) -> M {
+fn ask<M: Wire>(s: &zenoh::Session, key: &str, payload: Vec<u8>) -> M {
     let r = s.get(key).payload(payload).timeout(Duration::from_secs(10)).wait().unwrap();
     let reply = r.recv().expect("a reply within 10 s");
-    M::decode(reply.result().expect("an ok reply").payload().to_bytes().as_ref()).unwrap()
+    M::from_wire(reply.result().expect("an ok reply").payload().to_bytes().as_ref()).unwrap()
 }
 
 /// The newest status, waiting until `pred` holds (bounded).
@@ -69,7 +69,7 @@ fn status_until(
     let start = Instant::now();
     while start.elapsed() < Duration::from_secs(30) {
         if let Ok(Some(s)) = sub.recv_timeout(Duration::from_millis(200)) {
-            let m = pb::RigStatus::decode(s.payload().to_bytes().as_ref()).unwrap();
+            let m = pb::RigStatus::from_wire(s.payload().to_bytes().as_ref()).unwrap();
             if pred(&m) {
                 return m;
             }
@@ -176,12 +176,12 @@ fn malformed_and_hostile_commands_are_rejected_counted_and_never_stop_the_loop()
             .unwrap()
     };
     let good = Cmd { control_current_a: [0.1, 0.0, 0.0, 0.0, -1.0] };
-    let enc = |m: pb::Command| m.encode_to_vec();
+    let enc = |m: pb::Command| m.to_wire();
     const K: u64 = 5;
     for _ in 0..K {
         put(vec![0xff, 0x00, 0x13, 0x37]); // garbage
         let obs = flywheel_hil::rig::controller::Observation::default();
-        put(codec::fast_sample("x", 0, &obs, false).encode_to_vec()); // a FastSample, not a Command
+        put(codec::fast_sample("x", 0, &obs, false).to_wire()); // a FastSample, not a Command
         let mut m = codec::command("evil", 1, &good);
         m.control_current_a[3] = f64::NAN;
         put(enc(m.clone())); // non-finite
@@ -248,7 +248,7 @@ fn faults_are_acknowledged_activated_and_shown_in_truth_and_control_requests_act
 
     use pb::fault_request::{Action, Inject};
     let fault = |a: Action| -> pb::FaultReply {
-        ask(&n.peer, &keys.fault(), pb::FaultRequest { action: Some(a) }.encode_to_vec())
+        ask(&n.peer, &keys.fault(), pb::FaultRequest { action: Some(a) }.to_wire())
     };
     // A bad spec is refused with a reason; a good one is acknowledged with its id.
     let bad = fault(Action::Inject(Inject { spec: "mb:sideways:power_loss".into(), at_s: None }));
@@ -263,7 +263,7 @@ fn faults_are_acknowledged_activated_and_shown_in_truth_and_control_requests_act
     let mut seen = false;
     while !seen && start_t.elapsed() < Duration::from_secs(30) {
         if let Ok(Some(s)) = truth.recv_timeout(Duration::from_millis(200)) {
-            let g = pb::GroundTruth::decode(s.payload().to_bytes().as_ref()).unwrap();
+            let g = pb::GroundTruth::from_wire(s.payload().to_bytes().as_ref()).unwrap();
             let t = g.header.unwrap().sim_time_s;
             if g.active_fault_ids.contains(&id) {
                 assert!(t >= 0.05 - 1e-9, "active only from its time: {t}");
@@ -279,7 +279,7 @@ fn faults_are_acknowledged_activated_and_shown_in_truth_and_control_requests_act
     // Rig control: pause stops the ticks, resume restarts them, a bad speed is refused.
     use pb::rig_control::Action as C;
     let control = |a: C| -> pb::ControlReply {
-        ask(&n.peer, &keys.control(), pb::RigControl { action: Some(a) }.encode_to_vec())
+        ask(&n.peer, &keys.control(), pb::RigControl { action: Some(a) }.to_wire())
     };
     let p = control(C::Pause(true));
     assert!(p.paused && p.error.is_empty());
@@ -410,7 +410,7 @@ fn a_physics_error_is_published_and_reported_before_the_service_ends() {
     let mut seen = false;
     while !seen && start.elapsed() < Duration::from_secs(10) {
         if let Ok(Some(s)) = events.recv_timeout(Duration::from_millis(200)) {
-            let m = pb::RigEvent::decode(s.payload().to_bytes().as_ref()).unwrap();
+            let m = pb::RigEvent::from_wire(s.payload().to_bytes().as_ref()).unwrap();
             seen = m.kind == "physics_error" && m.detail_json.contains("step size collapsed");
         }
     }

@@ -6,7 +6,7 @@ use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use prost::Message;
+use crate::transport::codec::Wire;
 use zenoh::Wait;
 
 use super::{write_drop_outputs, RigSource};
@@ -443,8 +443,8 @@ pub fn fault_job(
     let session = z.open()?;
     let req = pb::FaultRequest { action: Some(action) };
     let timeout = Duration::from_secs_f64(positive("--timeout", timeout_s)?);
-    let bytes = node::ask(&session, &keys.fault(), Some(req.encode_to_vec()), timeout)?;
-    let reply = pb::FaultReply::decode(bytes.as_slice()).context("the rig's reply is not a FaultReply")?;
+    let bytes = node::ask(&session, &keys.fault(), Some(req.to_wire()), timeout)?;
+    let reply = pb::FaultReply::from_wire(bytes.as_slice()).context("the rig's reply is not a FaultReply")?;
     if !reply.error.is_empty() {
         bail!("the rig refused: {}", reply.error);
     }
@@ -469,9 +469,9 @@ pub fn control_job(
     let session = z.open()?;
     let req = pb::RigControl { action: Some(action) };
     let timeout = Duration::from_secs_f64(positive("--timeout", timeout_s)?);
-    let bytes = node::ask(&session, &keys.control(), Some(req.encode_to_vec()), timeout)?;
+    let bytes = node::ask(&session, &keys.control(), Some(req.to_wire()), timeout)?;
     let reply =
-        pb::ControlReply::decode(bytes.as_slice()).context("the rig's reply is not a ControlReply")?;
+        pb::ControlReply::from_wire(bytes.as_slice()).context("the rig's reply is not a ControlReply")?;
     if !reply.error.is_empty() {
         bail!("the rig refused: {}", reply.error);
     }
@@ -526,7 +526,7 @@ pub fn status_job(z: &ZenohArgs, rig_id: &str, count: Option<u64>, timeout_s: f6
             .recv_timeout(timeout)
             .map_err(|e| anyhow::anyhow!("{e}"))?
             .ok_or_else(|| anyhow::anyhow!("no status from rig {rig_id} within {timeout_s} s"))?;
-        let Ok(m) = pb::RigStatus::decode(s.payload().to_bytes().as_ref()) else {
+        let Ok(m) = pb::RigStatus::from_wire(s.payload().to_bytes().as_ref()) else {
             continue;
         };
         let h = m.header.unwrap_or_default();

@@ -19,7 +19,7 @@
 
 use std::sync::Mutex;
 
-use prost::Message;
+use crate::transport::codec::Wire;
 use zenoh::Wait;
 
 use crate::model::flywheel::amb_axis;
@@ -253,11 +253,11 @@ pub fn serve_detector<D: Detector + Send + 'static>(
             };
             for r in buf.iter() {
                 let _ = publisher
-                    .put(alarm(pb::alarm::State::Raised, r.class, &r.location, r.confidence).encode_to_vec())
+                    .put(alarm(pb::alarm::State::Raised, r.class, &r.location, r.confidence).to_wire())
                     .wait();
             }
             if obs.tick == 1 || obs.tick % HEARTBEAT_TICKS == 0 {
-                let _ = publisher.put(alarm(pb::alarm::State::Heartbeat, "", "", 0.0).encode_to_vec()).wait();
+                let _ = publisher.put(alarm(pb::alarm::State::Heartbeat, "", "", 0.0).to_wire()).wait();
             }
         })
         .wait()

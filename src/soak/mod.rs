@@ -16,7 +16,7 @@ use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use prost::Message;
+use crate::transport::codec::Wire;
 use serde::Serialize;
 use zenoh::Wait;
 
@@ -181,7 +181,7 @@ pub fn run(
                 }
                 continue;
             };
-            let Ok(ev) = pb::RigEvent::decode(s.payload().to_bytes().as_ref()) else { continue };
+            let Ok(ev) = pb::RigEvent::from_wire(s.payload().to_bytes().as_ref()) else { continue };
             if ev.header.as_ref().is_none_or(|h| h.epoch != epoch) {
                 continue;
             }
@@ -212,7 +212,7 @@ pub fn run(
         let wait_start = Instant::now();
         loop {
             while let Ok(Some(s)) = alarms.try_recv() {
-                let Ok(a) = pb::Alarm::decode(s.payload().to_bytes().as_ref()) else { continue };
+                let Ok(a) = pb::Alarm::from_wire(s.payload().to_bytes().as_ref()) else { continue };
                 if a.epoch != epoch || crate::transport::keys::check_id(&a.detector_id).is_err() {
                     continue;
                 }
@@ -338,14 +338,14 @@ pub fn episode_ticks(e: &Episode, tick_rate_hz: f64) -> u64 {
 fn control(s: &zenoh::Session, keys: &RigKeys, a: pb::rig_control::Action) -> Result<pb::ControlReply> {
     let r = s
         .get(keys.control())
-        .payload(pb::RigControl { action: Some(a) }.encode_to_vec())
+        .payload(pb::RigControl { action: Some(a) }.to_wire())
         .timeout(Duration::from_secs(30))
         .wait()
         .map_err(|e| anyhow::anyhow!("control query: {e}"))?;
     let reply =
         r.recv().map_err(|_| anyhow::anyhow!("the rig did not answer a control request within 30 s"))?;
     let bytes = reply.result().map_err(|_| anyhow::anyhow!("control: error reply"))?.payload().to_bytes();
-    let m = pb::ControlReply::decode(bytes.as_ref()).context("the rig's reply is not a ControlReply")?;
+    let m = pb::ControlReply::from_wire(bytes.as_ref()).context("the rig's reply is not a ControlReply")?;
     if !m.error.is_empty() {
         bail!("the rig refused: {}", m.error);
     }

@@ -23,6 +23,37 @@ pub enum CodecError {
     Invalid { what: &'static str, reason: &'static str },
 }
 
+/// Encodes any contract message into a new buffer.
+pub fn encode<M: Message>(m: &M) -> Vec<u8> {
+    m.encode_to_vec()
+}
+
+/// Decodes any contract message, naming it in the error. Only the wire format is checked here;
+/// the typed decoders below ([`decode_command_from`], [`decode_fast_sample`]) also check shapes
+/// and ranges.
+pub fn decode<M: Message + Default>(bytes: &[u8]) -> Result<M, CodecError> {
+    M::decode(bytes).map_err(|e| CodecError::Decode { what: message_name::<M>(), reason: e.to_string() })
+}
+
+/// Every contract message in and out of the wire: `m.to_wire()` and `pb::X::from_wire(bytes)`,
+/// so nothing outside this module needs prost's own encode and decode.
+pub trait Wire: Message + Default + Sized {
+    fn to_wire(&self) -> Vec<u8> {
+        encode(self)
+    }
+    fn from_wire(bytes: &[u8]) -> Result<Self, CodecError> {
+        decode(bytes)
+    }
+}
+
+impl<M: Message + Default> Wire for M {}
+
+/// The contract's name of a message type (`pb::FaultReply` → `FaultReply`).
+fn message_name<M>() -> &'static str {
+    let full = std::any::type_name::<M>();
+    full.rsplit("::").next().unwrap_or(full)
+}
+
 /// Encodes any contract message into `buf` (cleared first; reuse it to avoid allocating).
 pub fn encode_into<M: Message>(m: &M, buf: &mut Vec<u8>) {
     buf.clear();
@@ -82,8 +113,7 @@ pub fn ground_truth(
 /// the network receives), checking its shape.
 pub fn decode_fast_sample(bytes: &[u8]) -> Result<(pb::Header, Observation), CodecError> {
     const WHAT: &str = "FastSample";
-    let m = pb::FastSample::decode(bytes)
-        .map_err(|e| CodecError::Decode { what: WHAT, reason: e.to_string() })?;
+    let m: pb::FastSample = decode(bytes)?;
     let header = m.header.ok_or(CodecError::Invalid { what: WHAT, reason: "missing header" })?;
     shape(WHAT, "probe_v", m.probe_v.len(), amb_axis::COUNT)?;
     shape(WHAT, "coil_current_a", m.coil_current_a.len(), 2 * amb_axis::COUNT)?;
@@ -132,8 +162,7 @@ pub struct DecodedCommand {
 /// [`decode_command`], with the sender's id and the epoch.
 pub fn decode_command_from(bytes: &[u8], limit_a: f64) -> Result<DecodedCommand, CodecError> {
     const WHAT: &str = "Command";
-    let m =
-        pb::Command::decode(bytes).map_err(|e| CodecError::Decode { what: WHAT, reason: e.to_string() })?;
+    let m: pb::Command = decode(bytes)?;
     shape(WHAT, "control_current_a", m.control_current_a.len(), amb_axis::COUNT)?;
     for (index, &value) in m.control_current_a.iter().enumerate() {
         if !value.is_finite() {

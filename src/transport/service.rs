@@ -21,7 +21,7 @@ use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TryRecvError
 use std::sync::Arc;
 use std::time::Duration;
 
-use prost::Message;
+use super::codec::Wire;
 use serde::Serialize;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::query::Query;
@@ -292,26 +292,26 @@ pub fn start(
     let (req_tx, req_rx) = mpsc::sync_channel::<Request>(64);
     let rejected_req = Arc::new(AtomicU64::new(0));
     let fault_q = request_queryable(session, keys.fault(), req_tx.clone(), rejected_req.clone(), |b, q| {
-        match pb::FaultRequest::decode(b) {
+        match pb::FaultRequest::from_wire(b) {
             Ok(r) if r.action.is_some() => Ok(Request::Fault(r, q)),
             _ => Err(Box::new((
                 q,
                 pb::FaultReply { error: "not a FaultRequest with an action".into(), ..Default::default() }
-                    .encode_to_vec(),
+                    .to_wire(),
             ))),
         }
     })?;
     let control_q = request_queryable(session, keys.control(), req_tx, rejected_req.clone(), |b, q| {
-        match pb::RigControl::decode(b) {
+        match pb::RigControl::from_wire(b) {
             Ok(r) if r.action.is_some() => Ok(Request::Control(r, q)),
             _ => Err(Box::new((
                 q,
                 pb::ControlReply { error: "not a RigControl with an action".into(), ..Default::default() }
-                    .encode_to_vec(),
+                    .to_wire(),
             ))),
         }
     })?;
-    let description = describe(&opts.rig_id, &params, &cfg).encode_to_vec();
+    let description = describe(&opts.rig_id, &params, &cfg).to_wire();
     let describe_q = {
         let key = keys.describe();
         session
@@ -442,12 +442,12 @@ fn forward(tx: &SyncSender<Request>, r: Request, key: &str, rejected: &AtomicU64
             Request::Fault(_, q) => (
                 q,
                 pb::FaultReply { error: "rig busy: request queue full".into(), ..Default::default() }
-                    .encode_to_vec(),
+                    .to_wire(),
             ),
             Request::Control(_, q) => (
                 q,
                 pb::ControlReply { error: "rig busy: request queue full".into(), ..Default::default() }
-                    .encode_to_vec(),
+                    .to_wire(),
             ),
         };
         let _ = q.reply(key, bytes).wait();
@@ -635,7 +635,7 @@ impl ZenohPort {
             if self.opts.keep_truth {
                 self.truth.push(g);
             }
-            self.send(Out::Truth(m.encode_to_vec()));
+            self.send(Out::Truth(m.to_wire()));
         }
         let due = rig.sensors.sample_due_thermocouples(t);
         if due.iter().any(Option::is_some) {
@@ -644,7 +644,7 @@ impl ZenohPort {
                 temperature_c: due.iter().map(|r| r.map_or(f64::NAN, |r| r.temp_c)).collect(),
                 valid: due.iter().map(|r| r.is_some_and(|r| r.valid)).collect(),
             };
-            self.send(Out::Thermocouple(m.encode_to_vec()));
+            self.send(Out::Thermocouple(m.to_wire()));
         }
         self.events(rig, tick);
     }
@@ -658,7 +658,7 @@ impl ZenohPort {
             let kind = json.get("event").and_then(|k| k.as_str()).unwrap_or("unknown").to_string();
             let m =
                 pb::RigEvent { header: self.header(tick, rig.time_s()), kind, detail_json: json.to_string() };
-            self.send(Out::Event(m.encode_to_vec()));
+            self.send(Out::Event(m.to_wire()));
         }
     }
 
@@ -780,7 +780,7 @@ impl ZenohPort {
             Request::Fault(req, q) => {
                 self.fault_requests += 1;
                 let reply = fault_request(rig, req, &self.rejected_req);
-                self.send(Out::Reply(q, reply.encode_to_vec()));
+                self.send(Out::Reply(q, reply.to_wire()));
             }
             Request::Control(req, q) => {
                 self.control_requests += 1;
@@ -833,7 +833,7 @@ impl ZenohPort {
                 reply.tick = rig.ticks();
                 reply.state_digest = rig.state_digest();
                 reply.epoch = self.epoch;
-                self.send(Out::Reply(q, reply.encode_to_vec()));
+                self.send(Out::Reply(q, reply.to_wire()));
             }
         }
         Ok(())
@@ -919,7 +919,7 @@ impl Port for ZenohPort {
                 kind: "paused".into(),
                 detail_json: serde_json::json!({ "tick": tick, "epoch": self.epoch }).to_string(),
             };
-            self.send(Out::Event(m.encode_to_vec()));
+            self.send(Out::Event(m.to_wire()));
         }
     }
 
@@ -959,7 +959,7 @@ impl Port for ZenohPort {
             realtime_factor: st.realtime_factor(),
             foreign_commands: foreign,
         };
-        self.send(Out::Status(m.encode_to_vec()));
+        self.send(Out::Status(m.to_wire()));
     }
 }
 

@@ -29,7 +29,7 @@ use anyhow::{anyhow, Context as _, Result};
 use foxglove::remote_common::service::{Handler, Request, Responder, Service, ServiceSchema};
 use foxglove::websocket::Capability;
 use foxglove::{ChannelBuilder, Context, RawChannel, Schema, WebSocketServer, WebSocketServerHandle};
-use prost::Message;
+use crate::transport::codec::Wire;
 use serde::Serialize;
 use serde_json::{json, Value};
 use zenoh::Wait;
@@ -433,7 +433,7 @@ impl Pipeline {
                 published[index] += 1;
             }
             Output::Orbit { plane, view } => {
-                orbits[plane].log(&view.encode_to_vec());
+                orbits[plane].log(&view.to_wire());
                 published[n + plane] += 1;
             }
             Output::Event(log) => {
@@ -452,7 +452,7 @@ impl Pipeline {
 }
 
 fn record_latency(shared: &Shared, bytes: &[u8]) {
-    let Ok(m) = pb::FastSample::decode(bytes) else { return };
+    let Ok(m) = pb::FastSample::from_wire(bytes) else { return };
     let Some(h) = m.header else { return };
     let now =
         std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64);
@@ -465,7 +465,7 @@ fn record_latency(shared: &Shared, bytes: &[u8]) {
 /// The rig's description, asked once.
 pub fn describe(session: &zenoh::Session, key: &str, timeout: Duration) -> Result<pb::RigDescription> {
     let bytes = crate::transport::node::ask(session, key, None, timeout)?;
-    pb::RigDescription::decode(bytes.as_slice()).context("the description does not decode")
+    pb::RigDescription::from_wire(bytes.as_slice()).context("the description does not decode")
 }
 
 /// Queues a service call for the request thread, refusing at once when it is busy.
@@ -516,12 +516,12 @@ fn serve_call(
     let parsed = if call.service == FAULT_SERVICE {
         request(json, &call.payload, fault_from_json).map(|r: pb::FaultRequest| {
             let changes = !matches!(r.action, Some(pb::fault_request::Action::List(_)));
-            (keys.fault(), r.encode_to_vec(), changes)
+            (keys.fault(), r.to_wire(), changes)
         })
     } else {
         request(json, &call.payload, control_from_json).map(|r: pb::RigControl| {
             let changes = !matches!(r.action, Some(pb::rig_control::Action::Query(_)));
-            (keys.control(), r.encode_to_vec(), changes)
+            (keys.control(), r.to_wire(), changes)
         })
     };
     let (key, payload, changes_rig) = match parsed {
@@ -547,7 +547,7 @@ fn serve_call(
 }
 
 /// A service request from JSON (Foxglove's service-call panel) or from protobuf.
-fn request<M: Message + Default>(
+fn request<M: Wire>(
     json: bool,
     bytes: &[u8],
     from_json: fn(&[u8]) -> Result<M, String>,
@@ -559,8 +559,8 @@ fn request<M: Message + Default>(
     }
 }
 
-fn decode<M: Message + Default>(bytes: &[u8]) -> Result<M, String> {
-    M::decode(bytes).map_err(|e| format!("the request does not decode: {e}"))
+fn decode<M: Wire>(bytes: &[u8]) -> Result<M, String> {
+    M::from_wire(bytes).map_err(|e| e.to_string())
 }
 
 fn json_object(bytes: &[u8]) -> Result<serde_json::Map<String, Value>, String> {

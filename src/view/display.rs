@@ -12,7 +12,7 @@
 use std::collections::VecDeque;
 
 use foxglove::messages::{log::Level, Log, Timestamp};
-use prost::Message;
+use crate::transport::codec::Wire;
 
 use crate::transport::pb;
 
@@ -200,12 +200,12 @@ impl Display {
         // The ground truth is decoded once, for the orbit views and its own header.
         let truth_header = match key_tail {
             "truth" => {
-                let g = pb::GroundTruth::decode(bytes).map_err(|e| bad(e.to_string()))?;
+                let g = pb::GroundTruth::from_wire(bytes).map_err(|e| bad(e.to_string()))?;
                 self.push_truth(&g, out)?;
                 Some(g.header.ok_or_else(|| bad("missing header".into()))?)
             }
             "event" => {
-                let e = pb::RigEvent::decode(bytes).map_err(|e| bad(e.to_string()))?;
+                let e = pb::RigEvent::from_wire(bytes).map_err(|e| bad(e.to_string()))?;
                 self.event_log(&e);
                 None
             }
@@ -310,13 +310,13 @@ pub fn header_of(
 ) -> Result<Option<pb::Header>, String> {
     Ok(match key_tail {
         "sample/fast" => {
-            Some(pb::FastSample::decode(bytes).map_err(|e| e.to_string())?.header.ok_or("missing header")?)
+            Some(pb::FastSample::from_wire(bytes).map_err(|e| e.to_string())?.header.ok_or("missing header")?)
         }
         "truth" => {
-            Some(pb::GroundTruth::decode(bytes).map_err(|e| e.to_string())?.header.ok_or("missing header")?)
+            Some(pb::GroundTruth::from_wire(bytes).map_err(|e| e.to_string())?.header.ok_or("missing header")?)
         }
         "command" => {
-            let c = pb::Command::decode(bytes).map_err(|e| e.to_string())?;
+            let c = pb::Command::from_wire(bytes).map_err(|e| e.to_string())?;
             tick_period_s.map(|dt| pb::Header {
                 tick: c.answers_tick,
                 epoch: c.epoch,
