@@ -27,6 +27,8 @@ pub enum ConfigError {
     BadValue { key: String, value: String, reason: String },
     #[error(transparent)]
     Range(#[from] RangeError),
+    #[error("config {origin}: {source}")]
+    Rig { origin: String, source: crate::rig::RigConfigError },
     #[error("unknown case `{name}`; known cases: {known}")]
     UnknownCase { name: String, known: String },
 }
@@ -76,7 +78,7 @@ pub fn load_rig(
     })?;
     let cfg = crate::rig::RigConfig::deserialize(rig)
         .map_err(|e| ConfigError::Invalid { origin: format!("{origin} [rig]"), message: e.to_string() })?;
-    cfg.validate().map_err(|message| ConfigError::Invalid { origin, message })?;
+    cfg.validate().map_err(|source| ConfigError::Rig { origin, source })?;
     Ok((params, cfg))
 }
 

@@ -133,50 +133,61 @@ pub struct RigConfig {
     pub controller: ReferenceGains,
 }
 
+/// A `[rig]` setting outside its range, named by its config key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RigConfigError {
+    #[error("rig.{key} = {value}: must be {expected}")]
+    Range { key: String, value: f64, expected: String },
+    #[error("rig.amb.{0}")]
+    Amb(#[from] crate::model::amb::AmbParamError),
+    #[error("rig.sensors: {0}")]
+    Sensors(#[from] SensorError),
+}
+
+impl RigConfigError {
+    pub(crate) fn range(key: impl Into<String>, value: f64, expected: impl Into<String>) -> Self {
+        Self::Range { key: key.into(), value, expected: expected.into() }
+    }
+}
+
 impl RigConfig {
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), RigConfigError> {
         if !(self.tick_rate_hz.is_finite() && (1000.0..=50_000.0).contains(&self.tick_rate_hz)) {
-            return Err(format!("rig.tick_rate_hz = {}: must be in [1000, 50000] Hz", self.tick_rate_hz));
+            return Err(RigConfigError::range("tick_rate_hz", self.tick_rate_hz, "in [1000, 50000] Hz"));
         }
         if !(self.watchdog_timeout_s.is_finite() && self.watchdog_timeout_s > 0.0) {
-            return Err(format!("rig.watchdog_timeout_s = {}: must be > 0", self.watchdog_timeout_s));
+            return Err(RigConfigError::range("watchdog_timeout_s", self.watchdog_timeout_s, "> 0"));
         }
         if self.ground_truth_decimation == 0 {
-            return Err("rig.ground_truth_decimation: must be >= 1".into());
+            return Err(RigConfigError::range("ground_truth_decimation", 0.0, ">= 1"));
         }
         if !(1..=runner::MAX_DELAY_TICKS).contains(&self.command_delay_ticks) {
-            return Err(format!(
-                "rig.command_delay_ticks = {}: must be within 1..={}",
-                self.command_delay_ticks,
-                runner::MAX_DELAY_TICKS
+            return Err(RigConfigError::range(
+                "command_delay_ticks",
+                f64::from(self.command_delay_ticks),
+                format!("within 1..={}", runner::MAX_DELAY_TICKS),
             ));
         }
         let half = 0.5 / self.tick_rate_hz;
         if !(self.command_wait_s.is_finite() && (0.0..=half).contains(&self.command_wait_s)) {
-            return Err(format!(
-                "rig.command_wait_s = {}: must be within 0..={half:e} s (half the period)",
-                self.command_wait_s
-            ));
+            return Err(RigConfigError::range("command_wait_s", self.command_wait_s, format!("within 0..={half:e} s (half the period)")));
         }
-        self.overload.validate().map_err(|e| format!("rig.{e}"))?;
+        self.overload.validate()?;
         if self.steps_per_tick > 10_000 {
-            return Err(format!("rig.steps_per_tick = {}: must be in 0..=10000", self.steps_per_tick));
+            return Err(RigConfigError::range("steps_per_tick", f64::from(self.steps_per_tick), "in 0..=10000"));
         }
         let m = &self.motor;
         if !(m.set_speed_rev_per_min.is_finite() && (0.0..=100_000.0).contains(&m.set_speed_rev_per_min)) {
-            return Err(format!(
-                "rig.motor.set_speed_rev_per_min = {}: must be in [0, 100000]",
-                m.set_speed_rev_per_min
-            ));
+            return Err(RigConfigError::range("motor.set_speed_rev_per_min", m.set_speed_rev_per_min, "in [0, 100000]"));
         }
         if !(m.max_torque_n_m.is_finite() && m.max_torque_n_m >= 0.0) {
-            return Err("rig.motor.max_torque_n_m: must be >= 0".into());
+            return Err(RigConfigError::range("motor.max_torque_n_m", m.max_torque_n_m, ">= 0"));
         }
         if !(m.speed_gain_n_m_s_per_rad.is_finite() && m.speed_gain_n_m_s_per_rad >= 0.0) {
-            return Err("rig.motor.speed_gain_n_m_s_per_rad: must be >= 0".into());
+            return Err(RigConfigError::range("motor.speed_gain_n_m_s_per_rad", m.speed_gain_n_m_s_per_rad, ">= 0"));
         }
-        self.amb.validate().map_err(|e| format!("rig.amb.{}", e))?;
-        self.sensors.validate().map_err(|e| format!("rig.sensors: {e}"))?;
+        self.amb.validate()?;
+        self.sensors.validate()?;
         let c = &self.controller;
         for (k, v) in [
             ("probe_sensitivity_v_per_m", c.probe_sensitivity_v_per_m),
@@ -184,7 +195,7 @@ impl RigConfig {
             ("max_control_current_a", c.max_control_current_a),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(format!("rig.controller.{k} = {v}: must be > 0"));
+                return Err(RigConfigError::range(format!("controller.{k}"), v, "> 0"));
             }
         }
         Ok(())
@@ -250,8 +261,10 @@ pub enum RigEvent {
 /// Why the rig could not be built.
 #[derive(Debug, thiserror::Error)]
 pub enum RigError {
-    #[error("{0}")]
-    Config(String),
+    #[error(transparent)]
+    Config(#[from] RigConfigError),
+    #[error("rig.film_prepare_thread: cannot start it: {0}")]
+    PrepareThread(String),
     #[error(transparent)]
     Model(#[from] ModelError),
     #[error("sensors: {0}")]
@@ -307,7 +320,7 @@ pub struct Rig {
 
 impl Rig {
     pub fn new(params: RigParams, cfg: RigConfig) -> Result<Self, RigError> {
-        cfg.validate().map_err(RigError::Config)?;
+        cfg.validate()?;
         let mut p = params;
         // The rig spins at its motor's set speed; nothing moves radially at start.
         p.scenario.initial_speed_rev_per_min = match cfg.start {
@@ -331,9 +344,7 @@ impl Rig {
         if let (FilmModel::FiniteElement(films), true) = (&mut model.film, cfg.film_prepare_thread) {
             // A tabulated film factorises nothing.
             for fe in films.fe.iter_mut().filter(|_| films.table.is_none()) {
-                fe.enable_prepare_thread().map_err(|e| {
-                    RigError::Config(format!("rig.film_prepare_thread: cannot start it: {e}"))
-                })?;
+                fe.enable_prepare_thread().map_err(|e| RigError::PrepareThread(e.to_string()))?;
             }
         }
         let a = &cfg.amb;

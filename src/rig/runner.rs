@@ -94,9 +94,9 @@ impl Default for OverloadPolicy {
 }
 
 impl OverloadPolicy {
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), super::RigConfigError> {
         if !(self.startup_window_s.is_finite() && self.startup_window_s >= 0.0) {
-            return Err(format!("overload.startup_window_s = {}: must be ≥ 0", self.startup_window_s));
+            return Err(super::RigConfigError::range("overload.startup_window_s", self.startup_window_s, "≥ 0"));
         }
         for (k, v) in [
             ("max_consecutive_overruns", self.max_consecutive_overruns),
@@ -105,12 +105,11 @@ impl OverloadPolicy {
             ("max_late_per_s", self.max_late_per_s),
         ] {
             if !(1..=1_000_000).contains(&v) {
-                return Err(format!("overload.{k} = {v}: must be within 1..=1000000"));
+                return Err(super::RigConfigError::range(format!("overload.{k}"), f64::from(v), "within 1..=1000000"));
             }
         }
         Ok(())
-    }
-}
+    }}
 
 /// A controller's answer as it reached the loop.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -27,7 +27,11 @@ pub enum NodeError {
     #[error(transparent)]
     Loop(#[from] crate::rig::runner::LoopError),
     #[error("rig: {0}")]
-    Rig(String),
+    Rig(#[from] crate::rig::RigError),
+    #[error(transparent)]
+    Config(#[from] crate::rig::RigConfigError),
+    #[error("speed {0}: must be a positive number")]
+    Speed(f64),
 }
 
 fn z<E: std::fmt::Display>(e: E) -> NodeError {

@@ -35,7 +35,7 @@ use crate::rig::controller::Observation;
 use crate::rig::faults::{self, FaultState};
 use crate::rig::runner::{self, Answer, LoopControl, LoopError, LoopStatus, Port, RunOptions, Window};
 use crate::rig::sensors::Channel;
-use crate::rig::{GroundTruth, LoopMode, Rig, RigConfig, RigError, RigEvent};
+use crate::rig::{GroundTruth, LoopMode, Rig, RigConfig, RigEvent};
 
 pub use crate::rig::runner::Percentiles;
 
@@ -259,7 +259,7 @@ pub fn start(
     let keys = RigKeys::new(&opts.rig_id)?;
     super::keys::check_id(&opts.controller_id)?;
     if !(opts.speed.is_finite() && opts.speed > 0.0) {
-        return Err(NodeError::Rig(format!("speed {}: must be a positive number", opts.speed)));
+        return Err(NodeError::Speed(opts.speed));
     }
     let rig = new_rig(&params, &cfg, &opts)?;
     let limit = cfg.amb.radial.max_coil_current_a.max(cfg.amb.axial.max_coil_current_a);
@@ -771,7 +771,7 @@ impl ZenohPort {
         if let Some(s) = r.seed {
             cfg.seed = s;
         }
-        cfg.validate()?;
+        cfg.validate().map_err(|e| e.to_string())?;
         Ok(cfg)
     }
 
@@ -1055,8 +1055,4 @@ pub fn describe(rig_id: &str, params: &RigParams, cfg: &RigConfig) -> pb::RigDes
     }
 }
 
-impl From<RigError> for NodeError {
-    fn from(e: RigError) -> Self {
-        NodeError::Rig(e.to_string())
-    }
-}
+
