@@ -17,12 +17,51 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use anyhow::{bail, Context, Result};
-use crate::transport::codec::Wire;
 use serde::Serialize;
 use zenoh::Wait;
 
+use crate::transport::codec::{CodecError, Wire};
 use crate::transport::{keys::RigKeys, pb, FILE_DESCRIPTOR_SET};
+
+/// Why a recording or a conversion failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("{what} {path}: {source}")]
+    Io { what: &'static str, path: String, source: std::io::Error },
+    #[error("{what}: {source}")]
+    Mcap { what: String, source: mcap::McapError },
+    #[error("{path}: {source}")]
+    Csv { path: String, source: csv::Error },
+    #[error("subscribing to {key}: {reason}")]
+    Subscribe { key: String, reason: String },
+    #[error(transparent)]
+    Keys(#[from] crate::transport::keys::IdError),
+    #[error(transparent)]
+    Decode(#[from] CodecError),
+    #[error("a message on {topic}: {source}")]
+    Message { topic: String, source: Box<RecordError> },
+    #[error("no CSV layout for message type {0}")]
+    NoLayout(String),
+    #[error("{path}: a message on {topic} has {got} columns, the first had {expected}")]
+    Columns { path: String, topic: String, got: usize, expected: usize },
+    #[error("the recorder thread: {0}")]
+    Thread(String),
+}
+
+pub type Result<T, E = RecordError> = std::result::Result<T, E>;
+
+fn io<'a>(what: &'static str, path: &'a Path) -> impl FnOnce(std::io::Error) -> RecordError + 'a {
+    move |source| RecordError::Io { what, path: path.display().to_string(), source }
+}
+
+fn mcap_err(what: impl Into<String>) -> impl FnOnce(mcap::McapError) -> RecordError {
+    let what = what.into();
+    move |source| RecordError::Mcap { what, source }
+}
+
+fn csv_err(path: &Path) -> impl Fn(csv::Error) -> RecordError + '_ {
+    move |source| RecordError::Csv { path: path.display().to_string(), source }
+}
 
 /// The protobuf message carried under each key (the part after `flywheel/v1/<rig>/`).
 pub fn message_type(key_tail: &str) -> Option<&'static str> {
@@ -78,13 +117,13 @@ impl Files {
     }
 
     fn open(path: &Path) -> Result<mcap::Writer<BufWriter<File>>> {
-        let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let file = File::create(path).map_err(io("creating", path))?;
         // Uncompressed chunks: nothing to build in C, and every MCAP reader opens them.
         mcap::WriteOptions::new()
             .compression(None)
             .profile("")
             .create(BufWriter::new(file))
-            .with_context(|| format!("starting {}", path.display()))
+            .map_err(mcap_err(format!("starting {}", path.display())))
     }
 
     fn new(path: &Path, split: Split, stats: &mut RecordingStats) -> Result<Self> {
@@ -109,7 +148,7 @@ impl Files {
         if !(full || old) {
             return Ok(());
         }
-        self.writer.finish().context("finishing an MCAP file")?;
+        self.writer.finish().map_err(mcap_err("finishing an MCAP part"))?;
         self.index += 1;
         let next = Self::name(&self.path, self.split, self.index);
         self.writer = Self::open(&next)?;
@@ -141,12 +180,16 @@ impl Files {
                 if self.channels.is_empty() {
                     let rig = BTreeMap::from([("rig_id".to_string(), rig_id.to_string())]);
                     self.writer
-                        .write_metadata(&mcap::records::Metadata { name: "rig".into(), metadata: rig })?;
+                        .write_metadata(&mcap::records::Metadata { name: "rig".into(), metadata: rig })
+                        .map_err(mcap_err("writing the rig record"))?;
                 }
                 let (name, fds) = schema;
-                let sid = self.writer.add_schema(name, "protobuf", fds)?;
+                let sid = self.writer.add_schema(name, "protobuf", fds).map_err(mcap_err("adding a schema"))?;
                 let meta = BTreeMap::from([("rig_id".to_string(), rig_id.to_string())]);
-                let id = self.writer.add_channel(sid, topic, "protobuf", &meta)?;
+                let id = self
+                    .writer
+                    .add_channel(sid, topic, "protobuf", &meta)
+                    .map_err(mcap_err(format!("adding channel {topic}")))?;
                 self.channels.insert(topic.to_string(), id);
                 // The schema goes into the data section and again into the summary.
                 self.bytes += 2 * fds.len() as u64;
@@ -154,7 +197,8 @@ impl Files {
             }
         };
         self.writer
-            .write_to_known_channel(&mcap::records::MessageHeader { channel_id: id, ..header }, data)?;
+            .write_to_known_channel(&mcap::records::MessageHeader { channel_id: id, ..header }, data)
+            .map_err(mcap_err(format!("writing a message on {topic}")))?;
         // The message record (31 bytes of header) and its entry in the chunk's index (16).
         self.bytes += data.len() as u64 + 47;
         Ok(())
@@ -185,14 +229,14 @@ impl Recorder {
             .declare_subscriber(keys.all_samples())
             .with(zenoh::handlers::FifoChannel::new(200_000))
             .wait()
-            .map_err(|e| anyhow::anyhow!("subscribing to {}: {e}", keys.all_samples()))?;
+            .map_err(|e| RecordError::Subscribe { key: keys.all_samples(), reason: e.to_string() })?;
         let stop = Arc::new(AtomicBool::new(false));
         let stop2 = stop.clone();
         let (session, describe_key, rig) = (session.clone(), keys.describe(), rig_id.to_string());
         let thread = std::thread::Builder::new().name("recorder".into()).spawn(move || {
             use crate::view::display::{self, Display, Output, ORBIT_TOPICS};
             let log_schema = <foxglove::messages::Log as foxglove::Encode>::get_schema()
-                .context("foxglove.Log has a schema")?;
+                .ok_or(RecordError::NoLayout("foxglove.Log (no schema)".into()))?;
             let mut display = Display::new(DISPLAY_RATE_HZ, TRAIL_SAMPLES);
             let mut last_describe: Option<std::time::Instant> = None;
             let mut sequence = 0u32;
@@ -273,16 +317,17 @@ impl Recorder {
                     _ => break,
                 }
             }
-            files.writer.finish().context("finishing the MCAP file")?;
+            files.writer.finish().map_err(mcap_err("finishing the MCAP file"))?;
             Ok(stats)
-        })?;
+        });
+        let thread = thread.map_err(|e| RecordError::Thread(format!("cannot start it: {e}")))?;
         Ok(Self { stop, thread })
     }
 
     /// Stops recording and closes the file.
     pub fn finish(self) -> Result<RecordingStats> {
         self.stop.store(true, Ordering::Relaxed);
-        self.thread.join().map_err(|_| anyhow::anyhow!("the recorder thread panicked"))?
+        self.thread.join().map_err(|_| RecordError::Thread("it panicked".into()))?
     }
 }
 
@@ -401,7 +446,7 @@ fn row(ty: &str, data: &[u8]) -> Result<Row> {
             r.push("location", m.location);
             r.push("confidence", m.confidence);
         }
-        other => bail!("no CSV layout for message type {other}"),
+        other => return Err(RecordError::NoLayout(other.to_string())),
     }
     Ok(r)
 }
@@ -409,45 +454,45 @@ fn row(ty: &str, data: &[u8]) -> Result<Row> {
 /// Converts a recording to one CSV per topic in `out_dir` (`sample_fast.csv`, `truth.csv`, …);
 /// returns the files written with their row counts.
 pub fn mcap_to_csv(mcap_path: &Path, out_dir: &Path) -> Result<Vec<(PathBuf, u64)>> {
-    let bytes = std::fs::read(mcap_path).with_context(|| format!("reading {}", mcap_path.display()))?;
-    std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
+    let bytes = std::fs::read(mcap_path).map_err(io("reading", mcap_path))?;
+    std::fs::create_dir_all(out_dir).map_err(io("creating", out_dir))?;
     let mut writers: BTreeMap<String, (csv::Writer<File>, PathBuf, u64, usize)> = BTreeMap::new();
-    for m in mcap::MessageStream::new(&bytes).context("not an MCAP file")? {
-        let m = m.with_context(|| format!("reading {}", mcap_path.display()))?;
+    for m in mcap::MessageStream::new(&bytes).map_err(mcap_err(format!("{} is not an MCAP file", mcap_path.display())))? {
+        let m = m.map_err(mcap_err(format!("reading {}", mcap_path.display())))?;
         let Some(schema) = m.channel.schema.as_ref() else { continue };
         // The display helpers are derived from the streams beside them: nothing new for a CSV.
         if m.channel.topic.starts_with("/flywheel/display/") {
             continue;
         }
         let r = row(&schema.name, &m.data)
-            .with_context(|| format!("decoding a message on {}", m.channel.topic))?;
+            .map_err(|e| RecordError::Message { topic: m.channel.topic.clone(), source: Box::new(e) })?;
         let topic = m.channel.topic.clone();
         if !writers.contains_key(&topic) {
             let tail = topic.strip_prefix("/flywheel/").unwrap_or(topic.trim_start_matches('/'));
             let path = out_dir.join(format!("{}.csv", tail.replace('/', "_")));
-            let mut w =
-                csv::Writer::from_path(&path).with_context(|| format!("creating {}", path.display()))?;
+            let mut w = csv::Writer::from_path(&path).map_err(csv_err(&path))?;
             let mut head = vec!["log_time_ns".to_string()];
             head.extend(r.names.iter().cloned());
-            w.write_record(&head)?;
+            w.write_record(&head).map_err(csv_err(&path))?;
             writers.insert(topic.clone(), (w, path, 0, r.names.len()));
         }
         let (w, path, n, width) = writers.get_mut(&topic).expect("inserted above");
         if r.values.len() != *width {
-            bail!(
-                "{}: a message on {topic} has {} columns, the first had {width}",
-                path.display(),
-                r.values.len()
-            );
+            return Err(RecordError::Columns {
+                path: path.display().to_string(),
+                topic,
+                got: r.values.len(),
+                expected: *width,
+            });
         }
         let mut rec = vec![m.log_time.to_string()];
         rec.extend(r.values);
-        w.write_record(&rec)?;
+        w.write_record(&rec).map_err(csv_err(path))?;
         *n += 1;
     }
     let mut out = Vec::new();
     for (_, (mut w, path, n, _)) in writers {
-        w.flush()?;
+        w.flush().map_err(io("writing", &path))?;
         out.push((path, n));
     }
     Ok(out)

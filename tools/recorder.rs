@@ -51,7 +51,8 @@ fn main() -> std::process::ExitCode {
             for (p, n) in files {
                 println!("{}: {n} rows", p.display());
             }
-        }),
+        })
+        .map_err(anyhow::Error::from),
         None => split(&a).and_then(|s| record_job(&a.zenoh, &a.rig_id, &a.out, a.duration, s)),
     };
     flywheel_hil::app::exit(r)

@@ -278,7 +278,7 @@ fn plot(path: &Path, map: &WhirlMap) -> Result<()> {
             markers: &markers,
         })
         .collect();
-    report::plot_heat_maps(path, &panels)
+    Ok(report::plot_heat_maps(path, &panels)?)
 }
 
 #[cfg(test)]

@@ -5,11 +5,35 @@
 use std::path::Path;
 use std::sync::Once;
 
-use anyhow::{Context, Result};
 use plotters::prelude::*;
 use serde::Serialize;
 
 use crate::sim::drop::Sample;
+
+/// Why a result could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error("writing {path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("writing {path}: {source}")]
+    Csv { path: String, source: csv::Error },
+    #[error("serialising a result: {0}")]
+    Json(#[from] serde_json::Error),
+    #[error("plotting: {0}")]
+    Plot(String),
+    #[error("nothing to write: {0}")]
+    Empty(&'static str),
+}
+
+pub type Result<T, E = ReportError> = std::result::Result<T, E>;
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ReportError + '_ {
+    move |source| ReportError::Io { path: path.display().to_string(), source }
+}
+
+fn csv_err(path: &Path) -> impl Fn(csv::Error) -> ReportError + '_ {
+    move |source| ReportError::Csv { path: path.display().to_string(), source }
+}
 use crate::sim::pis::{Extras, PerformanceIndices};
 
 /// One row of `flywheel-hil bearing`.
@@ -53,7 +77,7 @@ pub const PI_ROWS: [(&str, &str); 14] = [
 
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     let text = serde_json::to_string_pretty(value)?;
-    std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))
+    std::fs::write(path, text + "\n").map_err(io(path))
 }
 
 /// A row of a CSV time series: its serialised fields, then one column per thermal node.
@@ -98,7 +122,7 @@ fn flatten(prefix: &str, v: &serde_json::Value, out: &mut Vec<(String, String)>)
 /// (`temp_top_T_s_c`, …, `temp_bottom_T_h_c`).
 pub fn write_csv<R: CsvRow>(path: &Path, rows: &[R]) -> Result<()> {
     use crate::model::thermal::NODE_NAMES;
-    let mut w = csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut w = csv::Writer::from_path(path).map_err(csv_err(path))?;
     let mut cells = Vec::new();
     for (i, r) in rows.iter().enumerate() {
         cells.clear();
@@ -109,11 +133,11 @@ pub fn write_csv<R: CsvRow>(path: &Path, rows: &[R]) -> Result<()> {
             }
         }
         if i == 0 {
-            w.write_record(cells.iter().map(|c| c.0.as_str()))?;
+            w.write_record(cells.iter().map(|c| c.0.as_str())).map_err(csv_err(path))?;
         }
-        w.write_record(cells.iter().map(|c| c.1.as_str()))?;
+        w.write_record(cells.iter().map(|c| c.1.as_str())).map_err(csv_err(path))?;
     }
-    w.flush()?;
+    w.flush().map_err(io(path))?;
     Ok(())
 }
 
@@ -160,8 +184,8 @@ pub fn register_fonts() {
     });
 }
 
-fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
-    anyhow::anyhow!("plotting: {e:?}")
+fn err<E: std::fmt::Debug>(e: E) -> ReportError {
+    ReportError::Plot(format!("{e:?}"))
 }
 
 /// The rotor orbit relative to each catcher bearing's centre, with the clearance circle
@@ -355,7 +379,7 @@ pub fn plot_bearing_stiffness(path: &Path, rows: &[BearingRow], preloads: &[f64]
         .iter()
         .filter(|r| r.preload_n == lowest)
         .min_by(|a, b| a.speed_rev_per_min.total_cmp(&b.speed_rev_per_min))
-        .context("no rows to plot")?;
+        .ok_or(ReportError::Empty("no bearing rows to plot"))?;
     let (kr0, ka0) = (base.radial_stiffness_n_per_m, base.axial_stiffness_n_per_m);
     let root = BitMapBackend::new(path, (1200, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
@@ -479,10 +503,9 @@ pub fn plot_heat_maps(path: &Path, panels: &[HeatMap]) -> Result<()> {
     let areas = root.split_evenly((1, panels.len().max(1)));
     for (area, panel) in areas.iter().zip(panels) {
         let (nx, ny) = (panel.xs.len(), panel.ys.len());
-        anyhow::ensure!(
-            nx > 0 && ny > 0 && panel.values.len() == nx * ny,
-            "heat map: values do not fill the grid"
-        );
+        if !(nx > 0 && ny > 0 && panel.values.len() == nx * ny) {
+            return Err(ReportError::Empty("heat map: the values do not fill the grid"));
+        }
         let scale = |v: f64| if panel.log_colour { v.max(f64::MIN_POSITIVE).log10() } else { v };
         let (lo, hi) = panel
             .values
