@@ -15,7 +15,6 @@ pub mod score;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
-use anyhow::{bail, Context, Result};
 use crate::transport::codec::Wire;
 use serde::Serialize;
 use zenoh::Wait;
@@ -133,12 +132,12 @@ pub fn run(
         .declare_subscriber(keys.alarm())
         .with(zenoh::handlers::FifoChannel::new(100_000))
         .wait()
-        .map_err(|e| anyhow::anyhow!("subscribing to alarms: {e}"))?;
+        .map_err(|e| SoakError::Zenoh { what: "subscribing to alarms", reason: e.to_string() })?;
     let events = runner_s
         .declare_subscriber(keys.event())
         .with(zenoh::handlers::FifoChannel::new(100_000))
         .wait()
-        .map_err(|e| anyhow::anyhow!("subscribing to events: {e}"))?;
+        .map_err(|e| SoakError::Zenoh { what: "subscribing to events", reason: e.to_string() })?;
 
     let mut so = ServiceOptions::new(rig_id, opts.mode, cfg.tick_rate_hz);
     so.ticks = None;
@@ -168,7 +167,7 @@ pub fn run(
             fault_specs: e.fault.iter().map(|f| f.spec.clone()).collect(),
         };
         let epoch = control(&runner_s, &keys, pb::rig_control::Action::ResetTo(r))
-            .with_context(|| format!("episode {}", e.index))?
+            .map_err(|source| SoakError::Episode { index: e.index, source: Box::new(source) })?
             .epoch;
         let epoch_start = Instant::now();
         // The rig pauses itself at the episode's end and says so; its first contact comes as an
@@ -177,7 +176,7 @@ pub fn run(
         loop {
             let Ok(Some(s)) = events.recv_timeout(Duration::from_secs(1)) else {
                 if epoch_start.elapsed() > Duration::from_secs(3600) {
-                    bail!("episode {}: the rig did not reach tick {ticks} within an hour", e.index);
+                    return Err(SoakError::Stalled { index: e.index, ticks });
                 }
                 continue;
             };
@@ -198,12 +197,13 @@ pub fn run(
         }
         let reply = control(&runner_s, &keys, pb::rig_control::Action::Query(true))?;
         if reply.epoch != epoch || reply.tick != ticks {
-            bail!(
-                "episode {}: the rig paused at epoch {} tick {}, expected {epoch}/{ticks}",
-                e.index,
-                reply.epoch,
-                reply.tick
-            );
+            return Err(SoakError::PausedElsewhere {
+                index: e.index,
+                epoch: reply.epoch,
+                tick: reply.tick,
+                expected_epoch: epoch,
+                expected_tick: ticks,
+            });
         }
         digests.push(reply.state_digest);
         // Collect what the detectors said, waiting for each to report to the end.
@@ -328,6 +328,33 @@ fn with_heard(base: &EpisodeRecord, h: Option<&Heard>, end_beat: u64) -> Episode
     }
 }
 
+/// Why a campaign stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum SoakError {
+    #[error("{what}: {reason}")]
+    Zenoh { what: &'static str, reason: String },
+    #[error(transparent)]
+    Node(#[from] crate::transport::node::NodeError),
+    #[error(transparent)]
+    Keys(#[from] crate::transport::keys::IdError),
+    #[error("the rig's reply: {0}")]
+    Reply(#[from] crate::transport::codec::CodecError),
+    #[error("the rig did not answer a control request within 30 s")]
+    NoAnswer,
+    #[error("the rig answered a control request with an error reply")]
+    ErrorReply,
+    #[error("the rig refused: {0}")]
+    Refused(String),
+    #[error("episode {index}: {source}")]
+    Episode { index: u32, source: Box<SoakError> },
+    #[error("episode {index}: the rig did not reach tick {ticks} within an hour")]
+    Stalled { index: u32, ticks: u64 },
+    #[error("episode {index}: the rig paused at epoch {epoch} tick {tick}, expected {expected_epoch}/{expected_tick}")]
+    PausedElsewhere { index: u32, epoch: u64, tick: u64, expected_epoch: u64, expected_tick: u64 },
+}
+
+pub type Result<T, E = SoakError> = std::result::Result<T, E>;
+
 /// Ticks of an episode: its duration rounded up to whole heartbeats.
 pub fn episode_ticks(e: &Episode, tick_rate_hz: f64) -> u64 {
     let t = (e.duration_s * tick_rate_hz).ceil() as u64;
@@ -341,13 +368,12 @@ fn control(s: &zenoh::Session, keys: &RigKeys, a: pb::rig_control::Action) -> Re
         .payload(pb::RigControl { action: Some(a) }.to_wire())
         .timeout(Duration::from_secs(30))
         .wait()
-        .map_err(|e| anyhow::anyhow!("control query: {e}"))?;
-    let reply =
-        r.recv().map_err(|_| anyhow::anyhow!("the rig did not answer a control request within 30 s"))?;
-    let bytes = reply.result().map_err(|_| anyhow::anyhow!("control: error reply"))?.payload().to_bytes();
-    let m = pb::ControlReply::from_wire(bytes.as_ref()).context("the rig's reply is not a ControlReply")?;
+        .map_err(|e| SoakError::Zenoh { what: "a control query", reason: e.to_string() })?;
+    let reply = r.recv().map_err(|_| SoakError::NoAnswer)?;
+    let bytes = reply.result().map_err(|_| SoakError::ErrorReply)?.payload().to_bytes();
+    let m = pb::ControlReply::from_wire(bytes.as_ref())?;
     if !m.error.is_empty() {
-        bail!("the rig refused: {}", m.error);
+        return Err(SoakError::Refused(m.error));
     }
     Ok(m)
 }
