@@ -23,12 +23,12 @@ use std::time::{Duration, Instant};
 
 use flywheel_hil::config;
 use flywheel_hil::rig::LoopMode;
+use flywheel_hil::transport::codec::Wire;
 use flywheel_hil::transport::service::{self, ServiceOptions};
 use flywheel_hil::transport::{keys::RigKeys, node, pb};
 use flywheel_hil::view::display;
 use flywheel_hil::view::viewer::{Got, Viewer};
 use hdrhistogram::Histogram;
-use flywheel_hil::transport::codec::Wire;
 use zenoh::Wait;
 
 fn free_port() -> u16 {

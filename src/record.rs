@@ -184,7 +184,8 @@ impl Files {
                         .map_err(mcap_err("writing the rig record"))?;
                 }
                 let (name, fds) = schema;
-                let sid = self.writer.add_schema(name, "protobuf", fds).map_err(mcap_err("adding a schema"))?;
+                let sid =
+                    self.writer.add_schema(name, "protobuf", fds).map_err(mcap_err("adding a schema"))?;
                 let meta = BTreeMap::from([("rig_id".to_string(), rig_id.to_string())]);
                 let id = self
                     .writer
@@ -284,9 +285,7 @@ impl Recorder {
                     Output::Orbit { plane, view } => {
                         derived.push((ORBIT_TOPICS[plane], true, view.to_wire()))
                     }
-                    Output::Event(log) => {
-                        derived.push((display::EVENT_LOG_TOPIC, false, log.to_wire()))
-                    }
+                    Output::Event(log) => derived.push((display::EVENT_LOG_TOPIC, false, log.to_wire())),
                 });
                 for (topic, orbit, bytes) in derived.drain(..) {
                     let schema = if orbit {
@@ -457,7 +456,9 @@ pub fn mcap_to_csv(mcap_path: &Path, out_dir: &Path) -> Result<Vec<(PathBuf, u64
     let bytes = std::fs::read(mcap_path).map_err(io("reading", mcap_path))?;
     std::fs::create_dir_all(out_dir).map_err(io("creating", out_dir))?;
     let mut writers: BTreeMap<String, (csv::Writer<File>, PathBuf, u64, usize)> = BTreeMap::new();
-    for m in mcap::MessageStream::new(&bytes).map_err(mcap_err(format!("{} is not an MCAP file", mcap_path.display())))? {
+    for m in mcap::MessageStream::new(&bytes)
+        .map_err(mcap_err(format!("{} is not an MCAP file", mcap_path.display())))?
+    {
         let m = m.map_err(mcap_err(format!("reading {}", mcap_path.display())))?;
         let Some(schema) = m.channel.schema.as_ref() else { continue };
         // The display helpers are derived from the streams beside them: nothing new for a CSV.

@@ -9,12 +9,12 @@ use std::time::{Duration, Instant};
 use flywheel_hil::config;
 use flywheel_hil::rig::controller::ReferenceController;
 use flywheel_hil::rig::LoopMode;
+use flywheel_hil::transport::codec::Wire;
 use flywheel_hil::transport::service::{self, ServiceHandle, ServiceOptions};
 use flywheel_hil::transport::{node, pb};
 use flywheel_hil::view::bridge::{Bridge, BridgeOptions, CONTROL_SERVICE, FAULT_SERVICE};
 use flywheel_hil::view::display;
 use flywheel_hil::view::viewer::{self, Got};
-use flywheel_hil::transport::codec::Wire;
 
 struct Net {
     rig: zenoh::Session,

@@ -8,10 +8,10 @@ use std::time::Duration;
 use flywheel_hil::app::net::ZenohArgs;
 use flywheel_hil::config;
 use flywheel_hil::rig::LoopMode;
+use flywheel_hil::transport::codec::Wire;
 use flywheel_hil::transport::keys::RigKeys;
 use flywheel_hil::transport::pb;
 use flywheel_hil::transport::service::{self, ServiceOptions};
-use flywheel_hil::transport::codec::Wire;
 use zenoh::Wait;
 
 fn file(name: &str) -> PathBuf {

@@ -8,10 +8,10 @@ use std::time::{Duration, Instant};
 use flywheel_hil::config;
 use flywheel_hil::rig::controller::{Command as Cmd, ReferenceController};
 use flywheel_hil::rig::{LoopMode, Rig};
+use flywheel_hil::transport::codec::Wire;
 use flywheel_hil::transport::keys::RigKeys;
 use flywheel_hil::transport::service::{self, ServiceHandle, ServiceOptions, ServiceOutput};
 use flywheel_hil::transport::{codec, node, pb};
-use flywheel_hil::transport::codec::Wire;
 use zenoh::Wait;
 
 fn free_port() -> u16 {

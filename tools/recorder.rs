@@ -47,12 +47,13 @@ fn split(a: &Args) -> anyhow::Result<Split> {
 fn main() -> std::process::ExitCode {
     let a = Args::parse();
     let r = match &a.to_csv {
-        Some(v) => flywheel_hil::record::mcap_to_csv(&v[0], &v[1]).map(|files| {
-            for (p, n) in files {
-                println!("{}: {n} rows", p.display());
-            }
-        })
-        .map_err(anyhow::Error::from),
+        Some(v) => flywheel_hil::record::mcap_to_csv(&v[0], &v[1])
+            .map(|files| {
+                for (p, n) in files {
+                    println!("{}: {n} rows", p.display());
+                }
+            })
+            .map_err(anyhow::Error::from),
         None => split(&a).and_then(|s| record_job(&a.zenoh, &a.rig_id, &a.out, a.duration, s)),
     };
     flywheel_hil::app::exit(r)

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
-use anyhow::{bail, Context, Result};
 use crate::transport::codec::Wire;
+use anyhow::{bail, Context, Result};
 use zenoh::Wait;
 
 use super::{write_drop_outputs, RigSource};

@@ -170,21 +170,37 @@ impl RigConfig {
         }
         let half = 0.5 / self.tick_rate_hz;
         if !(self.command_wait_s.is_finite() && (0.0..=half).contains(&self.command_wait_s)) {
-            return Err(RigConfigError::range("command_wait_s", self.command_wait_s, format!("within 0..={half:e} s (half the period)")));
+            return Err(RigConfigError::range(
+                "command_wait_s",
+                self.command_wait_s,
+                format!("within 0..={half:e} s (half the period)"),
+            ));
         }
         self.overload.validate()?;
         if self.steps_per_tick > 10_000 {
-            return Err(RigConfigError::range("steps_per_tick", f64::from(self.steps_per_tick), "in 0..=10000"));
+            return Err(RigConfigError::range(
+                "steps_per_tick",
+                f64::from(self.steps_per_tick),
+                "in 0..=10000",
+            ));
         }
         let m = &self.motor;
         if !(m.set_speed_rev_per_min.is_finite() && (0.0..=100_000.0).contains(&m.set_speed_rev_per_min)) {
-            return Err(RigConfigError::range("motor.set_speed_rev_per_min", m.set_speed_rev_per_min, "in [0, 100000]"));
+            return Err(RigConfigError::range(
+                "motor.set_speed_rev_per_min",
+                m.set_speed_rev_per_min,
+                "in [0, 100000]",
+            ));
         }
         if !(m.max_torque_n_m.is_finite() && m.max_torque_n_m >= 0.0) {
             return Err(RigConfigError::range("motor.max_torque_n_m", m.max_torque_n_m, ">= 0"));
         }
         if !(m.speed_gain_n_m_s_per_rad.is_finite() && m.speed_gain_n_m_s_per_rad >= 0.0) {
-            return Err(RigConfigError::range("motor.speed_gain_n_m_s_per_rad", m.speed_gain_n_m_s_per_rad, ">= 0"));
+            return Err(RigConfigError::range(
+                "motor.speed_gain_n_m_s_per_rad",
+                m.speed_gain_n_m_s_per_rad,
+                ">= 0",
+            ));
         }
         self.amb.validate()?;
         self.sensors.validate()?;

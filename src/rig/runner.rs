@@ -96,7 +96,11 @@ impl Default for OverloadPolicy {
 impl OverloadPolicy {
     pub fn validate(&self) -> Result<(), super::RigConfigError> {
         if !(self.startup_window_s.is_finite() && self.startup_window_s >= 0.0) {
-            return Err(super::RigConfigError::range("overload.startup_window_s", self.startup_window_s, "≥ 0"));
+            return Err(super::RigConfigError::range(
+                "overload.startup_window_s",
+                self.startup_window_s,
+                "≥ 0",
+            ));
         }
         for (k, v) in [
             ("max_consecutive_overruns", self.max_consecutive_overruns),
@@ -105,11 +109,16 @@ impl OverloadPolicy {
             ("max_late_per_s", self.max_late_per_s),
         ] {
             if !(1..=1_000_000).contains(&v) {
-                return Err(super::RigConfigError::range(format!("overload.{k}"), f64::from(v), "within 1..=1000000"));
+                return Err(super::RigConfigError::range(
+                    format!("overload.{k}"),
+                    f64::from(v),
+                    "within 1..=1000000",
+                ));
             }
         }
         Ok(())
-    }}
+    }
+}
 
 /// A controller's answer as it reached the loop.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1054,5 +1054,3 @@ pub fn describe(rig_id: &str, params: &RigParams, cfg: &RigConfig) -> pb::RigDes
         catcher_clearance_um: vec![params.catcher.radial_clearance_m * 1e6; 2],
     }
 }
-
-

@@ -25,14 +25,39 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::Duration;
 
-use anyhow::{anyhow, Context as _, Result};
 use foxglove::remote_common::service::{Handler, Request, Responder, Service, ServiceSchema};
 use foxglove::websocket::Capability;
 use foxglove::{ChannelBuilder, Context, RawChannel, Schema, WebSocketServer, WebSocketServerHandle};
-use crate::transport::codec::Wire;
 use serde::Serialize;
 use serde_json::{json, Value};
 use zenoh::Wait;
+
+use crate::transport::codec::{CodecError, Wire};
+
+/// Why the bridge could not start or ask the rig.
+#[derive(Debug, thiserror::Error)]
+pub enum BridgeError {
+    #[error("display rate {0} Hz: must be in (0, 50000]")]
+    DisplayRate(f64),
+    #[error("orbit trail of {0} samples: must be 1 to 10000")]
+    Trail(usize),
+    #[error("viewer backlog must hold at least one message")]
+    Backlog,
+    #[error(transparent)]
+    Keys(#[from] crate::transport::keys::IdError),
+    #[error("{what}: {reason}")]
+    Foxglove { what: String, reason: String },
+    #[error("subscribing to {key}: {reason}")]
+    Subscribe { key: String, reason: String },
+    #[error(transparent)]
+    Node(#[from] crate::transport::node::NodeError),
+    #[error("the rig's description: {0}")]
+    Description(#[from] CodecError),
+    #[error("starting a bridge thread: {0}")]
+    Thread(#[from] std::io::Error),
+}
+
+pub type Result<T, E = BridgeError> = std::result::Result<T, E>;
 
 use super::display::{self, Decimator, Display, Output};
 use crate::transport::{keys::RigKeys, pb, FILE_DESCRIPTOR_SET};
@@ -83,13 +108,13 @@ impl BridgeOptions {
             && self.display_rate_hz > 0.0
             && self.display_rate_hz <= 50_000.0)
         {
-            anyhow::bail!("display rate {} Hz: must be in (0, 50000]", self.display_rate_hz);
+            return Err(BridgeError::DisplayRate(self.display_rate_hz));
         }
         if self.trail_samples == 0 || self.trail_samples > 10_000 {
-            anyhow::bail!("orbit trail of {} samples: must be 1 to 10000", self.trail_samples);
+            return Err(BridgeError::Trail(self.trail_samples));
         }
         if self.backlog == 0 {
-            anyhow::bail!("viewer backlog must hold at least one message");
+            return Err(BridgeError::Backlog);
         }
         Ok(())
     }
@@ -168,7 +193,10 @@ impl Bridge {
                 .metadata(meta.clone())
                 .context(&context)
                 .build_raw()
-                .map_err(|e| anyhow!("channel {topic}: {e}"))
+                .map_err(|e| BridgeError::Foxglove {
+                    what: format!("channel {topic}"),
+                    reason: e.to_string(),
+                })
         };
         let streams: Vec<Arc<RawChannel>> = display::STREAMS
             .iter()
@@ -187,7 +215,10 @@ impl Bridge {
             unknown: AtomicU64::new(0),
             dropped: AtomicU64::new(0),
             tick_period_bits: AtomicU64::new(0),
-            latency: Mutex::new(hdrhistogram::Histogram::new_with_bounds(1, 60_000_000, 3)?),
+            latency: Mutex::new(
+                hdrhistogram::Histogram::new_with_bounds(1, 60_000_000, 3)
+                    .expect("1 µs to 60 s at 3 digits is a valid range"),
+            ),
             forwarded: AtomicU64::new(0),
             refused: AtomicU64::new(0),
         });
@@ -223,7 +254,10 @@ impl Bridge {
             .server_info(info)
             .message_backlog_size(o.backlog)
             .start_blocking()
-            .map_err(|e| anyhow!("starting the Foxglove server on {}:{}: {e}", o.host, o.port))?;
+            .map_err(|e| BridgeError::Foxglove {
+                what: format!("starting the Foxglove server on {}:{}", o.host, o.port),
+                reason: e.to_string(),
+            })?;
 
         let stop = Arc::new(AtomicBool::new(false));
         let prefix = format!("{}/", keys.all_samples().trim_end_matches("/**"));
@@ -278,7 +312,7 @@ impl Bridge {
                     }
                 })
                 .wait()
-                .map_err(|e| anyhow!("subscribing to {}: {e}", keys.all_samples()))?
+                .map_err(|e| BridgeError::Subscribe { key: keys.all_samples(), reason: e.to_string() })?
         };
         let mut threads = Vec::new();
 
@@ -465,7 +499,7 @@ fn record_latency(shared: &Shared, bytes: &[u8]) {
 /// The rig's description, asked once.
 pub fn describe(session: &zenoh::Session, key: &str, timeout: Duration) -> Result<pb::RigDescription> {
     let bytes = crate::transport::node::ask(session, key, None, timeout)?;
-    pb::RigDescription::from_wire(bytes.as_slice()).context("the description does not decode")
+    Ok(pb::RigDescription::from_wire(bytes.as_slice())?)
 }
 
 /// Queues a service call for the request thread, refusing at once when it is busy.

@@ -11,8 +11,8 @@
 
 use std::collections::VecDeque;
 
-use foxglove::messages::{log::Level, Log, Timestamp};
 use crate::transport::codec::Wire;
+use foxglove::messages::{log::Level, Log, Timestamp};
 
 use crate::transport::pb;
 
@@ -309,12 +309,12 @@ pub fn header_of(
     tick_period_s: Option<f64>,
 ) -> Result<Option<pb::Header>, String> {
     Ok(match key_tail {
-        "sample/fast" => {
-            Some(pb::FastSample::from_wire(bytes).map_err(|e| e.to_string())?.header.ok_or("missing header")?)
-        }
-        "truth" => {
-            Some(pb::GroundTruth::from_wire(bytes).map_err(|e| e.to_string())?.header.ok_or("missing header")?)
-        }
+        "sample/fast" => Some(
+            pb::FastSample::from_wire(bytes).map_err(|e| e.to_string())?.header.ok_or("missing header")?,
+        ),
+        "truth" => Some(
+            pb::GroundTruth::from_wire(bytes).map_err(|e| e.to_string())?.header.ok_or("missing header")?,
+        ),
         "command" => {
             let c = pb::Command::from_wire(bytes).map_err(|e| e.to_string())?;
             tick_period_s.map(|dt| pb::Header {

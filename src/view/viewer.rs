@@ -10,12 +10,30 @@ use std::collections::HashMap;
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
-use anyhow::{anyhow, bail, Context, Result};
 use foxglove::ws_protocol::client::{ServiceCallRequest, Subscribe, Subscription};
 use foxglove::ws_protocol::server::ServerMessage;
 use foxglove::ws_protocol::{BinaryMessage, JsonMessage};
 use tungstenite::client::IntoClientRequest;
 use tungstenite::Message;
+
+/// Why the viewer could not connect, or what the server did that it did not expect.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewerError {
+    #[error("connecting to {addr}: {source}")]
+    Connect { addr: String, source: std::io::Error },
+    #[error("viewer socket: {0}")]
+    Io(#[from] std::io::Error),
+    #[error("viewer connection: {0}")]
+    WebSocket(#[from] tungstenite::Error),
+    #[error("{0}")]
+    Protocol(String),
+}
+
+pub type Result<T, E = ViewerError> = std::result::Result<T, E>;
+
+macro_rules! protocol {
+    ($($t:tt)*) => { ViewerError::Protocol(format!($($t)*)) };
+}
 
 /// The subprotocol the viewer asks for.
 pub const SUBPROTOCOL: &str = "foxglove.sdk.v1";
@@ -64,16 +82,20 @@ impl Viewer {
         services: usize,
         timeout: Duration,
     ) -> Result<Self> {
-        let stream =
-            TcpStream::connect((host, port)).with_context(|| format!("connecting to {host}:{port}"))?;
+        let stream = TcpStream::connect((host, port))
+            .map_err(|source| ViewerError::Connect { addr: format!("{host}:{port}"), source })?;
         stream.set_read_timeout(Some(Duration::from_millis(200)))?;
         stream.set_nodelay(true)?;
         let mut req = format!("ws://{host}:{port}").into_client_request()?;
-        req.headers_mut().insert("Sec-WebSocket-Protocol", SUBPROTOCOL.parse()?);
-        let (ws, resp) = tungstenite::client(req, stream).map_err(|e| anyhow!("WebSocket handshake: {e}"))?;
+        req.headers_mut().insert(
+            "Sec-WebSocket-Protocol",
+            SUBPROTOCOL.parse().map_err(|e| protocol!("subprotocol header: {e}"))?,
+        );
+        let (ws, resp) =
+            tungstenite::client(req, stream).map_err(|e| protocol!("WebSocket handshake: {e}"))?;
         let chosen = resp.headers().get("Sec-WebSocket-Protocol").and_then(|v| v.to_str().ok());
         if chosen != Some(SUBPROTOCOL) {
-            bail!("the server chose subprotocol {chosen:?}, not {SUBPROTOCOL}");
+            return Err(protocol!("the server chose subprotocol {chosen:?}, not {SUBPROTOCOL}"));
         }
         let mut v = Viewer {
             ws,
@@ -87,15 +109,16 @@ impl Viewer {
         let start = Instant::now();
         while !(have_info && v.channels.len() >= channels && v.services.len() >= services) {
             if start.elapsed() > timeout {
-                bail!(
+                return Err(protocol!(
                     "advertisements incomplete after {:.0} s: info {have_info}, {} channels, {} services",
                     timeout.as_secs_f64(),
                     v.channels.len(),
                     v.services.len()
-                );
+                ));
             }
             let Some(Message::Text(text)) = v.read()? else { continue };
-            let m = ServerMessage::parse_json(text.as_str()).map_err(|e| anyhow!("a server message: {e}"))?;
+            let m =
+                ServerMessage::parse_json(text.as_str()).map_err(|e| protocol!("a server message: {e}"))?;
             if let ServerMessage::ServerInfo(i) = m {
                 v.info = i.metadata;
                 have_info = true;
@@ -113,7 +136,7 @@ impl Viewer {
                 for c in a.channels {
                     let schema = c
                         .decode_schema()
-                        .map_err(|e| anyhow!("{}: schema does not decode: {e:?}", c.topic))?;
+                        .map_err(|e| protocol!("{}: schema does not decode: {e:?}", c.topic))?;
                     self.channels.push(Channel {
                         id: c.id,
                         topic: c.topic.to_string(),
@@ -157,12 +180,12 @@ impl Viewer {
             {
                 Ok(None)
             }
-            Err(e) => Err(anyhow!("viewer connection: {e}")),
+            Err(e) => Err(protocol!("viewer connection: {e}")),
         }
     }
 
     pub fn channel(&self, topic: &str) -> Result<&Channel> {
-        self.channels.iter().find(|c| c.topic == topic).ok_or_else(|| anyhow!("{topic} is not advertised"))
+        self.channels.iter().find(|c| c.topic == topic).ok_or_else(|| protocol!("{topic} is not advertised"))
     }
 
     /// Subscribes to `topics`.
@@ -180,23 +203,23 @@ impl Viewer {
     /// What the server sent next, or None after 200 ms of silence.
     pub fn next_message(&mut self) -> Result<Option<Got>> {
         let Some(msg) = self.read()? else { return Ok(None) };
-        let parse = |e| anyhow!("a server message: {e}");
+        let parse = |e| protocol!("a server message: {e}");
         Ok(Some(match msg {
-            Message::Binary(b) => match ServerMessage::parse_binary(&b).map_err(parse)? {
-                ServerMessage::MessageData(m) => Got::Data {
-                    topic: self
-                        .subscriptions
-                        .get(&m.subscription_id)
-                        .cloned()
-                        .ok_or_else(|| anyhow!("data for unknown subscription {}", m.subscription_id))?,
-                    data: m.data.to_vec(),
-                },
-                ServerMessage::ServiceCallResponse(r) => Got::Reply {
-                    call_id: r.call_id,
-                    result: Ok((r.encoding.to_string(), r.payload.to_vec())),
-                },
-                _ => Got::Other,
-            },
+            Message::Binary(b) => {
+                match ServerMessage::parse_binary(&b).map_err(parse)? {
+                    ServerMessage::MessageData(m) => Got::Data {
+                        topic: self.subscriptions.get(&m.subscription_id).cloned().ok_or_else(|| {
+                            protocol!("data for unknown subscription {}", m.subscription_id)
+                        })?,
+                        data: m.data.to_vec(),
+                    },
+                    ServerMessage::ServiceCallResponse(r) => Got::Reply {
+                        call_id: r.call_id,
+                        result: Ok((r.encoding.to_string(), r.payload.to_vec())),
+                    },
+                    _ => Got::Other,
+                }
+            }
             Message::Text(t) => match ServerMessage::parse_json(t.as_str()).map_err(parse)? {
                 ServerMessage::ServiceCallFailure(f) => {
                     Got::Reply { call_id: f.call_id, result: Err(f.message) }
@@ -220,7 +243,7 @@ impl Viewer {
         timeout: Duration,
     ) -> Result<Result<(String, Vec<u8>), String>> {
         let service_id =
-            *self.services.get(service).ok_or_else(|| anyhow!("service {service} is not advertised"))?;
+            *self.services.get(service).ok_or_else(|| protocol!("service {service} is not advertised"))?;
         let call_id = self.next_call;
         self.next_call += 1;
         let req = ServiceCallRequest {
@@ -238,6 +261,6 @@ impl Viewer {
                 }
             }
         }
-        bail!("no answer to the {service} call within {:.0} s", timeout.as_secs_f64())
+        Err(protocol!("no answer to the {service} call within {:.0} s", timeout.as_secs_f64()))
     }
 }
