@@ -336,11 +336,12 @@ fn film_factors_prepared_on_a_thread_or_a_slice_a_tick_give_the_same_bits() {
             out.extend(o.probe_v.iter().map(|v| v.to_bits()));
         }
         assert!(s.rig.first_contact_s().is_some(), "the rotor must have dropped");
-        (out, s.rig.integrator.y.map(f64::to_bits), prepared_adoptions(&s.rig))
+        (out, s.rig.integrator.y.map(f64::to_bits), (prepared_adoptions(&s.rig), s.rig.film_threads()))
     };
     // The direct film (the rig's default is its table, which factorises nothing).
-    let (a, ya, na) = trace(&["rig.film_prepare_thread=true", "rig.film_table=false"]);
-    let (b, yb, nb) = trace(&["rig.film_prepare_thread=false", "rig.film_table=false"]);
+    let (a, ya, (na, threads_a)) = trace(&["rig.film_prepare_thread=true", "rig.film_table=false"]);
+    let (b, yb, (nb, threads_b)) = trace(&["rig.film_prepare_thread=false", "rig.film_table=false"]);
+    assert_eq!((threads_a, threads_b), (2, 0), "one preparing thread a damper, and none when off");
     assert!(na > 5, "{na} prepared factors taken");
     assert_eq!(na, nb);
     assert_eq!(a, b);

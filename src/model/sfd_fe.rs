@@ -52,7 +52,6 @@ use nalgebra::{Const, DimMin, SMatrix, SVector, ToTypenum};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
-use std::thread::JoinHandle;
 use thiserror::Error;
 
 /// Film eccentricity ratio used in the film thickness is clamped to this value so the film stays
@@ -1431,7 +1430,36 @@ struct JobSlot {
 
 struct Worker {
     slot: Arc<(Mutex<JobSlot>, Condvar)>,
-    handle: Option<JoinHandle<()>>,
+}
+
+/// The work of a preparing thread, for whoever runs the damper to run on a thread of its own
+/// ([`FeSfd::prepare_worker`]): it builds each requested factor until the damper is dropped or
+/// [`PrepareStop::stop`] is called. The damper itself starts no thread.
+pub struct PrepareWorker {
+    slot: Arc<(Mutex<JobSlot>, Condvar)>,
+    md: Arc<MeshData>,
+}
+
+impl PrepareWorker {
+    /// Builds requested factors until stopped; returns then.
+    pub fn run(self) {
+        worker_loop(self.slot, self.md)
+    }
+
+    /// A handle that ends [`PrepareWorker::run`].
+    pub fn stopper(&self) -> PrepareStop {
+        PrepareStop(Arc::clone(&self.slot))
+    }
+}
+
+/// Ends a [`PrepareWorker`]'s run (the damper's drop does too).
+pub struct PrepareStop(Arc<(Mutex<JobSlot>, Condvar)>);
+
+impl PrepareStop {
+    pub fn stop(&self) {
+        lock(&self.0 .0).shutdown = true;
+        self.0 .1.notify_all();
+    }
 }
 
 fn lock(m: &Mutex<JobSlot>) -> MutexGuard<'_, JobSlot> {
@@ -1493,19 +1521,16 @@ pub struct FeSfd {
     /// level at once.
     preparing: bool,
     prepared: Prepared,
-    /// A thread that builds the prepared factors instead (see [`FeSfd::enable_prepare_thread`]).
+    /// The slot shared with a thread that builds the prepared factors instead (see
+    /// [`FeSfd::prepare_worker`]).
     worker: Option<Worker>,
     counters: SfdCounters,
 }
 
 impl Drop for FeSfd {
     fn drop(&mut self) {
-        if let Some(mut w) = self.worker.take() {
-            lock(&w.slot.0).shutdown = true;
-            w.slot.1.notify_all();
-            if let Some(h) = w.handle.take() {
-                let _ = h.join();
-            }
+        if let Some(w) = self.worker.take() {
+            PrepareStop(w.slot).stop();
         }
     }
 }
@@ -1654,7 +1679,7 @@ impl FeSfd {
     /// is not [`RefactorCriterion::EccentricityChange`]), under [`CavitationRule::ClipNegative`],
     /// or before the first call.
     ///
-    /// With [`FeSfd::enable_prepare_thread`] the thread builds the factor whole and the budget
+    /// With [`FeSfd::prepare_worker`] running, its thread builds the factor whole and the budget
     /// only has to be non-zero; the factor is the same either way, and so is every force.
     pub fn prepare(&mut self, budget_rows: usize) {
         if budget_rows == 0
@@ -1821,14 +1846,15 @@ impl FeSfd {
         true
     }
 
-    /// Moves [`FeSfd::prepare`]'s work to a thread of its own, so that the caller's loop only
-    /// posts a request (a copy of the set) and later takes the factor. The forces are the same
-    /// bits as without the thread: the caller takes the request's result, waits for it, or
-    /// builds it itself, always from the same inputs. Only the levels need it (a no-op under the
-    /// other criteria). Errors if the thread cannot be started.
-    pub fn enable_prepare_thread(&mut self) -> std::io::Result<()> {
+    /// Moves [`FeSfd::prepare`]'s work to a worker that the caller runs on a thread of its own,
+    /// so that the caller's loop only posts a request (a copy of the set) and later takes the
+    /// factor. The forces are the same bits as without the thread: the caller takes the
+    /// request's result, waits for it, or builds it itself, always from the same inputs (so a
+    /// worker that never runs only costs the caller the build). Only the levels need it: None
+    /// under the other criteria, or if a worker was already handed out.
+    pub fn prepare_worker(&mut self) -> Option<PrepareWorker> {
         if self.worker.is_some() || self.level_of(0.0).is_none() {
-            return Ok(());
+            return None;
         }
         let slot = Arc::new((
             Mutex::new(JobSlot {
@@ -1845,11 +1871,9 @@ impl FeSfd {
             }),
             Condvar::new(),
         ));
-        let (s2, md) = (Arc::clone(&slot), Arc::clone(&self.md));
-        let handle =
-            std::thread::Builder::new().name("fe-film-prepare".into()).spawn(move || worker_loop(s2, md))?;
-        self.worker = Some(Worker { slot, handle: Some(handle) });
-        Ok(())
+        let job = PrepareWorker { slot: Arc::clone(&slot), md: Arc::clone(&self.md) };
+        self.worker = Some(Worker { slot });
+        Some(job)
     }
 
     fn needs_update(&self, k: &Kinematics, x: f64, y: f64) -> bool {

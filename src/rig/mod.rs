@@ -14,6 +14,7 @@
 pub mod clock;
 pub mod controller;
 pub mod faults;
+pub mod film;
 pub mod runner;
 pub mod sensors;
 
@@ -328,6 +329,8 @@ pub struct Rig {
     levitated_max_orbit_m: [f64; 2],
     /// PIs of the drop that follows a bearing failure (tracked from the failure on).
     pub drop_tracker: Option<PiTracker>,
+    /// The film's preparing threads (stopped and joined when the rig is dropped).
+    film_threads: film::FilmThreads,
     obs: Observation,
     due: Vec<FaultEntry>,
     /// When the run will end [s]: the drop PIs' final-whirl window ends there.
@@ -357,10 +360,11 @@ impl Rig {
         let mut y0 = initial_state(&p);
         let tol = tolerances(&p);
         let mut model = FlywheelModel::new(p)?;
+        let mut film_threads = film::FilmThreads::default();
         if let (FilmModel::FiniteElement(films), true) = (&mut model.film, cfg.film_prepare_thread) {
             // A tabulated film factorises nothing.
             for fe in films.fe.iter_mut().filter(|_| films.table.is_none()) {
-                fe.enable_prepare_thread().map_err(|e| RigError::PrepareThread(e.to_string()))?;
+                film_threads.start(fe).map_err(|e| RigError::PrepareThread(e.to_string()))?;
             }
         }
         let a = &cfg.amb;
@@ -429,6 +433,7 @@ impl Rig {
             first_contact_s: None,
             levitated_max_orbit_m: [0.0; 2],
             drop_tracker: None,
+            film_threads,
             obs: Observation::default(),
             due: Vec::with_capacity(8),
             run_end_s: f64::INFINITY,
@@ -470,6 +475,12 @@ impl Rig {
     /// last window before it.
     pub fn set_run_end(&mut self, end_s: f64) {
         self.run_end_s = end_s;
+    }
+
+    /// How many film-preparing threads the rig runs (`rig.film_prepare_thread` on the direct FE
+    /// film: one a damper).
+    pub fn film_threads(&self) -> usize {
+        self.film_threads.len()
     }
 
     /// FNV-1a over the bits of the state vector: equal digests, equal trajectories.
