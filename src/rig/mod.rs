@@ -477,6 +477,28 @@ impl Rig {
         self.run_end_s = end_s;
     }
 
+    /// The ids of the faults active now.
+    pub fn active_fault_ids(&self) -> impl Iterator<Item = u32> + '_ {
+        self.faults.active().map(|e| e.id)
+    }
+
+    /// The thermocouples' readings due at `t_s` (None: that channel is not due), each due
+    /// reading taken once.
+    pub fn sample_due_thermocouples(&mut self, t_s: f64) -> [Option<sensors::ThermocoupleReading>; 3] {
+        self.sensors.sample_due_thermocouples(t_s)
+    }
+
+    /// The motor's set speed [rev/min].
+    pub fn set_speed_rev_per_min(&self) -> f64 {
+        self.cfg.motor.set_speed_rev_per_min
+    }
+
+    /// Sets the motor's set speed [rev/min]; the speed loop follows it from the next tick. The
+    /// caller has checked it is within the motor's range.
+    pub fn set_motor_speed(&mut self, rev_per_min: f64) {
+        self.cfg.motor.set_speed_rev_per_min = rev_per_min;
+    }
+
     /// How many film-preparing threads the rig runs (`rig.film_prepare_thread` on the direct FE
     /// film: one a damper).
     pub fn film_threads(&self) -> usize {

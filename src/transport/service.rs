@@ -630,14 +630,14 @@ impl ZenohPort {
         let t = rig.time_s();
         if tick % self.cfg.ground_truth_decimation.max(1) as u64 == 0 {
             let g = rig.ground_truth();
-            let ids = rig.faults.active().map(|e| e.id).collect();
+            let ids = rig.active_fault_ids().collect();
             let m = codec::ground_truth(self.header(tick, t), &g, ids);
             if self.opts.keep_truth {
                 self.truth.push(g);
             }
             self.send(Out::Truth(m.to_wire()));
         }
-        let due = rig.sensors.sample_due_thermocouples(t);
+        let due = rig.sample_due_thermocouples(t);
         if due.iter().any(Option::is_some) {
             let m = pb::ThermocoupleSample {
                 header: self.header(tick, t),
@@ -815,7 +815,7 @@ impl ZenohPort {
                     Some(Action::Resume(true)) => ctl.paused = false,
                     Some(Action::SetSpeedRevPerMin(v)) => {
                         if v.is_finite() && (0.0..=MAX_SET_SPEED_RPM).contains(&v) {
-                            rig.cfg.motor.set_speed_rev_per_min = v;
+                            rig.set_motor_speed(v);
                         } else {
                             reply.error = format!(
                                 "set_speed_rev_per_min = {v}: must be within 0..={MAX_SET_SPEED_RPM} rev/min"
@@ -829,7 +829,7 @@ impl ZenohPort {
                     self.rejected_req.fetch_add(1, Ordering::Relaxed);
                 }
                 reply.paused = ctl.paused;
-                reply.set_speed_rev_per_min = rig.cfg.motor.set_speed_rev_per_min;
+                reply.set_speed_rev_per_min = rig.set_speed_rev_per_min();
                 reply.tick = rig.ticks();
                 reply.state_digest = rig.state_digest();
                 reply.epoch = self.epoch;
@@ -937,7 +937,7 @@ impl Port for ZenohPort {
             rejected_messages: rejected,
             rejected_commands: rig.rejected_commands(),
             watchdog_fired: rig.watchdog_fired(),
-            active_fault_ids: rig.faults.active().map(|e| e.id).collect(),
+            active_fault_ids: rig.active_fault_ids().collect(),
             overruns_rig: st.overruns_rig,
             overruns_machine: st.overruns_machine,
             achieved_rate_hz: w.rate_hz(),
