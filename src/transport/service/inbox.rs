@@ -1,0 +1,88 @@
+//! What comes in from the network, on zenoh's threads: the request queryables and the command
+//! callback, each decoding and checking before anything reaches the loop.
+
+use super::*;
+
+/// What a request queryable makes of a query: the request for the loop, or the refusal to reply.
+/// (A refusal is rare, and boxed: a query is large.)
+pub(super) type ParseRequest = fn(&[u8], Query) -> Result<Request, Box<(Query, Vec<u8>)>>;
+
+/// A queryable on `key` whose well-formed queries go to the loop; a malformed one is counted and
+/// refused at once, from zenoh's thread.
+pub(super) fn request_queryable(
+    session: &zenoh::Session,
+    key: String,
+    tx: SyncSender<Request>,
+    rejected: Arc<AtomicU64>,
+    parse: ParseRequest,
+) -> Result<zenoh::query::Queryable<()>, NodeError> {
+    session
+        .declare_queryable(key.clone())
+        .callback(move |q| {
+            let bytes = q.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
+            match parse(&bytes, q) {
+                Ok(r) => forward(&tx, r, &key, &rejected),
+                Err(refused) => {
+                    let (q, refusal) = *refused;
+                    rejected.fetch_add(1, Ordering::Relaxed);
+                    let _ = q.reply(&key, refusal).wait();
+                }
+            }
+        })
+        .wait()
+        .map_err(z)
+}
+
+/// Hands a request to the loop, or refuses it at once when the loop's queue is full.
+pub(super) fn forward(tx: &SyncSender<Request>, r: Request, key: &str, rejected: &AtomicU64) {
+    if let Err(TrySendError::Full(r) | TrySendError::Disconnected(r)) = tx.try_send(r) {
+        rejected.fetch_add(1, Ordering::Relaxed);
+        let (q, bytes) = match r {
+            Request::Fault(_, q) => (
+                q,
+                pb::FaultReply { error: "rig busy: request queue full".into(), ..Default::default() }
+                    .to_wire(),
+            ),
+            Request::Control(_, q) => (
+                q,
+                pb::ControlReply { error: "rig busy: request queue full".into(), ..Default::default() }
+                    .to_wire(),
+            ),
+        };
+        let _ = q.reply(key, bytes).wait();
+    }
+}
+
+/// The command callback: decode and check (sender, epoch, a published sample), stamp the arrival
+/// and hand the answer to the loop, which judges whether it is on time.
+pub(super) fn on_command(
+    shared: &Shared,
+    tx: &SyncSender<Answer>,
+    clock: &RealClock,
+    id: &str,
+    bytes: &[u8],
+    limit: f64,
+) {
+    let arrived_ns = clock.now_ns();
+    let Ok(d) = codec::decode_command_from(bytes, limit) else {
+        shared.rejected.fetch_add(1, Ordering::Relaxed);
+        return;
+    };
+    if d.controller_id != id {
+        shared.foreign.fetch_add(1, Ordering::Relaxed);
+        return;
+    }
+    if d.epoch != shared.epoch.load(Ordering::Acquire) {
+        shared.stale.fetch_add(1, Ordering::Relaxed);
+        return;
+    }
+    if d.tick > shared.published.load(Ordering::Acquire) {
+        // Answers a sample never sent: forged or confused.
+        shared.unpublished.fetch_add(1, Ordering::Relaxed);
+        return;
+    }
+    let a = Answer { tick: d.tick, epoch: d.epoch, command: d.command, arrived_ns };
+    if tx.try_send(a).is_err() {
+        shared.dropped.fetch_add(1, Ordering::Relaxed);
+    }
+}

@@ -1,0 +1,288 @@
+//! The rig as a zenoh participant: bytes in and out of the rig's one loop
+//! ([`crate::rig::runner`]), which arms, paces and keeps the timing contract in every mode.
+//!
+//! Threads and queues (the loop never waits on the network inside a tick):
+//! - **rig-loop** (spawned here, optionally pinned, `SCHED_FIFO`, memory locked) runs the loop
+//!   behind a [`ZenohPort`]. It publishes the fast sample itself (express, real-time priority; in
+//!   real time congestion *drops*: a late sample is worthless and must never block the loop; in
+//!   every other mode it blocks, so every sample reaches every subscriber) and hands every slower
+//!   message to the outbox through a bounded queue with `try_send` — a full queue drops and
+//!   counts, it never waits.
+//! - **rig-outbox** publishes truth, thermocouples, status and events (data priority, not
+//!   express, congestion *block*: throughput and completeness matter there, and zenoh batches
+//!   them) and sends the replies to fault and control queries.
+//! - zenoh's own threads run the callbacks: a command is decoded and checked there (its sender,
+//!   its epoch, that it answers a published sample) and goes to the loop through a bounded queue,
+//!   stamped with its arrival; fault and control queries land in a bounded queue the loop drains
+//!   before each tick; the description is answered from bytes built once.
+
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TryRecvError, TrySendError};
+use std::sync::Arc;
+use std::time::Duration;
+
+use super::codec::Wire;
+use serde::Serialize;
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::query::Query;
+use zenoh::Wait;
+
+use super::node::{NodeError, RESEND};
+use super::{codec, keys::RigKeys, pb};
+use crate::model::params::RigParams;
+use crate::rig::clock::{Clock, RealClock, SLACK_NS};
+use crate::rig::controller::Observation;
+use crate::rig::faults::{self, FaultState};
+use crate::rig::runner::{self, Answer, LoopControl, LoopError, LoopStatus, Port, RunOptions, Window};
+use crate::rig::sensors::Channel;
+use crate::rig::{GroundTruth, LoopMode, Rig, RigConfig, RigEvent};
+
+pub use crate::rig::runner::Percentiles;
+
+mod inbox;
+mod options;
+mod outbox;
+mod port;
+mod report;
+mod requests;
+
+pub use crate::rig::state_digest;
+pub use options::{apply_rt, RtOptions, ServiceOptions};
+pub use report::{Orbit, ServiceReport};
+pub use requests::{describe, MAX_SET_SPEED_RPM};
+
+use inbox::{on_command, request_queryable};
+use outbox::outbox;
+use port::ZenohPort;
+
+/// What a finished service hands back.
+pub struct ServiceOutput {
+    pub rig: Rig,
+    /// The run's report; after a physics error, up to the tick that failed.
+    pub report: ServiceReport,
+    /// The physics error that ended the run (already published as a `physics_error` event and
+    /// an invalid final status); `None` when the run ended as asked.
+    pub physics_error: Option<String>,
+    /// The decimated ground truth, when [`ServiceOptions::keep_truth`] asked for it.
+    pub truth: Vec<GroundTruth>,
+}
+
+/// A running service.
+pub struct ServiceHandle {
+    stop: Arc<AtomicBool>,
+    thread: std::thread::JoinHandle<Result<ServiceOutput, NodeError>>,
+}
+
+impl ServiceHandle {
+    /// Asks the loop to finish after its current tick.
+    pub fn stop(&self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
+    /// Waits for the loop to finish; returns the final rig, the report and the kept truth.
+    pub fn join(self) -> Result<ServiceOutput, NodeError> {
+        self.thread.join().map_err(|_| NodeError::Zenoh("the rig loop panicked".into()))?
+    }
+}
+
+/// Counts and the loop's progress, shared between the command callback and the loop.
+struct Shared {
+    /// The newest sample the loop has published: commands may only answer it or older ones.
+    published: AtomicU64,
+    /// The current epoch (see `Header.epoch`): answers from another epoch are stale.
+    epoch: AtomicU64,
+    rejected: AtomicU64,
+    foreign: AtomicU64,
+    stale: AtomicU64,
+    unpublished: AtomicU64,
+    /// Answers that found the loop's queue full.
+    dropped: AtomicU64,
+}
+
+/// A request the loop must act on, with the query to answer.
+enum Request {
+    Fault(pb::FaultRequest, Query),
+    Control(pb::RigControl, Query),
+}
+
+/// What the outbox publishes.
+enum Out {
+    Truth(Vec<u8>),
+    Thermocouple(Vec<u8>),
+    Status(Vec<u8>),
+    Event(Vec<u8>),
+    Reply(Query, Vec<u8>),
+}
+
+/// Starts the rig built from `params` and `cfg` on `session`. Returns once every subscriber,
+/// queryable and token is declared; the loop runs on its own thread.
+pub fn start(
+    params: RigParams,
+    cfg: RigConfig,
+    session: &zenoh::Session,
+    opts: ServiceOptions,
+) -> Result<ServiceHandle, NodeError> {
+    let keys = RigKeys::new(&opts.rig_id)?;
+    super::keys::check_id(&opts.controller_id)?;
+    if !(opts.speed.is_finite() && opts.speed > 0.0) {
+        return Err(NodeError::Speed(opts.speed));
+    }
+    let rig = new_rig(&params, &cfg, &opts)?;
+    let limit = cfg.amb.radial.max_coil_current_a.max(cfg.amb.axial.max_coil_current_a);
+    let clock = RealClock::new();
+
+    let shared = Arc::new(Shared {
+        published: AtomicU64::new(0),
+        epoch: AtomicU64::new(0),
+        rejected: AtomicU64::new(0),
+        foreign: AtomicU64::new(0),
+        stale: AtomicU64::new(0),
+        unpublished: AtomicU64::new(0),
+        dropped: AtomicU64::new(0),
+    });
+    // Answers: bounded, so a flood costs the loop nothing but a full queue (counted).
+    let (ans_tx, ans_rx) = mpsc::sync_channel::<Answer>(256);
+    let cmd_sub = {
+        let shared = shared.clone();
+        let id = opts.controller_id.clone();
+        session
+            .declare_subscriber(keys.command())
+            .callback(move |sample| {
+                on_command(&shared, &ans_tx, &clock, &id, &sample.payload().to_bytes(), limit)
+            })
+            .wait()
+            .map_err(z)?
+    };
+
+    // Requests: bounded, so a flood of queries costs the loop nothing but a full queue.
+    let (req_tx, req_rx) = mpsc::sync_channel::<Request>(64);
+    let rejected_req = Arc::new(AtomicU64::new(0));
+    let fault_q = request_queryable(session, keys.fault(), req_tx.clone(), rejected_req.clone(), |b, q| {
+        match pb::FaultRequest::from_wire(b) {
+            Ok(r) if r.action.is_some() => Ok(Request::Fault(r, q)),
+            _ => Err(Box::new((
+                q,
+                pb::FaultReply { error: "not a FaultRequest with an action".into(), ..Default::default() }
+                    .to_wire(),
+            ))),
+        }
+    })?;
+    let control_q = request_queryable(session, keys.control(), req_tx, rejected_req.clone(), |b, q| {
+        match pb::RigControl::from_wire(b) {
+            Ok(r) if r.action.is_some() => Ok(Request::Control(r, q)),
+            _ => Err(Box::new((
+                q,
+                pb::ControlReply { error: "not a RigControl with an action".into(), ..Default::default() }
+                    .to_wire(),
+            ))),
+        }
+    })?;
+    let description = describe(&opts.rig_id, &params, &cfg).to_wire();
+    let describe_q = {
+        let key = keys.describe();
+        session
+            .declare_queryable(keys.describe())
+            .callback(move |q| {
+                let _ = q.reply(&key, description.clone()).wait();
+            })
+            .wait()
+            .map_err(z)?
+    };
+    let alive = session.liveliness().declare_token(keys.alive_rig()).wait().map_err(z)?;
+    // Real time: a late sample is worthless and the loop must never block on the network, so
+    // congestion drops. The other modes are about completeness and reproducibility (a soak's
+    // detector must see every sample): there congestion blocks.
+    let congestion =
+        if opts.mode == LoopMode::Realtime { CongestionControl::Drop } else { CongestionControl::Block };
+    let fast = session
+        .declare_publisher(keys.fast_sample())
+        .priority(Priority::RealTime)
+        .congestion_control(congestion)
+        .express(true)
+        .wait()
+        .map_err(z)?;
+
+    let (out_tx, out_rx) = mpsc::sync_channel::<Out>(4096);
+    let outbox = {
+        let session = session.clone();
+        let keys = keys.clone();
+        std::thread::Builder::new()
+            .name("rig-outbox".into())
+            .spawn(move || outbox(session, keys, out_rx))
+            .map_err(|e| NodeError::Zenoh(format!("spawning the outbox: {e}")))?
+    };
+
+    let stop = Arc::new(AtomicBool::new(false));
+    let stop2 = stop.clone();
+    let thread = std::thread::Builder::new()
+        .name("rig-loop".into())
+        .spawn(move || {
+            let warnings = apply_rt(&opts.rt);
+            let mut run = RunOptions::new(opts.mode, cfg.tick_rate_hz);
+            run.ticks = opts.ticks;
+            run.speed = opts.speed;
+            run.lockstep_timeout_ns = opts.lockstep_timeout.as_nanos() as u64;
+            run.arm_timeout_ns = opts.arm_timeout.as_nanos() as u64;
+            run.resend_ns = RESEND.as_nanos() as u64;
+            run.status_every_ticks = opts.status_every_ticks;
+            let mut port = ZenohPort {
+                expected: format!("controller `{}` (commands on {})", opts.controller_id, keys.command()),
+                params,
+                cfg,
+                opts,
+                clock,
+                shared,
+                answers: ans_rx,
+                req_rx,
+                out_tx,
+                rejected_req,
+                stop: stop2,
+                fast,
+                buf: Vec::with_capacity(512),
+                dropped: 0,
+                events_sent: 0,
+                truth: Vec::new(),
+                pause_at: None,
+                epoch: 0,
+                fault_requests: 0,
+                control_requests: 0,
+            };
+            let mut rig = rig;
+            let r = runner::run(&mut rig, &mut port, &clock, run);
+            // A physics error keeps its report: the caller writes it, then ends with the error.
+            let (r, physics_error) = match r {
+                Err(LoopError::Physics { error, report }) => (Ok(*report), Some(error.to_string())),
+                other => (other, None),
+            };
+            let report = r.map(|rr| port.report(&rig, rr, warnings));
+            // Dropping the sender ends the outbox once it has sent what is queued.
+            let ZenohPort { out_tx, truth, .. } = port;
+            drop(out_tx);
+            let _ = outbox.join();
+            drop((cmd_sub, fault_q, control_q, describe_q, alive));
+            Ok(ServiceOutput { rig, report: report?, physics_error, truth })
+        })
+        .map_err(|e| NodeError::Zenoh(format!("spawning the rig loop: {e}")))?;
+    Ok(ServiceHandle { stop, thread })
+}
+
+fn z<E: std::fmt::Display>(e: E) -> NodeError {
+    NodeError::Zenoh(e.to_string())
+}
+
+fn new_rig(params: &RigParams, cfg: &RigConfig, opts: &ServiceOptions) -> Result<Rig, NodeError> {
+    let mut rig = Rig::new(params.clone(), cfg.clone())?;
+    if let Some(t) = opts.run_end_s {
+        rig.set_run_end(t);
+    }
+    for &(f, at) in &opts.faults {
+        rig.inject(f, at);
+    }
+    Ok(rig)
+}
+
+fn wall_ns() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as i64)
+        .unwrap_or(0)
+}

@@ -1,0 +1,282 @@
+//! The loop's side of the network ([`ZenohPort`]): samples out, answers in, the pacing of
+//! requests between ticks, status and events.
+
+use super::*;
+
+/// The loop's side of the network (on the loop thread only): it moves samples out and answers
+/// in, serves requests between ticks and publishes the slower outputs.
+pub(super) struct ZenohPort {
+    pub(super) expected: String,
+    pub(super) params: RigParams,
+    pub(super) cfg: RigConfig,
+    pub(super) opts: ServiceOptions,
+    pub(super) clock: RealClock,
+    pub(super) shared: Arc<Shared>,
+    pub(super) answers: Receiver<Answer>,
+    pub(super) req_rx: Receiver<Request>,
+    pub(super) out_tx: SyncSender<Out>,
+    pub(super) rejected_req: Arc<AtomicU64>,
+    pub(super) stop: Arc<AtomicBool>,
+    pub(super) fast: zenoh::pubsub::Publisher<'static>,
+    pub(super) buf: Vec<u8>,
+    pub(super) dropped: u64,
+    pub(super) events_sent: usize,
+    pub(super) truth: Vec<GroundTruth>,
+    /// Pause once the rig reaches this tick (a soak episode's end).
+    pub(super) pause_at: Option<u64>,
+    pub(super) epoch: u64,
+    pub(super) fault_requests: u64,
+    pub(super) control_requests: u64,
+}
+
+impl ZenohPort {
+    pub(super) fn send(&mut self, m: Out) {
+        if self.out_tx.try_send(m).is_err() {
+            self.dropped += 1;
+        }
+    }
+
+    pub(super) fn header(&self, tick: u64, time_s: f64) -> Option<pb::Header> {
+        Some(pb::Header {
+            rig_id: self.opts.rig_id.clone(),
+            tick,
+            sim_time_s: time_s,
+            wall_time_unix_ns: wall_ns(),
+            epoch: self.epoch,
+        })
+    }
+
+    /// Truth (decimated), due thermocouples and new events.
+    pub(super) fn slow_outputs(&mut self, rig: &mut Rig, tick: u64) {
+        let t = rig.time_s();
+        if tick % self.cfg.ground_truth_decimation.max(1) as u64 == 0 {
+            let g = rig.ground_truth();
+            let ids = rig.active_fault_ids().collect();
+            let m = codec::ground_truth(self.header(tick, t), &g, ids);
+            if self.opts.keep_truth {
+                self.truth.push(g);
+            }
+            self.send(Out::Truth(m.to_wire()));
+        }
+        let due = rig.sample_due_thermocouples(t);
+        if due.iter().any(Option::is_some) {
+            let m = pb::ThermocoupleSample {
+                header: self.header(tick, t),
+                temperature_c: due.iter().map(|r| r.map_or(f64::NAN, |r| r.temp_c)).collect(),
+                valid: due.iter().map(|r| r.is_some_and(|r| r.valid)).collect(),
+            };
+            self.send(Out::Thermocouple(m.to_wire()));
+        }
+        self.events(rig, tick);
+    }
+
+    /// The rig's events not yet published.
+    pub(super) fn events(&mut self, rig: &Rig, tick: u64) {
+        while self.events_sent < rig.events.len() {
+            let e = rig.events[self.events_sent].clone();
+            self.events_sent += 1;
+            let json = serde_json::to_value(&e).unwrap_or_default();
+            let kind = json.get("event").and_then(|k| k.as_str()).unwrap_or("unknown").to_string();
+            let m =
+                pb::RigEvent { header: self.header(tick, rig.time_s()), kind, detail_json: json.to_string() };
+            self.send(Out::Event(m.to_wire()));
+        }
+    }
+
+    /// Refusals counted on both sides of the command queue: (rejected messages, foreign, stale,
+    /// unpublished, dropped).
+    pub(super) fn counts(&self, st: &LoopStatus) -> [u64; 5] {
+        let sh = &self.shared;
+        let load = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        [
+            load(&sh.rejected) + load(&self.rejected_req),
+            load(&sh.foreign),
+            st.stale_commands + load(&sh.stale),
+            st.unpublished_commands + load(&sh.unpublished),
+            self.dropped + load(&sh.dropped),
+        ]
+    }
+
+    /// The final report: the loop's counts and timings, the port's, and the rig's outcome.
+    pub(super) fn report(&self, rig: &Rig, rr: runner::RunReport, warnings: Vec<String>) -> ServiceReport {
+        let st = &rr.status;
+        let [rejected, foreign, stale, unpublished, dropped] = self.counts(st);
+        let [top, bottom] = rig.levitated_max_orbit_m().map(|m| m * 1e6);
+        ServiceReport {
+            mode: st.mode.clone(),
+            tick_rate_hz: self.cfg.tick_rate_hz,
+            command_delay_ticks: st.command_delay_ticks,
+            valid: st.valid,
+            invalid_reason: st.invalid_reason.clone(),
+            ticks: st.ticks,
+            wall_time_s: st.wall_s,
+            achieved_rate_hz: rr.achieved_rate_hz,
+            realtime_factor: rr.realtime_factor,
+            overruns: st.overruns,
+            overruns_rig: st.overruns_rig,
+            overruns_machine: st.overruns_machine,
+            max_overrun_streak: st.max_overrun_streak,
+            max_lag_us: st.max_lag_us,
+            tet_wall: rr.tet_wall,
+            tet_cpu: rr.tet_cpu,
+            tet_cpu_physics: rr.tet_cpu_physics,
+            tet_cpu_io: rr.tet_cpu_io,
+            round_trip: rr.round_trip,
+            controller_wait: rr.controller_wait,
+            controller_wait_s: st.controller_wait_s,
+            controller_share_p50_pct: rr.controller_share_p50_pct,
+            controller_share_p99_pct: rr.controller_share_p99_pct,
+            commands_due: st.commands_due,
+            commands_on_time: st.commands_on_time,
+            commands_waited: st.commands_waited,
+            late_commands: st.late_commands,
+            max_late_streak: st.max_late_streak,
+            late_streaks: rr.late_streaks.clone(),
+            late_arrivals: st.late_arrivals,
+            missed_commands: st.late_commands,
+            last_answered_tick: st.last_answered_tick,
+            armings: st.armings,
+            rejected_messages: rejected,
+            rejected_commands: rig.rejected_commands(),
+            foreign_commands: foreign,
+            duplicate_commands: st.duplicate_commands,
+            stale_commands: stale,
+            unpublished_commands: unpublished,
+            dropped_outputs: dropped,
+            fault_requests: self.fault_requests,
+            control_requests: self.control_requests,
+            watchdog_events: rig.events.iter().filter(|e| matches!(e, RigEvent::Watchdog { .. })).count()
+                as u64,
+            first_contact_s: rig.first_contact_s(),
+            bearing_failed_at_s: rig.bearing_failed_at_s(),
+            levitated_max_orbit_um: Orbit { top, bottom },
+            tet_p50_us: rr.tet_wall.p50_us,
+            tet_p99_us: rr.tet_wall.p99_us,
+            tet_max_us: rr.tet_wall.max_us,
+            warnings,
+        }
+    }
+}
+
+impl Port for ZenohPort {
+    fn expected(&self) -> String {
+        self.expected.clone()
+    }
+
+    fn send_sample(&mut self, obs: &Observation, epoch: u64, _repeat: bool) {
+        let mut sample = codec::fast_sample(&self.opts.rig_id, wall_ns(), obs, obs.keyphasor);
+        if let Some(h) = sample.header.as_mut() {
+            h.epoch = epoch;
+        }
+        codec::encode_into(&sample, &mut self.buf);
+        // Published before it goes out: its answer may come back before `put` returns.
+        self.shared.published.fetch_max(obs.tick, Ordering::AcqRel);
+        let _ = self.fast.put(self.buf.clone()).wait();
+    }
+
+    fn next_answer(&mut self, until_ns: u64) -> Option<Answer> {
+        loop {
+            match self.answers.try_recv() {
+                Ok(a) => return Some(a),
+                Err(TryRecvError::Disconnected) => {
+                    self.clock.sleep_until_ns(until_ns);
+                    return None;
+                }
+                Err(TryRecvError::Empty) => {}
+            }
+            let now = self.clock.now_ns();
+            if now >= until_ns {
+                return None;
+            }
+            // The OS wait while more than its wake-up slack remains (an answer ends it at once),
+            // then yielding to the deadline.
+            let left = until_ns - now;
+            let slack = self.opts.poll_slack.as_nanos() as u64;
+            if left > slack {
+                match self.answers.recv_timeout(Duration::from_nanos(left - slack)) {
+                    Ok(a) => return Some(a),
+                    Err(RecvTimeoutError::Timeout) => {}
+                    Err(RecvTimeoutError::Disconnected) => {
+                        self.clock.sleep_until_ns(until_ns);
+                        return None;
+                    }
+                }
+            } else {
+                std::thread::yield_now();
+            }
+        }
+    }
+
+    fn between_ticks(
+        &mut self,
+        rig: &mut Rig,
+        ctl: &mut LoopControl,
+        _status: &LoopStatus,
+    ) -> Result<(), LoopError> {
+        if self.stop.load(Ordering::Relaxed) {
+            ctl.stop = true;
+        }
+        // Requests take effect at the next tick's start.
+        while let Ok(r) = self.req_rx.try_recv() {
+            self.handle(rig, ctl, r).map_err(|e| LoopError::Port(e.to_string()))?;
+        }
+        // Events of the arming and of requests, published while no tick runs too.
+        self.events(rig, rig.ticks());
+        Ok(())
+    }
+
+    fn after_tick(&mut self, rig: &mut Rig, ctl: &mut LoopControl, _status: &LoopStatus) {
+        let tick = rig.ticks();
+        self.slow_outputs(rig, tick);
+        if self.pause_at.is_some_and(|n| tick >= n) {
+            ctl.paused = true;
+            self.pause_at = None;
+            // Announced, so a soak runner waits on the event instead of polling.
+            let m = pb::RigEvent {
+                header: self.header(tick, rig.time_s()),
+                kind: "paused".into(),
+                detail_json: serde_json::json!({ "tick": tick, "epoch": self.epoch }).to_string(),
+            };
+            self.send(Out::Event(m.to_wire()));
+        }
+    }
+
+    fn status(&mut self, rig: &Rig, st: &LoopStatus, w: &Window) {
+        let [wall, cpu, rtt] = [&w.tet_wall, &w.tet_cpu, &w.round_trip].map(Percentiles::of);
+        let [rejected, foreign, stale, _, dropped] = self.counts(st);
+        let m = pb::RigStatus {
+            header: self.header(rig.ticks(), rig.time_s()),
+            overruns: st.overruns,
+            tet_p50_us: wall.p50_us,
+            tet_p99_us: wall.p99_us,
+            tet_max_us: wall.max_us,
+            round_trip_p50_us: rtt.p50_us,
+            round_trip_p99_us: rtt.p99_us,
+            rejected_messages: rejected,
+            rejected_commands: rig.rejected_commands(),
+            watchdog_fired: rig.watchdog_fired(),
+            active_fault_ids: rig.active_fault_ids().collect(),
+            overruns_rig: st.overruns_rig,
+            overruns_machine: st.overruns_machine,
+            achieved_rate_hz: w.rate_hz(),
+            round_trip_p999_us: rtt.p999_us,
+            round_trip_max_us: rtt.max_us,
+            tet_cpu_p50_us: cpu.p50_us,
+            tet_cpu_p99_us: cpu.p99_us,
+            missed_commands: st.late_commands,
+            duplicate_commands: st.duplicate_commands,
+            stale_commands: stale,
+            dropped_outputs: dropped,
+            paused: st.paused,
+            mode: st.mode.clone(),
+            armed: st.armed,
+            valid: st.valid,
+            invalid_reason: st.invalid_reason.clone().unwrap_or_default(),
+            command_delay_ticks: st.command_delay_ticks,
+            late_commands: st.late_commands,
+            realtime_factor: st.realtime_factor(),
+            foreign_commands: foreign,
+        };
+        self.send(Out::Status(m.to_wire()));
+    }
+}

@@ -1,0 +1,209 @@
+//! Fault and control requests as the loop serves them between ticks, and the rig's
+//! self-description.
+
+use super::*;
+
+impl ZenohPort {
+    /// Replaces the rig with a fresh one built from `cfg`: a new epoch, nothing carried over.
+    pub(super) fn reset(
+        &mut self,
+        rig: &mut Rig,
+        ctl: &mut LoopControl,
+        cfg: &RigConfig,
+    ) -> Result<(), NodeError> {
+        *rig = new_rig(&self.params, cfg, &self.opts)?;
+        self.events_sent = 0;
+        ctl.new_epoch();
+        self.epoch = ctl.epoch();
+        self.shared.published.store(0, Ordering::Release);
+        self.shared.epoch.store(self.epoch, Ordering::Release);
+        // Answers of the old epoch still queued are stale.
+        while self.answers.try_recv().is_ok() {
+            self.shared.stale.fetch_add(1, Ordering::Relaxed);
+        }
+        Ok(())
+    }
+
+    /// The configuration a `ResetTo` asks for, or why it cannot be had.
+    pub(super) fn reset_config(&self, r: &pb::ResetTo) -> Result<RigConfig, String> {
+        let mut cfg = self.cfg.clone();
+        match r.start.as_deref() {
+            None => {}
+            Some("levitated") => cfg.start = crate::rig::StartState::Levitated,
+            Some("resting") => cfg.start = crate::rig::StartState::Resting,
+            Some(other) => return Err(format!("reset_to.start = `{other}`: expected levitated or resting")),
+        }
+        if let Some(v) = r.speed_rev_per_min {
+            if !(v.is_finite() && (0.0..=MAX_SET_SPEED_RPM).contains(&v)) {
+                return Err(format!(
+                    "reset_to.speed_rev_per_min = {v}: must be within 0..={MAX_SET_SPEED_RPM}"
+                ));
+            }
+            cfg.motor.set_speed_rev_per_min = v;
+        }
+        if let Some(s) = r.seed {
+            cfg.seed = s;
+        }
+        cfg.validate().map_err(|e| e.to_string())?;
+        Ok(cfg)
+    }
+
+    pub(super) fn handle(
+        &mut self,
+        rig: &mut Rig,
+        ctl: &mut LoopControl,
+        r: Request,
+    ) -> Result<(), NodeError> {
+        match r {
+            Request::Fault(req, q) => {
+                self.fault_requests += 1;
+                let reply = fault_request(rig, req, &self.rejected_req);
+                self.send(Out::Reply(q, reply.to_wire()));
+            }
+            Request::Control(req, q) => {
+                self.control_requests += 1;
+                let mut reply = pb::ControlReply::default();
+                use pb::rig_control::Action;
+                match req.action {
+                    Some(Action::Reset(true)) => {
+                        let cfg = self.cfg.clone();
+                        if let Err(e) = self.reset(rig, ctl, &cfg) {
+                            reply.error = format!("reset: {e}");
+                        }
+                    }
+                    Some(Action::ResetTo(r)) => {
+                        let faults: Result<Vec<_>, _> =
+                            r.fault_specs.iter().map(|s| faults::parse_fault(s)).collect();
+                        match (self.reset_config(&r), faults) {
+                            (Ok(cfg), Ok(faults)) => match self.reset(rig, ctl, &cfg) {
+                                Ok(()) => {
+                                    for (f, at) in faults {
+                                        rig.inject(f, at);
+                                    }
+                                    ctl.paused = false;
+                                    self.pause_at = (r.run_ticks > 0).then_some(r.run_ticks);
+                                }
+                                Err(e) => reply.error = format!("reset: {e}"),
+                            },
+                            (Err(e), _) => reply.error = e,
+                            (_, Err(e)) => reply.error = format!("reset_to.fault_specs: {e}"),
+                        }
+                    }
+                    Some(Action::Pause(true)) => ctl.paused = true,
+                    Some(Action::Resume(true)) => ctl.paused = false,
+                    Some(Action::SetSpeedRevPerMin(v)) => {
+                        if v.is_finite() && (0.0..=MAX_SET_SPEED_RPM).contains(&v) {
+                            rig.set_motor_speed(v);
+                        } else {
+                            reply.error = format!(
+                                "set_speed_rev_per_min = {v}: must be within 0..={MAX_SET_SPEED_RPM} rev/min"
+                            );
+                        }
+                    }
+                    Some(Action::Query(_)) => {}
+                    _ => reply.error = "a control action must be `true` (reset, pause, resume)".into(),
+                }
+                if !reply.error.is_empty() {
+                    self.rejected_req.fetch_add(1, Ordering::Relaxed);
+                }
+                reply.paused = ctl.paused;
+                reply.set_speed_rev_per_min = rig.set_speed_rev_per_min();
+                reply.tick = rig.ticks();
+                reply.state_digest = rig.state_digest();
+                reply.epoch = self.epoch;
+                self.send(Out::Reply(q, reply.to_wire()));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Acts on a fault request; the reply carries the acknowledgement and the fault table.
+pub(super) fn fault_request(rig: &mut Rig, req: pb::FaultRequest, rejected: &AtomicU64) -> pb::FaultReply {
+    use pb::fault_request::Action;
+    let mut reply = pb::FaultReply::default();
+    match req.action {
+        Some(Action::Inject(i)) => match faults::parse_fault(&i.spec) {
+            Ok((fault, spec_at)) => match i.at_s.or(spec_at) {
+                Some(t) if !t.is_finite() || t < 0.0 => {
+                    reply.error = format!("at_s = {t}: must be a finite time ≥ 0 [s]")
+                }
+                at => reply.acknowledged_id = rig.inject(fault, at),
+            },
+            Err(e) => reply.error = e.to_string(),
+        },
+        Some(Action::Clear(id)) => {
+            if !rig.clear_fault(id) {
+                reply.error = format!("no active or scheduled fault with id {id}");
+            }
+        }
+        Some(Action::ClearAll(_)) => rig.clear_all_faults(),
+        Some(Action::List(_)) | None => {}
+    }
+    if !reply.error.is_empty() {
+        rejected.fetch_add(1, Ordering::Relaxed);
+    }
+    reply.faults = rig
+        .faults
+        .list()
+        .iter()
+        .map(|e| pb::FaultEntry {
+            id: e.id,
+            fault_json: serde_json::to_string(&e.fault).unwrap_or_default(),
+            at_s: e.at_s,
+            state: match e.state {
+                FaultState::Scheduled => "scheduled",
+                FaultState::Active => "active",
+                FaultState::Cleared => "cleared",
+            }
+            .into(),
+        })
+        .collect();
+    reply
+}
+
+/// Highest spin-motor set speed a control request may ask for [rev/min]: 50% above the rig's
+/// 40,000 rev/min design speed, beyond which a real rig's overspeed trip would act.
+pub const MAX_SET_SPEED_RPM: f64 = 60_000.0;
+
+/// The rig's self-description.
+pub fn describe(rig_id: &str, params: &RigParams, cfg: &RigConfig) -> pb::RigDescription {
+    let config_toml = match (toml::to_string(params), toml::to_string(cfg)) {
+        (Ok(p), Ok(r)) => format!("{p}\n[rig]\n{}", r.replace("\n[", "\n[rig.")),
+        (Err(e), _) | (_, Err(e)) => format!("# the configuration could not be serialised: {e}"),
+    };
+    let s = &cfg.sensors;
+    let signals = Channel::ALL
+        .iter()
+        .map(|&c| {
+            let (unit, sensitivity, description) = match c {
+                Channel::Probe(p) => {
+                    let pp = if p.index() == 4 { &s.axial_probe } else { &s.radial_probe };
+                    ("V", pp.sensitivity_v_per_m, "proximity probe output; V per m of rotor displacement")
+                }
+                Channel::Coil(_) => (
+                    "A",
+                    s.coil_current.sensitivity_v_per_a,
+                    "coil current as the DAQ converts it; V per A of the monitor",
+                ),
+                Channel::Thermocouple(_) => ("degC", 0.0, "thermocouple reading"),
+                Channel::Speed => ("rev/min", 0.0, "rotor speed"),
+            };
+            pb::Signal {
+                name: c.name().into(),
+                unit: unit.into(),
+                sensitivity,
+                description: description.into(),
+            }
+        })
+        .collect();
+    pb::RigDescription {
+        rig_id: rig_id.into(),
+        tick_rate_hz: cfg.tick_rate_hz,
+        config_toml,
+        signals,
+        file_descriptor_set: crate::transport::FILE_DESCRIPTOR_SET.to_vec(),
+        // One catcher geometry serves both bearings (Table 3).
+        catcher_clearance_um: vec![params.catcher.radial_clearance_m * 1e6; 2],
+    }
+}
