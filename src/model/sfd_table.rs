@@ -153,33 +153,73 @@ fn stencil(g: f64, n: usize) -> (usize, f64) {
     (start, g - start as f64)
 }
 
-static CACHE: Mutex<Vec<Arc<FilmTable>>> = Mutex::new(Vec::new());
+/// Film tables built once and handed out again for the same damper, grid and cut-off. Whoever
+/// builds many models one after another holds one (the rig keeps one for the process, so that a
+/// soak campaign's rigs, built one after another, build one table); a model built alone builds
+/// its own.
+#[derive(Debug, Default)]
+pub struct FilmTables {
+    built: Mutex<Vec<Arc<FilmTable>>>,
+}
 
-impl FilmTable {
-    /// The table for this damper, built on first request in the process (in parallel over ε)
-    /// and shared after. The options' refactoring settings do not matter: every grid point is
-    /// solved on a matrix at its own ε. Tables are kept for the process's life (≈ 4 MB each at
-    /// the default grid), so that a soak campaign's rigs, built one after another, build one.
-    pub fn shared(
+impl FilmTables {
+    pub const fn new() -> Self {
+        Self { built: Mutex::new(Vec::new()) }
+    }
+
+    /// The table for this damper: built on the first request (in parallel over ε) and shared
+    /// after. Tables are kept as long as `self` (≈ 4 MB each at the default grid).
+    pub fn get(
+        &self,
         geom: SfdGeometry,
         opts: FeSfdOptions,
         grid: TableGrid,
         eps_max: f64,
-    ) -> Result<Arc<Self>, TableError> {
+    ) -> Result<Arc<FilmTable>, TableError> {
+        let key = Key::new(geom, opts, grid, eps_max);
+        // Held while building, so that a second request waits for the first table.
+        let mut built = self.built.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(t) = built.iter().find(|t| t.key == key) {
+            return Ok(Arc::clone(t));
+        }
+        let t = Arc::new(FilmTable::build(key)?);
+        built.push(Arc::clone(&t));
+        Ok(t)
+    }
+
+    /// How many tables are held.
+    pub fn len(&self) -> usize {
+        self.built.lock().map_or(0, |b| b.len())
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+impl Key {
+    /// The options' refactoring settings do not matter: every grid point is solved on a matrix
+    /// at its own ε.
+    fn new(geom: SfdGeometry, opts: FeSfdOptions, grid: TableGrid, eps_max: f64) -> Self {
         let opts = FeSfdOptions {
             refactor_fraction: 0.0,
             refactor_criterion: RefactorCriterion::EccentricityChange,
             ..opts
         };
-        let key = Key { geom, opts, grid, eps_max };
-        // Held while building, so that a second request waits for the first table.
-        let mut cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(t) = cache.iter().find(|t| t.key == key) {
-            return Ok(Arc::clone(t));
-        }
-        let t = Arc::new(Self::build(key)?);
-        cache.push(Arc::clone(&t));
-        Ok(t)
+        Key { geom, opts, grid, eps_max }
+    }
+}
+
+impl FilmTable {
+    /// The table for this damper, built here (in parallel over ε), up to the film's cut-off
+    /// `eps_max`. [`FilmTables`] shares one between models.
+    pub fn new(
+        geom: SfdGeometry,
+        opts: FeSfdOptions,
+        grid: TableGrid,
+        eps_max: f64,
+    ) -> Result<Self, TableError> {
+        Self::build(Key::new(geom, opts, grid, eps_max))
     }
 
     fn build(key: Key) -> Result<Self, TableError> {
@@ -372,9 +412,10 @@ impl FilmTable {
 mod tests {
     use super::*;
 
+    static TABLES: FilmTables = FilmTables::new();
+
     fn table() -> Arc<FilmTable> {
-        FilmTable::shared(SfdGeometry::paper_table2(), FeSfdOptions::default(), TableGrid::default(), 0.9)
-            .unwrap()
+        TABLES.get(SfdGeometry::paper_table2(), FeSfdOptions::default(), TableGrid::default(), 0.9).unwrap()
     }
 
     /// xorshift64: a fixed, dependency-free sequence of test points.
@@ -460,12 +501,16 @@ mod tests {
     }
 
     #[test]
-    fn one_table_a_damper_per_process() {
+    fn one_table_a_damper_per_holder() {
         let (a, b) = (table(), table());
         assert!(Arc::ptr_eq(&a, &b));
         let other = TableGrid { direction_points: 16, ..TableGrid::default() };
-        let bad = FilmTable::shared(SfdGeometry::paper_table2(), FeSfdOptions::default(), other, 1.5);
+        let bad = TABLES.get(SfdGeometry::paper_table2(), FeSfdOptions::default(), other, 1.5);
         assert!(matches!(bad, Err(TableError::Cutoff(_))), "{bad:?}");
+        assert!(matches!(
+            FilmTable::new(SfdGeometry::paper_table2(), FeSfdOptions::default(), other, 1.5),
+            Err(TableError::Cutoff(_))
+        ));
     }
 
     #[test]

@@ -1,11 +1,16 @@
-//! What the rig runs beside its physics for the finite-element film: the threads that build the
-//! dampers' next factors ahead of need. The dampers only hand out the work
-//! ([`FeSfd::prepare_worker`]); the rig starts a thread for each, and stops and joins them when it
-//! is dropped.
+//! What the rig runs and keeps beside its physics for the finite-element film: the threads that
+//! build the dampers' next factors ahead of need, and the film tables. The dampers only hand out
+//! the work ([`FeSfd::prepare_worker`]); the rig starts a thread for each, and stops and joins
+//! them when it is dropped. The tables are the rig's for the process: rigs built one after
+//! another (a soak campaign's episodes, a reset) build one table.
 
 use std::thread::JoinHandle;
 
 use crate::model::sfd_fe::{FeSfd, PrepareStop};
+use crate::model::sfd_table::FilmTables;
+
+/// The film tables of every rig in this process.
+pub static TABLES: FilmTables = FilmTables::new();
 
 /// The film-preparing threads of one rig.
 #[derive(Default)]

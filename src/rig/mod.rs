@@ -359,7 +359,7 @@ impl Rig {
         }
         let mut y0 = initial_state(&p);
         let tol = tolerances(&p);
-        let mut model = FlywheelModel::new(p)?;
+        let mut model = FlywheelModel::with_film_tables(p, &film::TABLES)?;
         let mut film_threads = film::FilmThreads::default();
         if let (FilmModel::FiniteElement(films), true) = (&mut model.film, cfg.film_prepare_thread) {
             // A tabulated film factorises nothing.

@@ -45,7 +45,7 @@ use crate::model::damper::{FeFilms, FilmModel, ShortBearingSfd};
 use crate::model::params::DamperModelKind;
 use crate::model::params::RigParams;
 use crate::model::sfd_fe::{FeSfd, FeSfdOptions, Mesh, SfdError};
-use crate::model::sfd_table::{FilmTable, TableError};
+use crate::model::sfd_table::{FilmTables, TableError};
 use crate::model::thermal::{ThermalError, ThermalNetwork, ThermalParams};
 
 /// Forces applied to the rotor from outside the catcher-bearing system, piecewise constant
@@ -210,8 +210,14 @@ pub enum ModelError {
 
 impl FlywheelModel {
     /// Builds the model; fails if the bearing-stiffness table cannot be solved or the damper
-    /// mesh cannot be built.
+    /// mesh cannot be built. A tabulated film (`finite_element_table`) builds its own table.
     pub fn new(p: RigParams) -> Result<Self, ModelError> {
+        Self::with_film_tables(p, &FilmTables::new())
+    }
+
+    /// [`FlywheelModel::new`], taking a tabulated film's table from `tables` (built there on
+    /// first request): what builds models one after another shares one table.
+    pub fn with_film_tables(p: RigParams, tables: &FilmTables) -> Result<Self, ModelError> {
         let bearing = BearingStiffness::from_params(&p.bearing)?;
         let bearing_speed_dependent = matches!(bearing, BearingStiffness::Table(_));
         let thermal_params = p.thermal_params();
@@ -248,7 +254,7 @@ impl FlywheelModel {
                 );
                 if sf.model == DamperModelKind::FiniteElementTable {
                     // Up to the cutoff, where the film is switched off (an event).
-                    films.table = Some(FilmTable::shared(geom, opts, sf.fe_table, sf.cutoff_eccentricity)?);
+                    films.table = Some(tables.get(geom, opts, sf.fe_table, sf.cutoff_eccentricity)?);
                 }
                 FilmModel::FiniteElement(Box::new(films))
             }
