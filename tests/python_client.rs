@@ -74,8 +74,14 @@ fn step(what: &str, cmd: &mut Command, limit: Duration) -> Result<(), String> {
 }
 
 /// The venv under target/python-venv with tools/requirements.txt installed: reused when it
-/// was made from the same requirements and still imports them, else made anew.
+/// was made from the same requirements and still imports them, else made anew. Set up once for
+/// the tests of this binary, which run in parallel.
 fn venv() -> Result<PathBuf, String> {
+    static VENV: std::sync::OnceLock<Result<PathBuf, String>> = std::sync::OnceLock::new();
+    VENV.get_or_init(make_venv).clone()
+}
+
+fn make_venv() -> Result<PathBuf, String> {
     let dir = Path::new(ROOT).join("target/python-venv");
     let python = dir.join(if cfg!(windows) { "Scripts/python.exe" } else { "bin/python" });
     let reqs_path = Path::new(ROOT).join("tools/requirements.txt");
