@@ -13,13 +13,19 @@
 //! - [`config`]: the bundled default rig, config files, `--set` overrides and Table 4 cases.
 //! - [`rig`]: the virtual rig: magnetic bearings driven by a controller port, sensors with seeded
 //!   noise, faults, the watchdog, and one loop for every mode on an injected clock
-//!   ([`rig::runner`], [`rig::clock`]).
+//!   ([`rig::runner`], [`rig::clock`]). The rig owns what runs beside the physics: the film's
+//!   preparing threads and the process's film tables ([`rig::film`]).
 //! - [`transport`]: the wire contract (`proto/`), the key expressions, the codec, a controller's
 //!   zenoh session ([`transport::node`]) and the rig's ([`transport::service`]).
 //! - [`record`]: MCAP recording and CSV conversion. [`view`]: the Foxglove bridge and display
 //!   topics. [`soak`]: fault-detector campaigns and scoring.
 //! - [`report`]: writing results: JSON, CSV time series, PNG plots, Markdown tables.
 //! - [`app`]: the command-line jobs.
+//!
+//! `model` and `sim` own no thread and keep no mutable global state (a film table is built on
+//! scoped threads that end with the build). Every library module fails with
+//! its own error type (`thiserror`); only [`app`], the jobs behind the command lines, collects
+//! them with `anyhow`.
 //!
 //! The wall clock is read by the real clock of [`rig::clock`] (the loop's time comes only through
 //! its `Clock`), by the network sessions and the bridge for their timeouts and latencies, and by
