@@ -159,68 +159,173 @@ fn a_rig_whose_controller_never_answers_fails_to_arm_naming_it() {
     assert!(e.contains("sample 0"), "{e}");
 }
 
+/// Why the rig refuses a message on its command key, judged the way the rig's command callback
+/// judges it (the live rig's answer: the sample it last published is ≥ 1 and the epoch is 0).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Refusal {
+    Malformed,
+    Foreign,
+    Stale,
+    Unpublished,
+    /// Would be taken: the generator must never make one.
+    Taken,
+}
+
+fn refusal(bytes: &[u8], limit_a: f64, published: u64) -> Refusal {
+    match codec::decode_command_from(bytes, limit_a) {
+        Err(_) => Refusal::Malformed,
+        Ok(d) if d.controller_id != "reference" => Refusal::Foreign,
+        Ok(d) if d.epoch != 0 => Refusal::Stale,
+        Ok(d) if d.tick > published => Refusal::Unpublished,
+        Ok(_) => Refusal::Taken,
+    }
+}
+
+/// A lockstep run flooded from outside while it levitates: garbage, messages of another type,
+/// commands with absurd fields (NaN, ±1e300, 0–9 currents, 300-character ids, random ticks and
+/// epochs), bit-flipped copies of a valid command under a second id, a forged future tick and a
+/// stale epoch under the real controller's id, and a flood from another controller. None of it
+/// reaches the magnets: the run ends bit for bit where the undisturbed run ends, every message is
+/// counted under its reason (exactly), foreign ones by sender, and each new sender is announced.
 #[test]
-fn malformed_and_hostile_commands_are_rejected_counted_and_never_stop_the_loop() {
+fn hostile_commands_change_no_bit_of_a_lockstep_run_and_are_counted_by_reason_and_sender() {
+    use rand::{Rng, SeedableRng};
+    const TICKS: u64 = 3000;
+    let undisturbed = lockstep_run(TICKS).rig.state_digest();
+
     let n = net();
     let keys = RigKeys::new("bad-rig").unwrap();
     let status = n.peer.declare_subscriber(keys.status()).wait().unwrap();
+    let events = n
+        .peer
+        .declare_subscriber(keys.event())
+        .with(zenoh::handlers::FifoChannel::new(10_000))
+        .wait()
+        .unwrap();
     let _c = controller(&n, "bad-rig", &[]);
-    let h = start(&n, "bad-rig", LoopMode::Lockstep, None, &[]);
-    // Wait until the loop is running with its controller.
+    let h = start(&n, "bad-rig", LoopMode::Lockstep, Some(TICKS), &[]);
     status_until(&status, "a running loop", |m| m.header.as_ref().is_some_and(|h| h.tick >= 500));
-    let put = |bytes: Vec<u8>| {
-        n.peer
-            .put(keys.command(), bytes)
-            .congestion_control(zenoh::qos::CongestionControl::Block)
-            .wait()
-            .unwrap()
-    };
+    // Paused while the flood lands, so that it is all counted before the run ends; in lockstep a
+    // pause changes nothing of the trajectory.
+    let paused: pb::ControlReply = ask(
+        &n.peer,
+        &keys.control(),
+        pb::RigControl { action: Some(pb::rig_control::Action::Pause(true)) }.to_wire(),
+    );
+    assert!(paused.error.is_empty() && paused.tick >= 500 && paused.tick < TICKS, "{paused:?}");
+
+    let (_, cfg) = config::load_rig(None, &[]).unwrap();
+    let limit = cfg.amb.radial.max_coil_current_a.max(cfg.amb.axial.max_coil_current_a);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed);
     let good = Cmd { control_current_a: [0.1, 0.0, 0.0, 0.0, -1.0] };
-    let enc = |m: pb::Command| m.to_wire();
-    const K: u64 = 5;
-    for _ in 0..K {
-        put(vec![0xff, 0x00, 0x13, 0x37]); // garbage
-        let obs = flywheel_hil::rig::controller::Observation::default();
-        put(codec::fast_sample("x", 0, &obs, false).to_wire()); // a FastSample, not a Command
-        let mut m = codec::command("evil", 1, &good);
-        m.control_current_a[3] = f64::NAN;
-        put(enc(m.clone())); // non-finite
-        m.control_current_a[3] = 1e6;
-        put(enc(m.clone())); // out of range
-        m.control_current_a.truncate(2);
-        put(enc(m)); // wrong shape
+    let mut flood: Vec<Vec<u8>> = Vec::new();
+    for _ in 0..2000 {
+        let len = rng.gen_range(0..64);
+        flood.push((0..len).map(|_| rng.gen()).collect()); // random bytes
     }
-    // A command for a tick the rig has not published yet: forged, under the controller's own id.
-    put(enc(codec::command("reference", u64::MAX / 2, &good)));
-    // Answers from a stale epoch, under its id.
+    let obs = flywheel_hil::rig::controller::Observation::default();
+    flood.push(codec::fast_sample("x", 0, &obs, false).to_wire()); // a FastSample, not a Command
+    let absurd = [f64::NAN, f64::INFINITY, 1e300, -1e300, 0.0, 1e-300, 7.0];
+    for i in 0..2000 {
+        let n_currents = rng.gen_range(0..10);
+        let m = pb::Command {
+            controller_id: if i % 3 == 0 { "x".repeat(300) } else { format!("absurd-{}", i % 40) },
+            answers_tick: rng.gen(),
+            control_current_a: (0..n_currents).map(|_| absurd[rng.gen_range(0..absurd.len())]).collect(),
+            epoch: rng.gen_range(0..3),
+        };
+        flood.push(m.to_wire());
+    }
+    // Bit-flipped copies of a valid command answering the tick the rig is on, under a second id.
+    let valid = codec::command("intruder", paused.tick, &good).to_wire();
+    for _ in 0..2000 {
+        let mut b = valid.clone();
+        let bit = rng.gen_range(0..8 * b.len());
+        b[bit / 8] ^= 1 << (bit % 8);
+        flood.push(b);
+    }
+    // Under the real controller's id: a tick never published, and a stale epoch.
+    flood.push(codec::command("reference", u64::MAX / 2, &good).to_wire());
     for _ in 0..100 {
         let mut m = codec::command("reference", 1, &good);
         m.epoch = 7;
-        put(enc(m));
+        flood.push(m.to_wire());
     }
     // A flood from another controller, far above the tick rate.
     for _ in 0..5000 {
-        put(enc(codec::command("evil", 1, &good)));
+        flood.push(codec::command("evil", 1, &good).to_wire());
     }
-    let s = status_until(&status, "every bad message counted", |m| {
-        m.rejected_messages >= 5 * K && m.stale_commands >= 100 && m.foreign_commands >= 5000
+    let mut want = std::collections::BTreeMap::<Refusal, u64>::new();
+    let mut want_by_id = std::collections::BTreeMap::<String, u64>::new();
+    for b in &flood {
+        let r = refusal(b, limit, paused.tick);
+        *want.entry(r).or_default() += 1;
+        if r == Refusal::Foreign {
+            *want_by_id.entry(codec::decode_command_from(b, limit).unwrap().controller_id).or_default() += 1;
+        }
+    }
+    assert!(!want.contains_key(&Refusal::Taken), "the generator made an acceptable command: {want:?}");
+    for b in &flood {
+        n.peer
+            .put(keys.command(), b.clone())
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .wait()
+            .unwrap();
+    }
+    let count = |r| want.get(&r).copied().unwrap_or(0);
+    let counted = status_until(&status, "every bad message counted", |m| {
+        m.rejected_messages >= count(Refusal::Malformed)
+            && m.stale_commands >= count(Refusal::Stale)
+            && m.foreign_commands >= count(Refusal::Foreign)
     });
-    let tick_then = s.header.unwrap().tick;
-    // And the loop goes on.
-    status_until(&status, "the loop going on", |m| {
-        m.header.as_ref().is_some_and(|h| h.tick >= tick_then + 500)
-    });
-    h.stop();
+    let resumed: pb::ControlReply = ask(
+        &n.peer,
+        &keys.control(),
+        pb::RigControl { action: Some(pb::rig_control::Action::Resume(true)) }.to_wire(),
+    );
+    assert_eq!(resumed.tick, paused.tick, "nothing ran while paused");
     let out = h.join().unwrap();
     let r = &out.report;
-    eprintln!("{}", serde_json::to_string(r).unwrap());
-    assert_eq!(r.rejected_messages, 5 * K, "each malformed message counted once");
-    assert_eq!(r.stale_commands, 100, "the stale epoch's");
-    assert_eq!(r.unpublished_commands, 1, "the forged one");
-    assert_eq!(r.foreign_commands, 5000, "the other controller's");
+    eprintln!("expected {want:?}; report {}", serde_json::to_string(r).unwrap());
+    assert_eq!(r.ticks, TICKS);
+    assert_eq!(out.rig.state_digest(), undisturbed, "the flood changed the trajectory");
+    assert_eq!(r.rejected_messages, count(Refusal::Malformed), "malformed, each counted once");
+    assert_eq!(r.stale_commands, count(Refusal::Stale), "stale epochs");
+    assert_eq!(r.unpublished_commands, count(Refusal::Unpublished), "ticks never published");
+    assert_eq!(r.foreign_commands, count(Refusal::Foreign), "other controllers'");
     assert_eq!(r.rejected_commands, 0, "none reached the rig");
-    assert!(r.first_contact_s.is_none(), "the rotor never noticed");
     assert_eq!(r.missed_commands, 0, "the real controller was never crowded out");
+    assert!(r.first_contact_s.is_none(), "the rotor never noticed");
+    // By sender: the first MAX_FOREIGN_IDS ids by name, the rest together.
+    assert_eq!(r.foreign_commands_by_id.values().sum::<u64>(), r.foreign_commands);
+    assert_eq!(
+        r.foreign_commands_by_id.len(),
+        service::MAX_FOREIGN_IDS + 1,
+        "{:?}",
+        r.foreign_commands_by_id.keys()
+    );
+    assert!(r.foreign_commands_by_id.contains_key(service::OTHER_IDS));
+    for (id, &k) in &r.foreign_commands_by_id {
+        if id != service::OTHER_IDS {
+            assert_eq!(k, want_by_id[id.as_str()], "{id}");
+        }
+    }
+    // Each sender told apart was announced once, with the id the rig drives from.
+    let mut announced = Vec::new();
+    while let Ok(Some(s)) = events.try_recv() {
+        let e = pb::RigEvent::from_wire(s.payload().to_bytes().as_ref()).unwrap();
+        if e.kind == "foreign_controller" {
+            let v: serde_json::Value = serde_json::from_str(&e.detail_json).unwrap();
+            assert_eq!(v["driving_controller_id"], "reference");
+            announced.push(v["controller_id"].as_str().unwrap().to_string());
+        }
+    }
+    let mut told: Vec<String> =
+        r.foreign_commands_by_id.keys().filter(|k| *k != service::OTHER_IDS).cloned().collect();
+    announced.sort();
+    told.sort();
+    assert_eq!(announced, told);
+    assert!(counted.foreign_controller_seen && counted.controller_id == "reference", "{counted:?}");
 }
 
 #[test]

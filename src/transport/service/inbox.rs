@@ -53,6 +53,40 @@ pub(super) fn forward(tx: &SyncSender<Request>, r: Request, key: &str, rejected:
     }
 }
 
+/// Senders told apart in the foreign-command counts; commands from further ids are counted
+/// together under [`OTHER_IDS`].
+pub const MAX_FOREIGN_IDS: usize = 16;
+/// The count of foreign commands from ids beyond the first [`MAX_FOREIGN_IDS`].
+pub const OTHER_IDS: &str = "(other ids)";
+/// Longest sender id kept as it came [chars]; a longer one is kept cut, with `…`.
+const MAX_ID_CHARS: usize = 64;
+
+/// Commands from controllers other than the one the rig drives from, by sender id.
+#[derive(Debug, Default)]
+pub(crate) struct ForeignLedger {
+    pub(crate) by_id: std::collections::BTreeMap<String, u64>,
+    /// Ids seen for the first time, for the loop to announce.
+    pub(crate) unannounced: Vec<String>,
+}
+
+impl ForeignLedger {
+    fn count(&mut self, id: &str) {
+        let id = if id.chars().count() > MAX_ID_CHARS {
+            id.chars().take(MAX_ID_CHARS).chain(std::iter::once('…')).collect()
+        } else {
+            id.to_string()
+        };
+        if let Some(n) = self.by_id.get_mut(&id) {
+            *n += 1;
+        } else if self.by_id.len() < MAX_FOREIGN_IDS {
+            self.unannounced.push(id.clone());
+            self.by_id.insert(id, 1);
+        } else {
+            *self.by_id.entry(OTHER_IDS.to_string()).or_default() += 1;
+        }
+    }
+}
+
 /// The command callback: decode and check (sender, epoch, a published sample), stamp the arrival
 /// and hand the answer to the loop, which judges whether it is on time.
 pub(super) fn on_command(
@@ -70,6 +104,7 @@ pub(super) fn on_command(
     };
     if d.controller_id != id {
         shared.foreign.fetch_add(1, Ordering::Relaxed);
+        shared.foreign_ids.lock().unwrap_or_else(|e| e.into_inner()).count(&d.controller_id);
         return;
     }
     if d.epoch != shared.epoch.load(Ordering::Acquire) {

@@ -51,7 +51,8 @@ pub use options::{apply_rt, RtOptions, ServiceOptions};
 pub use report::{Orbit, ServiceReport};
 pub use requests::{describe, MAX_SET_SPEED_RPM};
 
-use inbox::{on_command, request_queryable};
+use inbox::{on_command, request_queryable, ForeignLedger};
+pub use inbox::{MAX_FOREIGN_IDS, OTHER_IDS};
 use outbox::outbox;
 use port::ZenohPort;
 
@@ -92,6 +93,8 @@ struct Shared {
     epoch: AtomicU64,
     rejected: AtomicU64,
     foreign: AtomicU64,
+    /// The foreign commands by sender, and the senders not yet announced.
+    foreign_ids: std::sync::Mutex<ForeignLedger>,
     stale: AtomicU64,
     unpublished: AtomicU64,
     /// Answers that found the loop's queue full.
@@ -135,6 +138,7 @@ pub fn start(
         epoch: AtomicU64::new(0),
         rejected: AtomicU64::new(0),
         foreign: AtomicU64::new(0),
+        foreign_ids: std::sync::Mutex::new(ForeignLedger::default()),
         stale: AtomicU64::new(0),
         unpublished: AtomicU64::new(0),
         dropped: AtomicU64::new(0),

@@ -70,8 +70,29 @@ impl ZenohPort {
         self.events(rig, tick);
     }
 
-    /// The rig's events not yet published.
+    /// The rig's events not yet published, and the foreign controllers not yet announced.
     pub(super) fn events(&mut self, rig: &Rig, tick: u64) {
+        let new_ids = std::mem::take(
+            &mut self.shared.foreign_ids.lock().unwrap_or_else(|e| e.into_inner()).unannounced,
+        );
+        for id in new_ids {
+            let m = pb::RigEvent {
+                header: self.header(tick, rig.time_s()),
+                kind: "foreign_controller".into(),
+                detail_json: serde_json::json!({
+                    "controller_id": id,
+                    "driving_controller_id": self.opts.controller_id,
+                    "tick": tick,
+                    "epoch": self.epoch,
+                })
+                .to_string(),
+            };
+            tracing::warn!(
+                "commands from controller `{id}` refused: the rig drives from `{}`",
+                self.opts.controller_id
+            );
+            self.send(Out::Event(m.to_wire()));
+        }
         while self.events_sent < rig.events.len() {
             let e = rig.events[self.events_sent].clone();
             self.events_sent += 1;
@@ -139,6 +160,12 @@ impl ZenohPort {
             rejected_messages: rejected,
             rejected_commands: rig.rejected_commands(),
             foreign_commands: foreign,
+            foreign_commands_by_id: self
+                .shared
+                .foreign_ids
+                .lock()
+                .map(|l| l.by_id.clone())
+                .unwrap_or_default(),
             duplicate_commands: st.duplicate_commands,
             stale_commands: stale,
             unpublished_commands: unpublished,
@@ -276,6 +303,8 @@ impl Port for ZenohPort {
             late_commands: st.late_commands,
             realtime_factor: st.realtime_factor(),
             foreign_commands: foreign,
+            controller_id: self.opts.controller_id.clone(),
+            foreign_controller_seen: foreign > 0,
         };
         self.send(Out::Status(m.to_wire()));
     }

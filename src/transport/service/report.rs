@@ -67,6 +67,9 @@ pub struct ServiceReport {
     pub rejected_commands: u64,
     /// Commands from a controller id other than the armed one.
     pub foreign_commands: u64,
+    /// The foreign commands by sender id (the first [`super::MAX_FOREIGN_IDS`] ids; the rest
+    /// under [`super::OTHER_IDS`]).
+    pub foreign_commands_by_id: std::collections::BTreeMap<String, u64>,
     pub duplicate_commands: u64,
     /// Answers from another epoch.
     pub stale_commands: u64,
