@@ -328,6 +328,65 @@ fn hostile_commands_change_no_bit_of_a_lockstep_run_and_are_counted_by_reason_an
     assert!(counted.foreign_controller_seen && counted.controller_id == "reference", "{counted:?}");
 }
 
+/// A takeover is an explicit request, never a race: with two controllers answering, the rig drives
+/// from the one it armed with and refuses the other's commands as foreign; a `take_over` request
+/// (a malformed id refused first) hands the magnets to the second, announced by an event; the first
+/// may then go. Both compute the same law on the same samples, so the run ends bit for bit where a
+/// run driven by one controller throughout ends.
+#[test]
+fn a_takeover_request_hands_the_magnets_to_another_controller_and_the_run_goes_on() {
+    use pb::rig_control::Action;
+    const TICKS: u64 = 3000;
+    let undisturbed = lockstep_run(TICKS).rig.state_digest();
+    let n = net();
+    let keys = RigKeys::new("takeover-rig").unwrap();
+    let status = n.peer.declare_subscriber(keys.status()).wait().unwrap();
+    let events = n
+        .peer
+        .declare_subscriber(keys.event())
+        .with(zenoh::handlers::FifoChannel::new(10_000))
+        .wait()
+        .unwrap();
+    let first = controller(&n, "takeover-rig", &[]);
+    let (_, cfg) = config::load_rig(None, &[]).unwrap();
+    let _second = node::serve_controller(
+        &n.peer,
+        "takeover-rig",
+        "backup",
+        ReferenceController::new(cfg.controller.clone(), cfg.tick_rate_hz),
+    )
+    .unwrap();
+    let h = start(&n, "takeover-rig", LoopMode::Lockstep, Some(TICKS), &[]);
+    let before = status_until(&status, "the backup refused while the first drives", |m| {
+        m.header.as_ref().is_some_and(|h| h.tick >= 1000) && m.foreign_commands > 0
+    });
+    assert_eq!(before.controller_id, "reference");
+    let control = |a: Action| -> pb::ControlReply {
+        ask(&n.peer, &keys.control(), pb::RigControl { action: Some(a) }.to_wire())
+    };
+    let bad = control(Action::TakeOver("no/such id".into()));
+    assert!(bad.error.starts_with("take_over:") && bad.controller_id == "reference", "{bad:?}");
+    let took = control(Action::TakeOver("backup".into()));
+    assert!(took.error.is_empty() && took.controller_id == "backup", "{took:?}");
+    assert!(took.tick >= 1000 && took.tick < TICKS, "{took:?}");
+    drop(first);
+    let out = h.join().unwrap();
+    let r = &out.report;
+    assert_eq!(r.ticks, TICKS);
+    assert!(r.first_contact_s.is_none(), "levitated through the takeover");
+    assert_eq!(out.rig.state_digest(), undisturbed, "the takeover changed the trajectory");
+    assert!(r.foreign_commands_by_id["backup"] > 0, "{:?}", r.foreign_commands_by_id);
+    let mut takeovers = Vec::new();
+    while let Ok(Some(s)) = events.try_recv() {
+        let e = pb::RigEvent::from_wire(s.payload().to_bytes().as_ref()).unwrap();
+        if e.kind == "controller_takeover" {
+            let v: serde_json::Value = serde_json::from_str(&e.detail_json).unwrap();
+            takeovers.push((v["from"].as_str().unwrap().to_string(), v["to"].as_str().unwrap().to_string()));
+        }
+    }
+    assert_eq!(takeovers, [("reference".to_string(), "backup".to_string())]);
+}
+
 #[test]
 fn faults_are_acknowledged_activated_and_shown_in_truth_and_control_requests_act() {
     let n = net();

@@ -553,9 +553,15 @@ fn serve_call(
             (keys.fault(), r.to_wire(), changes)
         })
     } else {
-        request(json, &call.payload, control_from_json).map(|r: pb::RigControl| {
+        request(json, &call.payload, control_from_json).and_then(|r: pb::RigControl| {
+            if matches!(r.action, Some(pb::rig_control::Action::TakeOver(_))) {
+                return Err(
+                    "refused: a controller takeover is asked of the rig directly, not through the view"
+                        .into(),
+                );
+            }
             let changes = !matches!(r.action, Some(pb::rig_control::Action::Query(_)));
-            (keys.control(), r.to_wire(), changes)
+            Ok((keys.control(), r.to_wire(), changes))
         })
     };
     let (key, payload, changes_rig) = match parsed {

@@ -93,7 +93,6 @@ pub(super) fn on_command(
     shared: &Shared,
     tx: &SyncSender<Answer>,
     clock: &RealClock,
-    id: &str,
     bytes: &[u8],
     limit: f64,
 ) {
@@ -102,7 +101,7 @@ pub(super) fn on_command(
         shared.rejected.fetch_add(1, Ordering::Relaxed);
         return;
     };
-    if d.controller_id != id {
+    if d.controller_id != *shared.driving_id.read().unwrap_or_else(|e| e.into_inner()) {
         shared.foreign.fetch_add(1, Ordering::Relaxed);
         shared.foreign_ids.lock().unwrap_or_else(|e| e.into_inner()).count(&d.controller_id);
         return;

@@ -93,6 +93,8 @@ struct Shared {
     epoch: AtomicU64,
     rejected: AtomicU64,
     foreign: AtomicU64,
+    /// The controller id the rig drives from (changed only by a takeover request).
+    driving_id: std::sync::RwLock<String>,
     /// The foreign commands by sender, and the senders not yet announced.
     foreign_ids: std::sync::Mutex<ForeignLedger>,
     stale: AtomicU64,
@@ -138,6 +140,7 @@ pub fn start(
         epoch: AtomicU64::new(0),
         rejected: AtomicU64::new(0),
         foreign: AtomicU64::new(0),
+        driving_id: std::sync::RwLock::new(opts.controller_id.clone()),
         foreign_ids: std::sync::Mutex::new(ForeignLedger::default()),
         stale: AtomicU64::new(0),
         unpublished: AtomicU64::new(0),
@@ -147,12 +150,9 @@ pub fn start(
     let (ans_tx, ans_rx) = mpsc::sync_channel::<Answer>(256);
     let cmd_sub = {
         let shared = shared.clone();
-        let id = opts.controller_id.clone();
         session
             .declare_subscriber(keys.command())
-            .callback(move |sample| {
-                on_command(&shared, &ans_tx, &clock, &id, &sample.payload().to_bytes(), limit)
-            })
+            .callback(move |sample| on_command(&shared, &ans_tx, &clock, &sample.payload().to_bytes(), limit))
             .wait()
             .map_err(z)?
     };
@@ -229,7 +229,8 @@ pub fn start(
             run.resend_ns = RESEND.as_nanos() as u64;
             run.status_every_ticks = opts.status_every_ticks;
             let mut port = ZenohPort {
-                expected: format!("controller `{}` (commands on {})", opts.controller_id, keys.command()),
+                expected: expected(&opts.controller_id, &keys.command()),
+                command_key: keys.command(),
                 params,
                 cfg,
                 opts,
@@ -267,6 +268,11 @@ pub fn start(
         })
         .map_err(|e| NodeError::Zenoh(format!("spawning the rig loop: {e}")))?;
     Ok(ServiceHandle { stop, thread })
+}
+
+/// Whom the loop waits for, as a failed arming names it.
+fn expected(controller_id: &str, command_key: &str) -> String {
+    format!("controller `{controller_id}` (commands on {command_key})")
 }
 
 fn z<E: std::fmt::Display>(e: E) -> NodeError {

@@ -7,6 +7,8 @@ use super::*;
 /// in, serves requests between ticks and publishes the slower outputs.
 pub(super) struct ZenohPort {
     pub(super) expected: String,
+    /// The key commands come on.
+    pub(super) command_key: String,
     pub(super) params: RigParams,
     pub(super) cfg: RigConfig,
     pub(super) opts: ServiceOptions,

@@ -4,6 +4,22 @@
 use super::*;
 
 impl ZenohPort {
+    /// Drives from `id` from now on, and says so.
+    fn take_over(&mut self, rig: &Rig, id: String) {
+        *self.shared.driving_id.write().unwrap_or_else(|e| e.into_inner()) = id.clone();
+        let from = std::mem::replace(&mut self.opts.controller_id, id.clone());
+        self.expected = expected(&id, &self.command_key);
+        tracing::info!("controller takeover: `{from}` → `{id}` at tick {}", rig.ticks());
+        let m = pb::RigEvent {
+            header: self.header(rig.ticks(), rig.time_s()),
+            kind: "controller_takeover".into(),
+            detail_json:
+                serde_json::json!({ "from": from, "to": id, "tick": rig.ticks(), "epoch": self.epoch })
+                    .to_string(),
+        };
+        self.send(Out::Event(m.to_wire()));
+    }
+
     /// Replaces the rig with a fresh one built from `cfg`: a new epoch, nothing carried over.
     pub(super) fn reset(
         &mut self,
@@ -101,6 +117,10 @@ impl ZenohPort {
                         }
                     }
                     Some(Action::Query(_)) => {}
+                    Some(Action::TakeOver(id)) => match crate::transport::keys::check_id(&id) {
+                        Ok(()) => self.take_over(rig, id),
+                        Err(e) => reply.error = format!("take_over: {e}"),
+                    },
                     _ => reply.error = "a control action must be `true` (reset, pause, resume)".into(),
                 }
                 if !reply.error.is_empty() {
@@ -111,6 +131,7 @@ impl ZenohPort {
                 reply.tick = rig.ticks();
                 reply.state_digest = rig.state_digest();
                 reply.epoch = self.epoch;
+                reply.controller_id = self.opts.controller_id.clone();
                 self.send(Out::Reply(q, reply.to_wire()));
             }
         }
