@@ -159,6 +159,29 @@ fn a_rig_whose_controller_never_answers_fails_to_arm_naming_it() {
     assert!(e.contains("sample 0"), "{e}");
 }
 
+/// The rig's events as they come, queued.
+fn event_queue(
+    n: &Net,
+    keys: &RigKeys,
+) -> zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>> {
+    n.peer.declare_subscriber(keys.event()).with(zenoh::handlers::FifoChannel::new(10_000)).wait().unwrap()
+}
+
+/// The details of the queued events of `kind`, in order.
+fn events_of(
+    q: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    kind: &str,
+) -> Vec<serde_json::Value> {
+    let mut out = Vec::new();
+    while let Ok(Some(s)) = q.try_recv() {
+        let e = pb::RigEvent::from_wire(s.payload().to_bytes().as_ref()).unwrap();
+        if e.kind == kind {
+            out.push(serde_json::from_str(&e.detail_json).unwrap());
+        }
+    }
+    out
+}
+
 /// Why the rig refuses a message on its command key, judged the way the rig's command callback
 /// judges it (the live rig's answer: the sample it last published is ≥ 1 and the epoch is 0).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -196,12 +219,7 @@ fn hostile_commands_change_no_bit_of_a_lockstep_run_and_are_counted_by_reason_an
     let n = net();
     let keys = RigKeys::new("bad-rig").unwrap();
     let status = n.peer.declare_subscriber(keys.status()).wait().unwrap();
-    let events = n
-        .peer
-        .declare_subscriber(keys.event())
-        .with(zenoh::handlers::FifoChannel::new(10_000))
-        .wait()
-        .unwrap();
+    let events = event_queue(&n, &keys);
     let _c = controller(&n, "bad-rig", &[]);
     let h = start(&n, "bad-rig", LoopMode::Lockstep, Some(TICKS), &[]);
     status_until(&status, "a running loop", |m| m.header.as_ref().is_some_and(|h| h.tick >= 500));
@@ -312,13 +330,9 @@ fn hostile_commands_change_no_bit_of_a_lockstep_run_and_are_counted_by_reason_an
     }
     // Each sender told apart was announced once, with the id the rig drives from.
     let mut announced = Vec::new();
-    while let Ok(Some(s)) = events.try_recv() {
-        let e = pb::RigEvent::from_wire(s.payload().to_bytes().as_ref()).unwrap();
-        if e.kind == "foreign_controller" {
-            let v: serde_json::Value = serde_json::from_str(&e.detail_json).unwrap();
-            assert_eq!(v["driving_controller_id"], "reference");
-            announced.push(v["controller_id"].as_str().unwrap().to_string());
-        }
+    for v in events_of(&events, "foreign_controller") {
+        assert_eq!(v["driving_controller_id"], "reference");
+        announced.push(v["controller_id"].as_str().unwrap().to_string());
     }
     let mut told: Vec<String> =
         r.foreign_commands_by_id.keys().filter(|k| *k != service::OTHER_IDS).cloned().collect();
@@ -341,12 +355,7 @@ fn a_takeover_request_hands_the_magnets_to_another_controller_and_the_run_goes_o
     let n = net();
     let keys = RigKeys::new("takeover-rig").unwrap();
     let status = n.peer.declare_subscriber(keys.status()).wait().unwrap();
-    let events = n
-        .peer
-        .declare_subscriber(keys.event())
-        .with(zenoh::handlers::FifoChannel::new(10_000))
-        .wait()
-        .unwrap();
+    let events = event_queue(&n, &keys);
     let first = controller(&n, "takeover-rig", &[]);
     let (_, cfg) = config::load_rig(None, &[]).unwrap();
     let _second = node::serve_controller(
@@ -376,14 +385,10 @@ fn a_takeover_request_hands_the_magnets_to_another_controller_and_the_run_goes_o
     assert!(r.first_contact_s.is_none(), "levitated through the takeover");
     assert_eq!(out.rig.state_digest(), undisturbed, "the takeover changed the trajectory");
     assert!(r.foreign_commands_by_id["backup"] > 0, "{:?}", r.foreign_commands_by_id);
-    let mut takeovers = Vec::new();
-    while let Ok(Some(s)) = events.try_recv() {
-        let e = pb::RigEvent::from_wire(s.payload().to_bytes().as_ref()).unwrap();
-        if e.kind == "controller_takeover" {
-            let v: serde_json::Value = serde_json::from_str(&e.detail_json).unwrap();
-            takeovers.push((v["from"].as_str().unwrap().to_string(), v["to"].as_str().unwrap().to_string()));
-        }
-    }
+    let takeovers: Vec<(String, String)> = events_of(&events, "controller_takeover")
+        .iter()
+        .map(|v| (v["from"].as_str().unwrap().into(), v["to"].as_str().unwrap().into()))
+        .collect();
     assert_eq!(takeovers, [("reference".to_string(), "backup".to_string())]);
 }
 
