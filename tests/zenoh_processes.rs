@@ -171,7 +171,7 @@ fn run_tool(exe: &str, args: &[&str]) -> (bool, String, String) {
 fn a_fault_from_the_injector_is_acknowledged_reaches_the_rig_and_shows_in_truth() {
     let ep = format!("tcp/127.0.0.1:{}", free_port());
     let rig = Command::new(env!("CARGO_BIN_EXE_flywheel-hil"))
-        .args(["serve", "--mode", "lockstep", "--rig-id", "inj-rig", "--duration", "1.0", "--listen", &ep])
+        .args(["serve", "--mode", "lockstep", "--rig-id", "inj-rig", "--duration", "2.0", "--listen", &ep])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -218,10 +218,25 @@ fn a_fault_from_the_injector_is_acknowledged_reaches_the_rig_and_shows_in_truth(
     }
     let t = active_at.expect("the fault shows in the ground truth");
     assert!(t >= 0.3 - 1e-9, "not before its time: {t}");
+    // Paused while the injector asks again: a lockstep rig may otherwise finish its second before
+    // the injector's next session is up.
+    let control = |a: flywheel_hil::transport::pb::rig_control::Action| {
+        use flywheel_hil::transport::codec::Wire;
+        let req = flywheel_hil::transport::pb::RigControl { action: Some(a) }.to_wire();
+        flywheel_hil::transport::node::ask(
+            &s,
+            "flywheel/v1/inj-rig/control",
+            Some(req),
+            Duration::from_secs(20),
+        )
+        .unwrap()
+    };
+    control(flywheel_hil::transport::pb::rig_control::Action::Pause(true));
     let (ok, out, _) = run_tool(inj, &[&common[..], &["list"]].concat());
     assert!(ok && out.contains("active"), "{out}");
     let (ok, _, err) = run_tool(inj, &[&common[..], &["clear", "7"]].concat());
     assert!(!ok && err.contains("no active or scheduled fault with id 7"), "{err}");
+    control(flywheel_hil::transport::pb::rig_control::Action::Resume(true));
     let out = finish(rig, Duration::from_secs(90), &mut [&mut ctl]);
     let _ = ctl.kill();
     let _ = ctl.wait();
