@@ -70,7 +70,8 @@ pub(crate) struct ForeignLedger {
 }
 
 impl ForeignLedger {
-    fn count(&mut self, id: &str) {
+    /// Counts one command from `id`; true if `id` is new and waits to be announced.
+    fn count(&mut self, id: &str) -> bool {
         let id = if id.chars().count() > MAX_ID_CHARS {
             id.chars().take(MAX_ID_CHARS).chain(std::iter::once('…')).collect()
         } else {
@@ -78,11 +79,14 @@ impl ForeignLedger {
         };
         if let Some(n) = self.by_id.get_mut(&id) {
             *n += 1;
+            false
         } else if self.by_id.len() < MAX_FOREIGN_IDS {
             self.unannounced.push(id.clone());
             self.by_id.insert(id, 1);
+            true
         } else {
             *self.by_id.entry(OTHER_IDS.to_string()).or_default() += 1;
+            false
         }
     }
 }
@@ -103,7 +107,9 @@ pub(super) fn on_command(
     };
     if d.controller_id != *shared.driving_id.read().unwrap_or_else(|e| e.into_inner()) {
         shared.foreign.fetch_add(1, Ordering::Relaxed);
-        shared.foreign_ids.lock().unwrap_or_else(|e| e.into_inner()).count(&d.controller_id);
+        if shared.foreign_ids.lock().unwrap_or_else(|e| e.into_inner()).count(&d.controller_id) {
+            shared.foreign_pending.store(true, Ordering::Release);
+        }
         return;
     }
     if d.epoch != shared.epoch.load(Ordering::Acquire) {

@@ -95,6 +95,9 @@ struct Shared {
     foreign: AtomicU64,
     /// The controller id the rig drives from (changed only by a takeover request).
     driving_id: std::sync::RwLock<String>,
+    /// Set when a sender is waiting in `foreign_ids` to be announced: the loop looks at the flag,
+    /// and takes the ledger's lock only then (and never waits for it).
+    foreign_pending: AtomicBool,
     /// The foreign commands by sender, and the senders not yet announced.
     foreign_ids: std::sync::Mutex<ForeignLedger>,
     stale: AtomicU64,
@@ -141,6 +144,7 @@ pub fn start(
         rejected: AtomicU64::new(0),
         foreign: AtomicU64::new(0),
         driving_id: std::sync::RwLock::new(opts.controller_id.clone()),
+        foreign_pending: AtomicBool::new(false),
         foreign_ids: std::sync::Mutex::new(ForeignLedger::default()),
         stale: AtomicU64::new(0),
         unpublished: AtomicU64::new(0),

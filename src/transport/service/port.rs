@@ -74,9 +74,15 @@ impl ZenohPort {
 
     /// The rig's events not yet published, and the foreign controllers not yet announced.
     pub(super) fn events(&mut self, rig: &Rig, tick: u64) {
-        let new_ids = std::mem::take(
-            &mut self.shared.foreign_ids.lock().unwrap_or_else(|e| e.into_inner()).unannounced,
-        );
+        // The loop never waits on the callbacks' lock: a sender waiting to be announced is looked
+        // for only when flagged, and a busy lock leaves it for the next tick.
+        let mut new_ids = Vec::new();
+        if self.shared.foreign_pending.swap(false, Ordering::Acquire) {
+            match self.shared.foreign_ids.try_lock() {
+                Ok(mut l) => new_ids = std::mem::take(&mut l.unannounced),
+                Err(_) => self.shared.foreign_pending.store(true, Ordering::Release),
+            }
+        }
         for id in new_ids {
             let m = pb::RigEvent {
                 header: self.header(tick, rig.time_s()),
