@@ -587,3 +587,80 @@ fn a_physics_error_is_published_and_reported_before_the_service_ends() {
     let st = status_until(&status, "the invalid final status", |m| !m.valid);
     assert!(st.invalid_reason.contains("physics error"), "{}", st.invalid_reason);
 }
+
+/// A lockstep run whose magnetic bearings fail at 0.2 s, with a flood of generated hostile
+/// messages (`transport::fuzz`) to every input while it is paused before the failure, or none.
+fn fuzzed_run(per_target: u64) -> (ServiceOutput, Option<flywheel_hil::transport::fuzz::FloodReport>) {
+    use flywheel_hil::transport::fuzz::{self, RigView, Target};
+    const TICKS: u64 = 3000;
+    let n = net();
+    let id = "fuzz-rig";
+    let keys = RigKeys::new(id).unwrap();
+    let status = n.peer.declare_subscriber(keys.status()).wait().unwrap();
+    let _c = controller(&n, id, &[]);
+    let (p, cfg) = config::load_rig(None, &[]).unwrap();
+    let p = config::with_case(&p, "I-3", &[]).unwrap();
+    let limit = cfg.amb.radial.max_coil_current_a.max(cfg.amb.axial.max_coil_current_a);
+    let mut o = ServiceOptions::new(id, LoopMode::Lockstep, cfg.tick_rate_hz);
+    o.ticks = Some(TICKS);
+    o.run_end_s = Some(TICKS as f64 / cfg.tick_rate_hz);
+    o.faults = vec![flywheel_hil::rig::faults::parse_fault("mb:all:power_loss@0.2").unwrap()];
+    let h = service::start(p, cfg, &n.rig, o).unwrap();
+    if per_target == 0 {
+        return (h.join().unwrap(), None);
+    }
+    status_until(&status, "a running loop", |m| m.header.as_ref().is_some_and(|h| h.tick >= 500));
+    let control = |a| -> pb::ControlReply {
+        ask(&n.peer, &keys.control(), pb::RigControl { action: Some(a) }.to_wire())
+    };
+    let paused = control(pb::rig_control::Action::Pause(true));
+    assert!(paused.error.is_empty() && paused.tick < 2000, "paused before the failure: {paused:?}");
+    let view = RigView {
+        controller_id: "reference".into(),
+        epoch: 0,
+        published: paused.tick,
+        limit_a: limit,
+        fault_ids: vec![1],
+    };
+    let f = fuzz::flood(&n.peer, &keys, &view, &Target::ALL, per_target, 0xf022).unwrap();
+    let want = f.sent.rejected_messages();
+    status_until(&status, "every message counted", |m| m.rejected_messages >= want);
+    let resumed = control(pb::rig_control::Action::Resume(true));
+    assert_eq!(resumed.tick, paused.tick, "nothing ran while paused");
+    (h.join().unwrap(), Some(f))
+}
+
+/// Generated hostile traffic at every input of a lockstep rig — contract messages with arbitrary
+/// values, unknown fields, truncations, bit flips, raw bytes and other types, 2,500 to each of
+/// `command`, `fault`, `control` and `describe`: no panic, every reply as the contract says, every
+/// message counted under its reason exactly, and the run (its failure and drop included) ends bit
+/// for bit where the undisturbed run ends. (`cargo bench --bench fuzz` sends 10⁶.)
+#[test]
+fn generated_hostile_traffic_at_every_input_changes_no_bit_and_is_counted_exactly() {
+    use flywheel_hil::transport::fuzz::{Target, Verdict};
+    let (undisturbed, _) = fuzzed_run(0);
+    let (out, f) = fuzzed_run(2500);
+    let f = f.unwrap();
+    let r = &out.report;
+    eprintln!(
+        "sent {:?}; {} replies as judged; report {}",
+        f.sent,
+        f.replies_as_judged,
+        serde_json::to_string(r).unwrap()
+    );
+    assert_eq!(f.sent.total(), 10_000);
+    assert_eq!(f.replies_as_judged, 7500, "every query answered as judged: {f:?}");
+    assert_eq!((f.replies_otherwise, f.unanswered), (0, 0));
+    assert_eq!(r.ticks, 3000);
+    assert_eq!(out.rig.state_digest(), undisturbed.rig.state_digest(), "the flood changed the run");
+    assert!(r.first_contact_s.is_some(), "the rotor dropped after the failure");
+    assert_eq!(r.first_contact_s, undisturbed.report.first_contact_s, "on time");
+    assert_eq!(r.rejected_messages, f.sent.rejected_messages(), "malformed and refused");
+    assert_eq!(r.foreign_commands, f.sent.get(Target::Command, Verdict::Foreign));
+    assert_eq!(r.stale_commands, f.sent.get(Target::Command, Verdict::Stale));
+    assert_eq!(r.unpublished_commands, f.sent.get(Target::Command, Verdict::Unpublished));
+    // The pause and the resume are control requests too.
+    assert_eq!(r.fault_requests, f.sent.requests(Target::Fault));
+    assert_eq!(r.control_requests, f.sent.requests(Target::Control) + 2);
+    assert_eq!((r.rejected_commands, r.missed_commands, r.dropped_outputs), (0, 0, 0));
+}
