@@ -170,9 +170,15 @@ enum Command {
         /// it [s].
         #[arg(long, default_value_t = 2.0)]
         command_timeout: f64,
-        /// How long the rig waits for the controller's first answer before it gives up [s].
+        /// How long the rig waits for the controller's first answer (and, after the controller's
+        /// liveliness token went, for its return) before it gives up [s].
         #[arg(long, default_value_t = 30.0)]
         arm_timeout: f64,
+        /// Lockstep and paced: when the controller's liveliness token goes, wait for it to come
+        /// back and arm again (`wait`), or run on through the command timeout and the watchdog
+        /// (`watchdog`).
+        #[arg(long, value_enum, default_value = "wait")]
+        on_controller_lost: app::net::OnControllerLost,
         /// Shorthand for a power-loss failure of all magnetic bearings at this time [s].
         #[arg(long)]
         fail_at: Option<f64>,
@@ -311,6 +317,7 @@ fn run() -> anyhow::Result<()> {
             duration,
             command_timeout,
             arm_timeout,
+            on_controller_lost,
             fail_at,
             faults,
             state_out,
@@ -327,6 +334,7 @@ fn run() -> anyhow::Result<()> {
                 duration_s: duration,
                 command_timeout_s: command_timeout,
                 arm_timeout_s: arm_timeout,
+                on_controller_lost,
                 fail_at_s: fail_at,
                 faults: &faults,
                 state_out: state_out.as_deref(),

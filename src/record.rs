@@ -450,6 +450,52 @@ fn row(ty: &str, data: &[u8]) -> Result<Row> {
     Ok(r)
 }
 
+/// What reading one recorded file through found.
+#[derive(Debug, Clone, Serialize)]
+pub struct PartCheck {
+    pub path: PathBuf,
+    pub bytes: u64,
+    /// Messages read (up to the cut, in a truncated file).
+    pub messages: u64,
+    /// The file was finished: every message reads and its summary and footer are there.
+    pub complete: bool,
+    /// Why reading stopped early, in a truncated file.
+    pub truncated: Option<String>,
+}
+
+/// Reads the recording `path` through. A finished file (the recorder closed it, or moved on to the
+/// next part) reads whole, with its summary; one cut short — the recorder killed mid-write —
+/// reads up to the cut: its messages before it are recovered (`--to-csv` converts them) and it is
+/// reported truncated. A file that is not MCAP at all is an error.
+pub fn check_part(path: &Path) -> Result<PartCheck> {
+    let bytes = std::fs::read(path).map_err(io("reading", path))?;
+    let mut check = PartCheck {
+        path: path.to_path_buf(),
+        bytes: bytes.len() as u64,
+        messages: 0,
+        complete: false,
+        truncated: None,
+    };
+    let stream = mcap::MessageStream::new(&bytes)
+        .map_err(mcap_err(format!("{} is not an MCAP file", path.display())))?;
+    for m in stream {
+        match m {
+            Ok(_) => check.messages += 1,
+            Err(e) => {
+                check.truncated = Some(e.to_string());
+                break;
+            }
+        }
+    }
+    let summary = mcap::Summary::read(&bytes);
+    check.complete = check.truncated.is_none() && matches!(summary, Ok(Some(_)));
+    if !check.complete && check.truncated.is_none() {
+        check.truncated =
+            Some(summary.err().map_or("no summary or footer".into(), |e| format!("no summary: {e}")));
+    }
+    Ok(check)
+}
+
 /// Converts a recording to one CSV per topic in `out_dir` (`sample_fast.csv`, `truth.csv`, …);
 /// returns the files written with their row counts.
 pub fn mcap_to_csv(mcap_path: &Path, out_dir: &Path) -> Result<Vec<(PathBuf, u64)>> {
@@ -459,7 +505,15 @@ pub fn mcap_to_csv(mcap_path: &Path, out_dir: &Path) -> Result<Vec<(PathBuf, u64
     for m in mcap::MessageStream::new(&bytes)
         .map_err(mcap_err(format!("{} is not an MCAP file", mcap_path.display())))?
     {
-        let m = m.map_err(mcap_err(format!("reading {}", mcap_path.display())))?;
+        let m = match m {
+            Ok(m) => m,
+            // A file cut short (the recorder was killed): what came before the cut is converted.
+            Err(e) if !matches!(mcap::Summary::read(&bytes), Ok(Some(_))) => {
+                tracing::warn!("{} is truncated ({e}): converted up to the cut", mcap_path.display());
+                break;
+            }
+            Err(e) => return Err(mcap_err(format!("reading {}", mcap_path.display()))(e)),
+        };
         let Some(schema) = m.channel.schema.as_ref() else { continue };
         // The display helpers are derived from the streams beside them: nothing new for a CSV.
         if m.channel.topic.starts_with("/flywheel/display/") {

@@ -96,6 +96,8 @@ fn killing_the_controller_trips_the_watchdog_and_a_new_one_takes_over() {
             "1.0",
             "--command-timeout",
             "0.001",
+            "--on-controller-lost",
+            "watchdog",
             "--controller-id",
             "c1",
             "--listen",

@@ -664,3 +664,93 @@ fn generated_hostile_traffic_at_every_input_changes_no_bit_and_is_counted_exactl
     assert_eq!(r.control_requests, f.sent.requests(Target::Control) + 2);
     assert_eq!((r.rejected_commands, r.missed_commands, r.dropped_outputs), (0, 0, 0));
 }
+
+/// A zenoh router on loopback at `port` (multicast scouting off), opened in this process.
+fn router(port: u16) -> zenoh::Session {
+    let mut c = zenoh::Config::default();
+    c.insert_json5("mode", "\"router\"").unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false").unwrap();
+    c.insert_json5("listen/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]")).unwrap();
+    node::open(c).unwrap()
+}
+
+/// A client of the router at `port`.
+fn router_client(port: u16) -> zenoh::Session {
+    let mut c = node::loopback_config(&[], &[format!("tcp/127.0.0.1:{port}")]).unwrap();
+    c.insert_json5("mode", "\"client\"").unwrap();
+    node::open(c).unwrap()
+}
+
+/// The rig and its controller are clients of a zenoh router, which is closed mid-run and opened
+/// again on the same port a second later. Both clients reconnect by themselves; the rig sees its
+/// link and its controller go, waits (lockstep: simulated time stands still), arms again on the
+/// sample it waited for once the controller answers, and says in events what happened and for how
+/// long. The run goes on to its end, bit for bit where an undisturbed run ends.
+#[test]
+fn a_router_restart_mid_run_is_waited_out_reported_and_changes_no_bit_of_a_lockstep_run() {
+    const TICKS: u64 = 4000;
+    let undisturbed = lockstep_run(TICKS).rig.state_digest();
+    let port = free_port();
+    let first = router(port);
+    let (rig_s, ctl_s, watch) = (router_client(port), router_client(port), router_client(port));
+    let id = "routed-rig";
+    let keys = RigKeys::new(id).unwrap();
+    let status = watch.declare_subscriber(keys.status()).wait().unwrap();
+    let events = watch
+        .declare_subscriber(keys.event())
+        .with(zenoh::handlers::FifoChannel::new(10_000))
+        .wait()
+        .unwrap();
+    let (_, cfg) = config::load_rig(None, &[]).unwrap();
+    let _c = node::serve_controller(
+        &ctl_s,
+        id,
+        "reference",
+        ReferenceController::new(cfg.controller.clone(), cfg.tick_rate_hz),
+    )
+    .unwrap();
+    let (p, cfg) = config::load_rig(None, &[]).unwrap();
+    let p = config::with_case(&p, "I-3", &[]).unwrap();
+    let mut o = ServiceOptions::new(id, LoopMode::Lockstep, cfg.tick_rate_hz);
+    o.ticks = Some(TICKS);
+    o.arm_timeout = Duration::from_secs(30);
+    let h = service::start(p, cfg, &rig_s, o).unwrap();
+    let before =
+        status_until(&status, "a running loop", |m| m.header.as_ref().is_some_and(|h| h.tick >= 1000));
+    let tick_before = before.header.unwrap().tick;
+    assert!(tick_before < TICKS - 500, "the restart comes mid-run (tick {tick_before})");
+    first.close().wait().unwrap();
+    drop(first);
+    std::thread::sleep(Duration::from_secs(1));
+    let _second = router(port);
+    let out = h.join().unwrap();
+    let r = &out.report;
+    eprintln!("report {}", serde_json::to_string(r).unwrap());
+    assert_eq!(r.ticks, TICKS, "the run went on to its end");
+    assert_eq!(out.rig.state_digest(), undisturbed, "the outage changed the trajectory");
+    assert_eq!((r.missed_commands, r.late_commands), (0, 0), "no tick ran without its answer");
+    assert!(r.first_contact_s.is_none(), "levitated throughout");
+    assert!(r.link_outages >= 1 && r.link_outage_s >= 0.9, "the outage is counted: {r:?}");
+    assert!(r.controller_absences >= 1 && r.controller_absent_s >= 0.9, "the controller's absence: {r:?}");
+    assert!(r.armings >= 2, "armed again after the outage: {}", r.armings);
+    // Said in events once the link was back (what went out during the outage reached no one).
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let (mut restored, mut back) = (None, None);
+    while Instant::now() < deadline && (restored.is_none() || back.is_none()) {
+        if let Ok(Some(s)) = events.recv_timeout(Duration::from_millis(100)) {
+            let e = pb::RigEvent::from_wire(s.payload().to_bytes().as_ref()).unwrap();
+            let v: serde_json::Value = serde_json::from_str(&e.detail_json).unwrap();
+            match e.kind.as_str() {
+                "link_restored" => restored = Some(v),
+                "controller_back" => back = Some(v),
+                _ => {}
+            }
+        }
+    }
+    let restored = restored.expect("a link_restored event");
+    assert!(restored["outage_s"].as_f64().unwrap() >= 0.9, "{restored}");
+    assert!(restored["lost_at_tick"].as_u64().unwrap() >= tick_before, "{restored}");
+    let back = back.expect("a controller_back event");
+    assert_eq!(back["controller_id"], "reference");
+    assert!(back["absent_s"].as_f64().unwrap() >= 0.9, "{back}");
+}

@@ -14,6 +14,7 @@ use crate::config;
 use crate::rig::controller::{Controller, ReferenceController};
 use crate::rig::faults::parse_fault;
 use crate::rig::LoopMode;
+pub use crate::transport::service::OnControllerLost;
 use crate::transport::service::{self, RtOptions, ServiceOptions};
 use crate::transport::{keys::RigKeys, node, pb};
 
@@ -125,6 +126,7 @@ pub struct ServeArgs<'a> {
     pub duration_s: Option<f64>,
     pub command_timeout_s: f64,
     pub arm_timeout_s: f64,
+    pub on_controller_lost: OnControllerLost,
     pub fail_at_s: Option<f64>,
     pub faults: &'a [String],
     pub state_out: Option<&'a Path>,
@@ -175,6 +177,7 @@ pub fn serve_job(src: &RigSource, z: &ZenohArgs, a: ServeArgs<'_>) -> Result<()>
     o.lockstep_timeout = Duration::from_secs_f64(positive("--command-timeout", a.command_timeout_s)?);
     o.arm_timeout = Duration::from_secs_f64(positive("--arm-timeout", a.arm_timeout_s)?);
     o.controller_id = a.controller_id.to_string();
+    o.on_controller_lost = a.on_controller_lost;
     o.speed = positive("--speed", a.speed)?;
     let session = z.open()?;
     let handle = service::start(params, cfg, &session, o)?;
@@ -221,9 +224,12 @@ impl ControllerArgs {
         let session = self.zenoh.open()?;
         let ctl = ReferenceController::new(cfg.controller.clone(), cfg.tick_rate_hz);
         let (rig, id) = (&self.rig_id, &self.controller_id);
+        let on_rig = rig_presence_line(format!("controller `{id}`"), rig.clone());
         let _guard = match self.exit_after_tick {
-            Some(last) => node::serve_controller(&session, rig, id, DiesAfter { inner: ctl, last })?,
-            None => node::serve_controller(&session, rig, id, ctl)?,
+            Some(last) => {
+                node::serve_controller_watching(&session, rig, id, DiesAfter { inner: ctl, last }, on_rig)?
+            }
+            None => node::serve_controller_watching(&session, rig, id, ctl, on_rig)?,
         };
         match self.duration {
             Some(d) => std::thread::sleep(Duration::from_secs_f64(positive("--duration", d)?)),
@@ -232,6 +238,24 @@ impl ControllerArgs {
             },
         }
         Ok(())
+    }
+}
+
+/// What `who` says on stderr when rig `rig`'s liveliness token goes, and when it is back: a
+/// participant that notices the rig crashed (or the network lost it) says so at once.
+fn rig_presence_line(who: String, rig: String) -> impl Fn(bool) + Send + Sync + 'static {
+    let seen = std::sync::atomic::AtomicBool::new(false);
+    let gone_at = std::sync::Mutex::new(None::<Instant>);
+    move |up| {
+        let mut g = gone_at.lock().unwrap_or_else(|e| e.into_inner());
+        if !up {
+            *g = Some(Instant::now());
+            eprintln!("{who}: rig `{rig}` is gone (its liveliness token was withdrawn)");
+        } else if let Some(t) = g.take() {
+            eprintln!("{who}: rig `{rig}` is back after {:.1} s", t.elapsed().as_secs_f64());
+        } else if !seen.swap(true, std::sync::atomic::Ordering::Relaxed) {
+            tracing::info!("{who}: rig `{rig}` is up");
+        }
     }
 }
 
@@ -489,6 +513,7 @@ pub fn record_job(
 ) -> Result<()> {
     let session = z.open()?;
     let rec = crate::record::Recorder::start_split(&session, rig_id, path, split)?;
+    let _rig = node::watch_rig(&session, rig_id, rig_presence_line("recorder".into(), rig_id.into()))?;
     match duration_s {
         Some(d) => std::thread::sleep(Duration::from_secs_f64(positive("--duration", d)?)),
         None => loop {

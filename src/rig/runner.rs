@@ -190,6 +190,13 @@ pub trait Port {
     fn after_tick(&mut self, _rig: &mut Rig, _ctl: &mut LoopControl, _status: &LoopStatus) {}
     /// Every `status_every_ticks`: the live status, with the timings since the last call.
     fn status(&mut self, _rig: &Rig, _status: &LoopStatus, _window: &Window) {}
+    /// Whether the controller is known to be gone (its liveliness token withdrawn: it crashed,
+    /// or the network between lost it). Asked while a lockstep or paced tick waits for its
+    /// answer: the loop then stops waiting on the tick and arms again on the sample it waited
+    /// for, bounded by the arm timeout. A port that cannot tell says `false`.
+    fn controller_absent(&mut self) -> bool {
+        false
+    }
 }
 
 /// How a run goes.
@@ -464,6 +471,8 @@ struct Runner {
     overruns_window: PerSecond,
     late_window: PerSecond,
     armed_at_ns: u64,
+    /// The sample to arm on when the controller went away while a tick waited for its answer.
+    rearm_on: Option<u64>,
     rtt: Histogram<u64>,
     tet_wall: Histogram<u64>,
     tet_cpu: Histogram<u64>,
@@ -592,6 +601,7 @@ pub fn run<C: Clock, P: Port>(
         overruns_window: PerSecond::new(o.max_overruns_per_s),
         late_window: PerSecond::new(o.max_late_per_s),
         armed_at_ns: 0,
+        rearm_on: None,
         rtt: histogram(),
         tet_wall: histogram(),
         tet_cpu: histogram(),
@@ -641,6 +651,7 @@ pub fn run<C: Clock, P: Port>(
             }
             r.status.armed = false;
             arming = None;
+            r.rearm_on = None;
             r.slots = [Slot::Empty; RING];
             (r.next_due, r.last_applied_tick) = (rig.ticks(), rig.ticks());
             // Nothing of the new rig is out yet: arming publishes its first sample afresh.
@@ -661,19 +672,21 @@ pub fn run<C: Clock, P: Port>(
         }
         if !r.status.armed {
             let now = clock.now_ns();
-            let want = rig.ticks();
+            // After the controller went away mid-tick: the sample that tick waited for.
+            let want = r.rearm_on.unwrap_or(rig.ticks());
+            let obs =
+                if want == rig.ticks() { *rig.observation() } else { r.obs_ring[(want as usize) % RING] };
             let (since, resend_at) = match arming {
                 None => {
-                    let obs = *rig.observation();
-                    if r.status.armings > 0 && r.published == want {
+                    if r.status.armings > 0 && r.published != u64::MAX && r.published >= want {
                         // Resuming: the sample is out already; its answer may be in.
                         if !r.held(want) {
                             port.send_sample(&obs, ctl.epoch, true);
                         }
                     } else {
                         r.publish(port, clock, &obs, ctl.epoch);
+                        r.obs_ring[(want as usize) % RING] = obs;
                     }
-                    r.obs_ring[(want as usize) % RING] = obs;
                     (now, now + r.opts.resend_ns)
                 }
                 Some(a) => a,
@@ -686,6 +699,16 @@ pub fn run<C: Clock, P: Port>(
                 r.status.armed = true;
                 r.status.armings += 1;
                 arming = None;
+                if r.rearm_on.take().is_some() {
+                    // Back after going away: the samples after `want` may never have reached the
+                    // controller. Sent again in order, before any new one, so that it answers
+                    // them in order (a controller answers a sample it has answered again).
+                    for t in want + 1..=r.published {
+                        if !r.held(t) {
+                            port.send_sample(&r.obs_ring[(t as usize) % RING], ctl.epoch, true);
+                        }
+                    }
+                }
                 r.armed_at_ns = now;
                 run_started_ns = now;
                 start_at = now;
@@ -703,7 +726,6 @@ pub fn run<C: Clock, P: Port>(
                 });
             }
             let resend_at = if now >= resend_at {
-                let obs = *rig.observation();
                 port.send_sample(&obs, ctl.epoch, true);
                 now + r.opts.resend_ns
             } else {
@@ -740,6 +762,10 @@ pub fn run<C: Clock, P: Port>(
                             if r.held(k) || clock.now_ns() >= end {
                                 break;
                             }
+                            if port.controller_absent() {
+                                r.rearm_on = Some(k);
+                                break;
+                            }
                             // A sample the controller may have missed: the due one again.
                             let obs = r.obs_ring[(k as usize) % RING];
                             port.send_sample(&obs, ctl.epoch, true);
@@ -747,6 +773,14 @@ pub fn run<C: Clock, P: Port>(
                     }
                     LoopMode::Free => {}
                 }
+            }
+            if r.rearm_on.is_some() {
+                // The controller went away: the tick does not run; the loop arms again on the
+                // sample it waited for (time stands still in lockstep, as while paused).
+                wall_before_ns += clock.now_ns().saturating_sub(run_started_ns);
+                r.status.armed = false;
+                arming = None;
+                continue;
             }
             r.status.commands_due += 1;
             let i = (k as usize) % RING;

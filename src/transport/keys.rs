@@ -94,6 +94,10 @@ impl RigKeys {
         Ok(self.key(&format!("alive/controller/{controller_id}")))
     }
     /// Every sample stream of this rig, for a recorder.
+    /// Every controller's liveliness token (`alive/controller/*`).
+    pub fn alive_controllers(&self) -> String {
+        self.key("alive/controller/*")
+    }
     pub fn all_samples(&self) -> String {
         self.key("**")
     }

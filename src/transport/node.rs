@@ -97,6 +97,54 @@ pub fn open(config: zenoh::Config) -> Result<zenoh::Session, NodeError> {
     zenoh::open(config).wait().map_err(z)
 }
 
+/// Answers a controller keeps, to answer a repeated sample again: the rig resends the sample it
+/// waits for, and after a network outage that may be one of the last few (with delay d, up to d
+/// samples are in flight).
+const KEPT_ANSWERS: usize = 16;
+
+/// A controller's state between samples: the law, its last answers, the newest (epoch, tick).
+struct Served<C> {
+    controller: C,
+    /// The encoded answer to (epoch, tick), by tick modulo [`KEPT_ANSWERS`].
+    kept: [(u64, u64, Vec<u8>); KEPT_ANSWERS],
+    newest: Option<(u64, u64)>,
+}
+
+impl<C: Controller> Served<C> {
+    /// The answer to sample (`epoch`, `obs.tick`), or `None` for one too old to answer.
+    fn answer(&mut self, id: &str, epoch: u64, obs: &crate::rig::controller::Observation) -> Option<&[u8]> {
+        let slot = (obs.tick as usize) % KEPT_ANSWERS;
+        let k = &self.kept[slot];
+        if self.newest.is_some() && (k.0, k.1) == (epoch, obs.tick) && !k.2.is_empty() {
+            // A repeated sample gets the same answer again: stepping the law twice on one
+            // sample would change its state.
+            return Some(&self.kept[slot].2);
+        }
+        match self.newest {
+            // An older sample not kept is not answered, except sample 0: only a rig that
+            // started again sends it after later ones.
+            Some((e, t)) if e == epoch && obs.tick < t && obs.tick != 0 => return None,
+            Some((e, t)) if e == epoch && obs.tick >= t => {}
+            // A new epoch, or a rig that started again: the law starts afresh.
+            Some(_) => {
+                self.controller.reset();
+                for k in &mut self.kept {
+                    k.2.clear();
+                }
+            }
+            None => {}
+        }
+        let cmd = self.controller.step(obs);
+        let mut m = codec::command(id, obs.tick, &cmd);
+        m.epoch = epoch;
+        let k = &mut self.kept[slot];
+        codec::encode_into(&m, &mut k.2);
+        (k.0, k.1) = (epoch, obs.tick);
+        self.newest = Some((epoch, obs.tick));
+        Some(&self.kept[slot].2)
+    }
+}
+
 /// Serves `controller` as the zenoh participant `controller_id`: every fast sample of rig
 /// `rig_id` is answered with a command carrying its tick. Runs until the returned guard drops.
 pub fn serve_controller<C: Controller + Send + 'static>(
@@ -104,6 +152,18 @@ pub fn serve_controller<C: Controller + Send + 'static>(
     rig_id: &str,
     controller_id: &str,
     controller: C,
+) -> Result<ControllerGuard, NodeError> {
+    serve_controller_watching(session, rig_id, controller_id, controller, |_| {})
+}
+
+/// [`serve_controller`], telling `on_rig` when the rig's liveliness token comes (`true`) and goes
+/// (`false`: the rig stopped or crashed, or the network between lost it).
+pub fn serve_controller_watching<C: Controller + Send + 'static>(
+    session: &zenoh::Session,
+    rig_id: &str,
+    controller_id: &str,
+    controller: C,
+    on_rig: impl Fn(bool) + Send + Sync + 'static,
 ) -> Result<ControllerGuard, NodeError> {
     let keys = RigKeys::new(rig_id)?;
     let alive =
@@ -115,8 +175,11 @@ pub fn serve_controller<C: Controller + Send + 'static>(
         .express(true)
         .wait()
         .map_err(z)?;
-    // (controller, encoded last answer, the (epoch, tick) it answered)
-    let ctl = Mutex::new((controller, Vec::with_capacity(128), None::<(u64, u64)>));
+    let served = Mutex::new(Served {
+        controller,
+        kept: std::array::from_fn(|_| (0, 0, Vec::with_capacity(128))),
+        newest: None,
+    });
     let id = controller_id.to_string();
     let sub = session
         .declare_subscriber(keys.fast_sample())
@@ -124,41 +187,38 @@ pub fn serve_controller<C: Controller + Send + 'static>(
             let Ok((h, obs)) = codec::decode_fast_sample(&sample.payload().to_bytes()) else {
                 return;
             };
-            let Ok(mut g) = ctl.lock() else { return };
-            let (c, buf, last) = &mut *g;
-            let fresh = match *last {
-                // A repeated sample (the rig resends while it waits) gets the same answer again:
-                // stepping the controller twice on one sample would change its state. An older
-                // one is not answered.
-                Some((e, t)) if e == h.epoch => {
-                    if obs.tick < t {
-                        return;
-                    }
-                    obs.tick > t
-                }
-                // A reset starts a new epoch: the controller starts afresh with it.
-                Some(_) => {
-                    c.reset();
-                    true
-                }
-                None => true,
-            };
-            if fresh {
-                let cmd = c.step(&obs);
-                let mut m = codec::command(&id, obs.tick, &cmd);
-                m.epoch = h.epoch;
-                codec::encode_into(&m, buf);
-                *last = Some((h.epoch, obs.tick));
+            let Ok(mut g) = served.lock() else { return };
+            if let Some(bytes) = g.answer(&id, h.epoch, &obs) {
+                let _ = publisher.put(bytes.to_vec()).wait();
             }
-            let _ = publisher.put(buf.clone()).wait();
         })
         .wait()
         .map_err(z)?;
-    Ok(ControllerGuard { _sub: sub, _alive: alive })
+    let rig = watch_rig(session, rig_id, on_rig)?;
+    Ok(ControllerGuard { _sub: sub, _alive: alive, _rig: rig })
+}
+
+/// Watches rig `rig_id`'s liveliness token: `on_change(true)` when it appears (at once when it is
+/// there already), `on_change(false)` when it goes (the rig stopped or crashed, or the network
+/// between lost it). Watching ends when the returned subscriber drops.
+pub fn watch_rig(
+    session: &zenoh::Session,
+    rig_id: &str,
+    on_change: impl Fn(bool) + Send + Sync + 'static,
+) -> Result<zenoh::pubsub::Subscriber<()>, NodeError> {
+    let keys = RigKeys::new(rig_id)?;
+    session
+        .liveliness()
+        .declare_subscriber(keys.alive_rig())
+        .history(true)
+        .callback(move |s| on_change(s.kind() == zenoh::sample::SampleKind::Put))
+        .wait()
+        .map_err(z)
 }
 
 /// Keeps a served controller alive; dropping it stops the controller.
 pub struct ControllerGuard {
     _sub: zenoh::pubsub::Subscriber<()>,
     _alive: zenoh::liveliness::LivelinessToken,
+    _rig: zenoh::pubsub::Subscriber<()>,
 }

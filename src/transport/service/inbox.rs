@@ -53,6 +53,39 @@ pub(super) fn forward(tx: &SyncSender<Request>, r: Request, key: &str, rejected:
     }
 }
 
+/// Controllers whose liveliness token the rig tracks at most (a stranger declaring tokens by the
+/// thousand costs a bounded set).
+const MAX_TRACKED_CONTROLLERS: usize = 256;
+
+/// The controllers whose liveliness token is up.
+#[derive(Debug, Default)]
+pub(crate) struct Presence {
+    pub(crate) up: std::collections::BTreeSet<String>,
+}
+
+/// The driving controller's presence, as [`Shared::driving_presence`] holds it.
+pub(super) const NEVER_SEEN: u8 = 0;
+pub(super) const PRESENT: u8 = 1;
+pub(super) const GONE: u8 = 2;
+
+/// A controller's liveliness token came (`up`) or went, on zenoh's thread: tracked, and when it is
+/// the driving controller's, its state changes and the loop is told.
+pub(super) fn on_presence(shared: &Shared, key: &str, up: bool) {
+    let Some(id) = key.rsplit('/').next() else { return };
+    {
+        let mut p = shared.controllers.lock().unwrap_or_else(|e| e.into_inner());
+        if !up {
+            p.up.remove(id);
+        } else if p.up.len() < MAX_TRACKED_CONTROLLERS {
+            p.up.insert(id.to_string());
+        }
+    }
+    if id == *shared.driving_id.read().unwrap_or_else(|e| e.into_inner()) {
+        shared.driving_presence.store(if up { PRESENT } else { GONE }, Ordering::Release);
+        shared.presence_changed.store(true, Ordering::Release);
+    }
+}
+
 /// Senders told apart in the foreign-command counts; commands from further ids are counted
 /// together under [`OTHER_IDS`].
 pub const MAX_FOREIGN_IDS: usize = 16;

@@ -40,6 +40,7 @@ use crate::rig::{GroundTruth, LoopMode, Rig, RigConfig, RigEvent};
 pub use crate::rig::runner::Percentiles;
 
 mod inbox;
+mod link;
 mod options;
 mod outbox;
 mod port;
@@ -47,11 +48,11 @@ mod report;
 mod requests;
 
 pub use crate::rig::state_digest;
-pub use options::{apply_rt, RtOptions, ServiceOptions};
+pub use options::{apply_rt, OnControllerLost, RtOptions, ServiceOptions};
 pub use report::{Orbit, ServiceReport};
 pub use requests::{describe, MAX_SET_SPEED_RPM};
 
-use inbox::{on_command, request_queryable, ForeignLedger};
+use inbox::{on_command, on_presence, request_queryable, ForeignLedger, Presence};
 pub use inbox::{MAX_FOREIGN_IDS, OTHER_IDS};
 use outbox::outbox;
 use port::ZenohPort;
@@ -104,6 +105,12 @@ struct Shared {
     unpublished: AtomicU64,
     /// Answers that found the loop's queue full.
     dropped: AtomicU64,
+    /// The controllers whose liveliness token is up.
+    controllers: std::sync::Mutex<Presence>,
+    /// The driving controller: never seen, present or gone (`inbox::{NEVER_SEEN, PRESENT, GONE}`).
+    driving_presence: std::sync::atomic::AtomicU8,
+    /// Set when the driving controller's presence changed, for the loop to announce.
+    presence_changed: AtomicBool,
 }
 
 /// A request the loop must act on, with the query to answer.
@@ -149,7 +156,23 @@ pub fn start(
         stale: AtomicU64::new(0),
         unpublished: AtomicU64::new(0),
         dropped: AtomicU64::new(0),
+        controllers: std::sync::Mutex::new(Presence::default()),
+        driving_presence: std::sync::atomic::AtomicU8::new(inbox::NEVER_SEEN),
+        presence_changed: AtomicBool::new(false),
     });
+    // Controllers come and go: the driving one's token going makes a lockstep loop wait for it.
+    let presence_sub = {
+        let shared = shared.clone();
+        session
+            .liveliness()
+            .declare_subscriber(keys.alive_controllers())
+            .history(true)
+            .callback(move |s| {
+                on_presence(&shared, s.key_expr().as_str(), s.kind() == zenoh::sample::SampleKind::Put)
+            })
+            .wait()
+            .map_err(z)?
+    };
     // Answers: bounded, so a flood costs the loop nothing but a full queue (counted).
     let (ans_tx, ans_rx) = mpsc::sync_channel::<Answer>(256);
     let cmd_sub = {
@@ -219,6 +242,8 @@ pub fn start(
             .map_err(|e| NodeError::Zenoh(format!("spawning the outbox: {e}")))?
     };
 
+    let link =
+        link::LinkMonitor::start(session, &opts.rig_id, cfg.tick_rate_hz, out_tx.clone(), shared.clone())?;
     let stop = Arc::new(AtomicBool::new(false));
     let stop2 = stop.clone();
     let thread = std::thread::Builder::new()
@@ -254,6 +279,9 @@ pub fn start(
                 epoch: 0,
                 fault_requests: 0,
                 control_requests: 0,
+                absent_since: None,
+                controller_absences: 0,
+                controller_absent_s: 0.0,
             };
             let mut rig = rig;
             let r = runner::run(&mut rig, &mut port, &clock, run);
@@ -262,12 +290,17 @@ pub fn start(
                 Err(LoopError::Physics { error, report }) => (Ok(*report), Some(error.to_string())),
                 other => (other, None),
             };
-            let report = r.map(|rr| port.report(&rig, rr, warnings));
-            // Dropping the sender ends the outbox once it has sent what is queued.
+            let outages = link.finish();
+            let report = r.map(|rr| {
+                let mut report = port.report(&rig, rr, warnings);
+                (report.link_outages, report.link_outage_s) = (outages.count, outages.total_s);
+                report
+            });
+            // Dropping the last sender ends the outbox once it has sent what is queued.
             let ZenohPort { out_tx, truth, .. } = port;
             drop(out_tx);
             let _ = outbox.join();
-            drop((cmd_sub, fault_q, control_q, describe_q, alive));
+            drop((cmd_sub, fault_q, control_q, describe_q, alive, presence_sub));
             Ok(ServiceOutput { rig, report: report?, physics_error, truth })
         })
         .map_err(|e| NodeError::Zenoh(format!("spawning the rig loop: {e}")))?;
@@ -292,6 +325,17 @@ fn new_rig(params: &RigParams, cfg: &RigConfig, opts: &ServiceOptions) -> Result
         rig.inject(f, at);
     }
     Ok(rig)
+}
+
+/// A message header as the rig stamps it.
+fn header(rig_id: &str, tick: u64, time_s: f64, epoch: u64) -> Option<pb::Header> {
+    Some(pb::Header {
+        rig_id: rig_id.to_string(),
+        tick,
+        sim_time_s: time_s,
+        wall_time_unix_ns: wall_ns(),
+        epoch,
+    })
 }
 
 fn wall_ns() -> i64 {

@@ -45,6 +45,23 @@ pub struct ServiceOptions {
     pub run_end_s: Option<f64>,
     /// Keep every decimated ground truth for the caller (the demo's plots).
     pub keep_truth: bool,
+    /// What a lockstep or paced loop does when the driving controller's liveliness token goes.
+    pub on_controller_lost: OnControllerLost,
+}
+
+/// What a lockstep or paced loop does when the driving controller's liveliness token goes (it
+/// crashed, was killed, or the network between lost it). In real time the physics cannot wait:
+/// there the watchdog always decides.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum OnControllerLost {
+    /// Stop running ticks and arm again on the sample the loop waited for, once the controller
+    /// (the same id, restarted or reconnected) answers it; give up after the arm timeout.
+    /// Simulated time stands still meanwhile, as while paused.
+    #[default]
+    Wait,
+    /// Go on as for any missing answer: each tick waits out the command timeout, then runs on
+    /// the held command, and the watchdog policy acts on the silence.
+    Watchdog,
 }
 
 impl ServiceOptions {
@@ -64,6 +81,7 @@ impl ServiceOptions {
             faults: Vec::new(),
             run_end_s: None,
             keep_truth: false,
+            on_controller_lost: OnControllerLost::Wait,
         }
     }
 }

@@ -29,6 +29,10 @@ pub(super) struct ZenohPort {
     pub(super) epoch: u64,
     pub(super) fault_requests: u64,
     pub(super) control_requests: u64,
+    /// Since when (wall clock, tick) the driving controller's token has been gone.
+    pub(super) absent_since: Option<(std::time::Instant, u64)>,
+    pub(super) controller_absences: u64,
+    pub(super) controller_absent_s: f64,
 }
 
 impl ZenohPort {
@@ -39,13 +43,59 @@ impl ZenohPort {
     }
 
     pub(super) fn header(&self, tick: u64, time_s: f64) -> Option<pb::Header> {
-        Some(pb::Header {
-            rig_id: self.opts.rig_id.clone(),
-            tick,
-            sim_time_s: time_s,
-            wall_time_unix_ns: wall_ns(),
-            epoch: self.epoch,
-        })
+        header(&self.opts.rig_id, tick, time_s, self.epoch)
+    }
+
+    fn event(&mut self, rig: &Rig, kind: &str, detail: serde_json::Value) {
+        let m = pb::RigEvent {
+            header: self.header(rig.ticks(), rig.time_s()),
+            kind: kind.into(),
+            detail_json: detail.to_string(),
+        };
+        self.send(Out::Event(m.to_wire()));
+    }
+
+    /// The driving controller's token went or came back: said in an event (and the log).
+    fn presence(&mut self, rig: &Rig) {
+        if !self.shared.presence_changed.swap(false, Ordering::Acquire) {
+            return;
+        }
+        let id = self.opts.controller_id.clone();
+        let tick = rig.ticks();
+        match self.shared.driving_presence.load(Ordering::Acquire) {
+            inbox::GONE if self.absent_since.is_none() => {
+                self.absent_since = Some((std::time::Instant::now(), tick));
+                self.controller_absences += 1;
+                let waits = matches!(self.opts.mode, LoopMode::Lockstep | LoopMode::Paced)
+                    && self.opts.on_controller_lost == OnControllerLost::Wait;
+                tracing::warn!(
+                    "controller `{id}` is gone (its liveliness token was withdrawn) at tick {tick}: {}",
+                    if waits { "the rig waits for it" } else { "the watchdog policy decides" }
+                );
+                let policy = if waits { "wait" } else { "watchdog" };
+                self.event(
+                    rig,
+                    "controller_lost",
+                    serde_json::json!({ "controller_id": id, "tick": tick, "epoch": self.epoch, "policy": policy }),
+                );
+            }
+            inbox::PRESENT => {
+                if let Some((since, lost_tick)) = self.absent_since.take() {
+                    let absent_s = since.elapsed().as_secs_f64();
+                    self.controller_absent_s += absent_s;
+                    tracing::info!("controller `{id}` is back after {absent_s:.3} s");
+                    self.event(
+                        rig,
+                        "controller_back",
+                        serde_json::json!({
+                            "controller_id": id, "tick": tick, "epoch": self.epoch,
+                            "lost_at_tick": lost_tick, "absent_s": absent_s,
+                        }),
+                    );
+                }
+            }
+            _ => {}
+        }
     }
 
     /// Truth (decimated), due thermocouples and new events.
@@ -72,8 +122,10 @@ impl ZenohPort {
         self.events(rig, tick);
     }
 
-    /// The rig's events not yet published, and the foreign controllers not yet announced.
+    /// The rig's events not yet published, the foreign controllers not yet announced, and the
+    /// driving controller's coming and going.
     pub(super) fn events(&mut self, rig: &Rig, tick: u64) {
+        self.presence(rig);
         // The loop never waits on the callbacks' lock: a sender waiting to be announced is looked
         // for only when flagged, and a busy lock leaves it for the next tick.
         let mut new_ids = Vec::new();
@@ -182,6 +234,11 @@ impl ZenohPort {
             control_requests: self.control_requests,
             watchdog_events: rig.events.iter().filter(|e| matches!(e, RigEvent::Watchdog { .. })).count()
                 as u64,
+            controller_absences: self.controller_absences,
+            controller_absent_s: self.controller_absent_s
+                + self.absent_since.map_or(0.0, |(t, _)| t.elapsed().as_secs_f64()),
+            link_outages: 0,
+            link_outage_s: 0.0,
             first_contact_s: rig.first_contact_s(),
             bearing_failed_at_s: rig.bearing_failed_at_s(),
             levitated_max_orbit_um: Orbit { top, bottom },
@@ -196,6 +253,11 @@ impl ZenohPort {
 impl Port for ZenohPort {
     fn expected(&self) -> String {
         self.expected.clone()
+    }
+
+    fn controller_absent(&mut self) -> bool {
+        self.opts.on_controller_lost == OnControllerLost::Wait
+            && self.shared.driving_presence.load(Ordering::Acquire) == inbox::GONE
     }
 
     fn send_sample(&mut self, obs: &Observation, epoch: u64, _repeat: bool) {

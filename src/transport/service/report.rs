@@ -79,6 +79,15 @@ pub struct ServiceReport {
     pub fault_requests: u64,
     pub control_requests: u64,
     pub watchdog_events: u64,
+    /// Times the driving controller's liveliness token went (it crashed, or the network between
+    /// lost it), and how long it stayed away in all [s of wall time]. In lockstep and paced the
+    /// loop waits for it and arms again when it answers.
+    pub controller_absences: u64,
+    pub controller_absent_s: f64,
+    /// Times this rig's session lost every router and peer, and for how long in all [s of wall
+    /// time]; zenoh reconnects to the configured endpoints.
+    pub link_outages: u64,
+    pub link_outage_s: f64,
     pub first_contact_s: Option<f64>,
     pub bearing_failed_at_s: Option<f64>,
     /// Largest healthy orbit at the top and bottom catcher planes [µm].

@@ -7,6 +7,12 @@ impl ZenohPort {
     /// Drives from `id` from now on, and says so.
     fn take_over(&mut self, rig: &Rig, id: String) {
         *self.shared.driving_id.write().unwrap_or_else(|e| e.into_inner()) = id.clone();
+        // The new controller's presence, from the tokens seen so far.
+        let up = self.shared.controllers.lock().is_ok_and(|p| p.up.contains(&id));
+        self.shared
+            .driving_presence
+            .store(if up { inbox::PRESENT } else { inbox::NEVER_SEEN }, Ordering::Release);
+        self.absent_since = None;
         let from = std::mem::replace(&mut self.opts.controller_id, id.clone());
         self.expected = expected(&id, &self.command_key);
         tracing::info!("controller takeover: `{from}` → `{id}` at tick {}", rig.ticks());
