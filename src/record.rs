@@ -94,6 +94,9 @@ pub struct Split {
     pub max_seconds: Option<f64>,
 }
 
+/// Bytes of messages per MCAP chunk.
+const CHUNK_BYTES: u64 = 64 * 1024;
+
 /// The MCAP file being written, and its successors when split: `path` itself when not split,
 /// `<stem>-0000.mcap`, `<stem>-0001.mcap`, … when split.
 struct Files {
@@ -118,9 +121,12 @@ impl Files {
 
     fn open(path: &Path) -> Result<mcap::Writer<BufWriter<File>>> {
         let file = File::create(path).map_err(io("creating", path))?;
-        // Uncompressed chunks: nothing to build in C, and every MCAP reader opens them.
+        // Uncompressed chunks: nothing to build in C, and every MCAP reader opens them. Small
+        // ones, so that a recorder killed mid-write loses at most the chunk it was filling (about
+        // 40 ms of a 10 kHz rig's streams): every chunk before the cut reads back.
         mcap::WriteOptions::new()
             .compression(None)
+            .chunk_size(Some(CHUNK_BYTES))
             .profile("")
             .create(BufWriter::new(file))
             .map_err(mcap_err(format!("starting {}", path.display())))

@@ -393,3 +393,214 @@ fn the_foxglove_bridge_tool_serves_a_rig_in_another_process() {
     assert!(count("/flywheel/display/orbit_bottom") > 100, "{out}");
     assert!(count("/flywheel/command") > 100, "the controller's commands reach the bridge: {out}");
 }
+
+/// A child whose stderr lines arrive on a channel as they are written.
+struct Watched {
+    child: Child,
+    lines: std::sync::mpsc::Receiver<String>,
+    seen: Vec<String>,
+}
+
+impl Watched {
+    fn spawn(cmd: &mut Command) -> Self {
+        let mut child = cmd.stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+        let err = child.stderr.take().unwrap();
+        let (tx, lines) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            use std::io::BufRead;
+            for l in std::io::BufReader::new(err).lines().map_while(Result::ok) {
+                let _ = tx.send(l);
+            }
+        });
+        Self { child, lines, seen: Vec::new() }
+    }
+
+    /// Waits (bounded) for a stderr line containing `what`.
+    fn said(&mut self, what: &str, limit: Duration) -> bool {
+        let end = Instant::now() + limit;
+        if self.seen.iter().any(|l| l.contains(what)) {
+            return true;
+        }
+        while let Some(left) = end.checked_duration_since(Instant::now()) {
+            match self.lines.recv_timeout(left) {
+                Ok(l) => {
+                    let hit = l.contains(what);
+                    self.seen.push(l);
+                    if hit {
+                        return true;
+                    }
+                }
+                Err(_) => return false,
+            }
+        }
+        false
+    }
+}
+
+impl Drop for Watched {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// A client session of the participant listening on `ep`.
+fn client_of(ep: &str) -> zenoh::Session {
+    let mut c = flywheel_hil::transport::node::loopback_config(&[], &[ep.to_string()]).unwrap();
+    c.insert_json5("mode", "\"client\"").unwrap();
+    c.insert_json5("connect/timeout_ms", "30000").unwrap();
+    flywheel_hil::transport::node::open(c).unwrap()
+}
+
+/// Waits (bounded) until the rig's status shows tick `tick` or later.
+fn until_tick(s: &zenoh::Session, rig_id: &str, tick: u64) {
+    let keys = flywheel_hil::transport::keys::RigKeys::new(rig_id).unwrap();
+    let status = s.declare_subscriber(keys.status()).wait().unwrap();
+    let end = Instant::now() + Duration::from_secs(60);
+    while Instant::now() < end {
+        if let Ok(Some(m)) = status.recv_timeout(Duration::from_millis(200)) {
+            let st =
+                flywheel_hil::transport::pb::RigStatus::from_wire(m.payload().to_bytes().as_ref()).unwrap();
+            if st.header.is_some_and(|h| h.tick >= tick) {
+                return;
+            }
+        }
+    }
+    panic!("rig `{rig_id}` never reached tick {tick} within 60 s");
+}
+
+/// A recorder killed with SIGKILL mid-write leaves every finished part whole (each opens with the
+/// MCAP reader) and its last part readable up to the cut or reported truncated; the rig killed with
+/// SIGKILL is noticed by its controller and a second recorder, which say so.
+#[test]
+fn a_killed_recorder_leaves_whole_parts_and_a_killed_rig_is_noticed_and_said() {
+    let dir = tempfile::tempdir().unwrap();
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let mut rig = Watched::spawn(Command::new(env!("CARGO_BIN_EXE_flywheel-hil")).args([
+        "serve",
+        "--mode",
+        "lockstep",
+        "--rig-id",
+        "crash-rig",
+        "--listen",
+        &ep,
+    ]));
+    let mut ctl = Watched::spawn(Command::new(env!("CARGO_BIN_EXE_reference-controller")).args([
+        "--rig-id",
+        "crash-rig",
+        "--connect",
+        &ep,
+    ]));
+    let rec = |name: &str, extra: &[&str]| {
+        Watched::spawn(
+            Command::new(env!("CARGO_BIN_EXE_recorder"))
+                .args(["--rig-id", "crash-rig", "--connect", &ep, "--client", "--out"])
+                .arg(dir.path().join(name))
+                .args(extra),
+        )
+    };
+    let mut split = rec("split.mcap", &["--split-mb", "0.3"]);
+    let mut whole = rec("whole.mcap", &[]);
+    let watch = client_of(&ep);
+    until_tick(&watch, "crash-rig", 500);
+    // Parts fill at about 1 MB per simulated 0.1 s: wait for three finished ones.
+    let part = |i: u32| dir.path().join(format!("split-{i:04}.mcap"));
+    let end = Instant::now() + Duration::from_secs(60);
+    while !part(3).exists() {
+        assert!(Instant::now() < end, "the recorder never reached its fourth part");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    split.child.kill().unwrap(); // SIGKILL
+    split.child.wait().unwrap();
+    let mut parts: Vec<_> = (0..).map(part).take_while(|p| p.exists()).collect();
+    let last = parts.pop().unwrap();
+    assert!(parts.len() >= 3, "{parts:?}");
+    for p in &parts {
+        let c = flywheel_hil::record::check_part(p).unwrap();
+        assert!(c.complete && c.truncated.is_none() && c.messages > 0, "a finished part is whole: {c:?}");
+    }
+    let c = flywheel_hil::record::check_part(&last).unwrap();
+    eprintln!("last part: {c:?}");
+    assert!(c.complete || c.truncated.is_some(), "the last part is whole or said to be cut");
+    // The tool says the same, and converts what the cut part holds.
+    let mut args: Vec<String> = vec!["--check".into()];
+    args.extend(parts.iter().chain([&last]).map(|p| p.display().to_string()));
+    let (ok, out, err) =
+        run_tool(env!("CARGO_BIN_EXE_recorder"), &args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(ok, "{err}");
+    assert_eq!(
+        out.matches(": complete,").count() + out.matches(": truncated").count(),
+        parts.len() + 1,
+        "{out}"
+    );
+    assert!(out.matches(": complete,").count() >= parts.len(), "{out}");
+    flywheel_hil::record::mcap_to_csv(&last, &dir.path().join("csv"))
+        .expect("the cut part converts up to its cut");
+
+    // The rig dies: its controller and the other recorder notice its token go.
+    rig.child.kill().unwrap();
+    rig.child.wait().unwrap();
+    let gone = "rig `crash-rig` is gone";
+    assert!(ctl.said(gone, Duration::from_secs(20)), "the controller said: {:?}", ctl.seen);
+    assert!(whole.said(gone, Duration::from_secs(20)), "the recorder said: {:?}", whole.seen);
+}
+
+/// A controller killed with SIGKILL mid-run and started again under the same id: the lockstep rig
+/// sees its liveliness token go, waits with simulated time standing still, arms again when the new
+/// process answers, and runs to the end levitated, every tick on a command.
+#[test]
+fn a_controller_killed_and_restarted_under_the_same_id_is_armed_again() {
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let rig = Command::new(env!("CARGO_BIN_EXE_flywheel-hil"))
+        .args(["serve", "--mode", "lockstep", "--rig-id", "rearm-rig", "--duration", "0.6", "--listen", &ep])
+        .args(["--controller-id", "c1"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let controller = || {
+        Watched::spawn(Command::new(env!("CARGO_BIN_EXE_reference-controller")).args([
+            "--rig-id",
+            "rearm-rig",
+            "--controller-id",
+            "c1",
+            "--connect",
+            &ep,
+        ]))
+    };
+    let watch = client_of(&ep);
+    let keys = flywheel_hil::transport::keys::RigKeys::new("rearm-rig").unwrap();
+    let events = watch
+        .declare_subscriber(keys.event())
+        .with(zenoh::handlers::FifoChannel::new(10_000))
+        .wait()
+        .unwrap();
+    let mut first = controller();
+    until_tick(&watch, "rearm-rig", 2000);
+    first.child.kill().unwrap();
+    first.child.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let mut second = controller();
+    let out = finish(rig, Duration::from_secs(90), &mut [&mut second.child]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    eprintln!("{j}");
+    assert_eq!(j["ticks"], 6000);
+    assert_eq!(j["armings"], 2, "armed at the start and again for the new process: {j}");
+    assert_eq!(j["controller_absences"], 1, "{j}");
+    assert!(j["controller_absent_s"].as_f64().unwrap() >= 0.4, "{j}");
+    assert_eq!(j["missed_commands"], 0, "no tick ran without its answer: {j}");
+    assert_eq!(j["watchdog_events"], 0, "{j}");
+    assert!(j["first_contact_s"].is_null(), "levitated throughout: {j}");
+    let kinds: Vec<String> = std::iter::from_fn(|| events.try_recv().ok().flatten())
+        .filter_map(|s| {
+            flywheel_hil::transport::pb::RigEvent::from_wire(s.payload().to_bytes().as_ref()).ok()
+        })
+        .map(|e| e.kind)
+        .collect();
+    let at =
+        |k: &str| kinds.iter().position(|x| x == k).unwrap_or_else(|| panic!("no {k} event in {kinds:?}"));
+    assert!(at("controller_lost") < at("controller_back"), "{kinds:?}");
+    assert_eq!(kinds.iter().filter(|k| *k == "armed").count(), 2, "{kinds:?}");
+    drop(first);
+}
