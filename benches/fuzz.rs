@@ -45,7 +45,8 @@ fn run(per_target: u64) -> (ServiceOutput, Option<fuzz::FloodReport>) {
     o.ticks = Some(TICKS);
     o.run_end_s = Some(TICKS as f64 / cfg.tick_rate_hz);
     o.faults = vec![flywheel_hil::rig::faults::parse_fault("mb:all:power_loss@0.2").unwrap()];
-    let status = peer.declare_subscriber(keys.status()).wait().unwrap();
+    let status =
+        peer.declare_subscriber(keys.status()).with(zenoh::handlers::RingChannel::new(64)).wait().unwrap();
     let h = service::start(p, cfg, &rig, o).unwrap();
     if per_target == 0 {
         return (h.join().unwrap(), None);
@@ -60,6 +61,7 @@ fn run(per_target: u64) -> (ServiceOutput, Option<fuzz::FloodReport>) {
         .unwrap();
         pb::ControlReply::from_wire(&b).unwrap()
     };
+    // A ring: this watcher stops reading during the flood, and a full FIFO would hold up zenoh.
     loop {
         let s = status.recv().unwrap();
         let m = pb::RigStatus::from_wire(s.payload().to_bytes().as_ref()).unwrap();

@@ -61,8 +61,9 @@ fn ask<M: Wire>(s: &zenoh::Session, key: &str, payload: Vec<u8>) -> M {
 }
 
 /// The newest status, waiting until `pred` holds (bounded).
+/// (A ring: a status watcher that stops reading must never hold up zenoh, as a full FIFO would.)
 fn status_until(
-    sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    sub: &zenoh::pubsub::Subscriber<zenoh::handlers::RingChannelHandler<zenoh::sample::Sample>>,
     what: &str,
     pred: impl Fn(&pb::RigStatus) -> bool,
 ) -> pb::RigStatus {
@@ -218,7 +219,8 @@ fn hostile_commands_change_no_bit_of_a_lockstep_run_and_are_counted_by_reason_an
 
     let n = net();
     let keys = RigKeys::new("bad-rig").unwrap();
-    let status = n.peer.declare_subscriber(keys.status()).wait().unwrap();
+    let status =
+        n.peer.declare_subscriber(keys.status()).with(zenoh::handlers::RingChannel::new(64)).wait().unwrap();
     let events = event_queue(&n, &keys);
     let _c = controller(&n, "bad-rig", &[]);
     let h = start(&n, "bad-rig", LoopMode::Lockstep, Some(TICKS), &[]);
@@ -354,7 +356,8 @@ fn a_takeover_request_hands_the_magnets_to_another_controller_and_the_run_goes_o
     let undisturbed = lockstep_run(TICKS).rig.state_digest();
     let n = net();
     let keys = RigKeys::new("takeover-rig").unwrap();
-    let status = n.peer.declare_subscriber(keys.status()).wait().unwrap();
+    let status =
+        n.peer.declare_subscriber(keys.status()).with(zenoh::handlers::RingChannel::new(64)).wait().unwrap();
     let events = event_queue(&n, &keys);
     let first = controller(&n, "takeover-rig", &[]);
     let (_, cfg) = config::load_rig(None, &[]).unwrap();
@@ -402,7 +405,8 @@ fn faults_are_acknowledged_activated_and_shown_in_truth_and_control_requests_act
         .with(zenoh::handlers::FifoChannel::new(100_000))
         .wait()
         .unwrap();
-    let status = n.peer.declare_subscriber(keys.status()).wait().unwrap();
+    let status =
+        n.peer.declare_subscriber(keys.status()).with(zenoh::handlers::RingChannel::new(64)).wait().unwrap();
     let _c = controller(&n, "f-rig", &[]);
     let h = start(&n, "f-rig", LoopMode::Lockstep, None, &[]);
     status_until(&status, "a running loop", |m| m.header.as_ref().is_some_and(|h| h.tick >= 100));
@@ -555,7 +559,8 @@ fn a_physics_error_is_published_and_reported_before_the_service_ends() {
     let n = net();
     let keys = RigKeys::new("err-rig").unwrap();
     let events = n.peer.declare_subscriber(keys.event()).wait().unwrap();
-    let status = n.peer.declare_subscriber(keys.status()).wait().unwrap();
+    let status =
+        n.peer.declare_subscriber(keys.status()).with(zenoh::handlers::RingChannel::new(64)).wait().unwrap();
     let _c = controller(&n, "err-rig", &[]);
     let set: Vec<String> = ["integrator.min_step_s=5e-6"].iter().map(|s| s.to_string()).collect();
     let (p, cfg) = config::load_rig(None, &set).unwrap();
@@ -596,7 +601,8 @@ fn fuzzed_run(per_target: u64) -> (ServiceOutput, Option<flywheel_hil::transport
     let n = net();
     let id = "fuzz-rig";
     let keys = RigKeys::new(id).unwrap();
-    let status = n.peer.declare_subscriber(keys.status()).wait().unwrap();
+    let status =
+        n.peer.declare_subscriber(keys.status()).with(zenoh::handlers::RingChannel::new(64)).wait().unwrap();
     let _c = controller(&n, id, &[]);
     let (p, cfg) = config::load_rig(None, &[]).unwrap();
     let p = config::with_case(&p, "I-3", &[]).unwrap();
@@ -695,8 +701,11 @@ fn a_router_restart_mid_run_is_waited_out_reported_and_changes_no_bit_of_a_locks
     let (rig_s, ctl_s, watch) = (router_client(port), router_client(port), router_client(port));
     let id = "routed-rig";
     let keys = RigKeys::new(id).unwrap();
-    let status = watch.declare_subscriber(keys.status()).wait().unwrap();
-    let events = watch
+    let status =
+        watch.declare_subscriber(keys.status()).with(zenoh::handlers::RingChannel::new(64)).wait().unwrap();
+    // The rig's events, heard on its own session: what it says while the link is down (and
+    // before the watcher has reconnected) reaches a local subscriber all the same.
+    let events = rig_s
         .declare_subscriber(keys.event())
         .with(zenoh::handlers::FifoChannel::new(10_000))
         .wait()
@@ -733,20 +742,22 @@ fn a_router_restart_mid_run_is_waited_out_reported_and_changes_no_bit_of_a_locks
     assert!(r.link_outages >= 1 && r.link_outage_s >= 0.9, "the outage is counted: {r:?}");
     assert!(r.controller_absences >= 1 && r.controller_absent_s >= 0.9, "the controller's absence: {r:?}");
     assert!(r.armings >= 2, "armed again after the outage: {}", r.armings);
-    // Said in events once the link was back (what went out during the outage reached no one).
+    // Said in events: the loss as it happened, the return with how long it took.
     let deadline = Instant::now() + Duration::from_secs(10);
-    let (mut restored, mut back) = (None, None);
-    while Instant::now() < deadline && (restored.is_none() || back.is_none()) {
+    let (mut lost, mut restored, mut back) = (None, None, None);
+    while Instant::now() < deadline && (lost.is_none() || restored.is_none() || back.is_none()) {
         if let Ok(Some(s)) = events.recv_timeout(Duration::from_millis(100)) {
             let e = pb::RigEvent::from_wire(s.payload().to_bytes().as_ref()).unwrap();
             let v: serde_json::Value = serde_json::from_str(&e.detail_json).unwrap();
             match e.kind.as_str() {
+                "link_lost" => lost = Some(v),
                 "link_restored" => restored = Some(v),
                 "controller_back" => back = Some(v),
                 _ => {}
             }
         }
     }
+    assert!(lost.expect("a link_lost event")["tick"].as_u64().unwrap() >= tick_before);
     let restored = restored.expect("a link_restored event");
     assert!(restored["outage_s"].as_f64().unwrap() >= 0.9, "{restored}");
     assert!(restored["lost_at_tick"].as_u64().unwrap() >= tick_before, "{restored}");

@@ -172,28 +172,32 @@ def main() -> int:
         _token = session.liveliness().declare_token(f"{base}/alive/controller/{args.controller_id}")
         pub = session.declare_publisher(f"{base}/command", priority=zenoh.Priority.REAL_TIME, express=True,
                                         congestion_control=zenoh.CongestionControl.BLOCK)
-        state = {"epoch": None, "tick": -1, "payload": b"", "max_orbit_um": 0.0, "contact": None,
+        # "kept": the last 16 answers by tick, to answer a repeated sample again (the rig resends
+        # the one it waits for, and after a network outage one of the last few).
+        state = {"epoch": None, "tick": -1, "kept": {}, "max_orbit_um": 0.0, "contact": None,
                  "events": [], "lock": threading.Lock()}
         progressed = threading.Condition()
 
         def on_sample(s):
             m = pb["FastSample"].FromString(s.payload.to_bytes())
             h = m.header
-            if h.epoch != state["epoch"]:
-                # A reset: forget the controller's state.
-                state["epoch"], state["tick"] = h.epoch, -1
+            if h.epoch != state["epoch"] or (h.tick == 0 and state["tick"] > 0 and 0 not in state["kept"]):
+                # A reset, or a rig started again: forget the controller's state.
+                state["epoch"], state["tick"], state["kept"] = h.epoch, -1, {}
                 ctl.reset()
-            if h.tick == state["tick"]:
-                pub.put(state["payload"])  # the rig re-sent a sample it waits for: the same answer
+            if h.tick in state["kept"]:
+                pub.put(state["kept"][h.tick])  # a sample answered already: the same answer
                 return
             if h.tick < state["tick"]:
                 return
             currents = ctl.step(list(m.probe_v))
             cmd = pb["Command"](controller_id=args.controller_id, answers_tick=h.tick, epoch=h.epoch,
                                 control_current_a=currents)
-            state["payload"] = cmd.SerializeToString()
+            payload = cmd.SerializeToString()
+            state["kept"][h.tick] = payload
+            state["kept"].pop(h.tick - 16, None)
             state["tick"] = h.tick
-            pub.put(state["payload"])
+            pub.put(payload)
             if h.tick < fail_tick:
                 for k in (0, 2):
                     if math.isfinite(m.probe_v[k]) and math.isfinite(m.probe_v[k + 1]):
