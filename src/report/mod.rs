@@ -606,3 +606,62 @@ pub fn plot_heat_maps(path: &Path, panels: &[HeatMap]) -> Result<()> {
     root.present().map_err(err)?;
     Ok(())
 }
+
+/// One panel of a stacked plot: its y-axis label and named (x, y) series.
+pub struct Panel<'a> {
+    pub y_desc: &'a str,
+    pub series: Vec<(&'a str, Vec<(f64, f64)>)>,
+}
+
+/// Panels stacked over a shared x axis (`x_desc`), one PNG.
+pub fn plot_panels(path: &Path, title: &str, x_desc: &str, panels: &[Panel<'_>]) -> Result<()> {
+    register_fonts();
+    let height = 60 + 260 * panels.len().max(1) as u32;
+    let root = BitMapBackend::new(path, (1200, height)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(err)?;
+    let x_max = panels
+        .iter()
+        .flat_map(|p| p.series.iter().flat_map(|(_, v)| v.iter().map(|&(x, _)| x)))
+        .fold(1e-9, f64::max);
+    let colours = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
+    for (area, panel) in root.split_evenly((panels.len().max(1), 1)).iter().zip(panels) {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (_, v) in &panel.series {
+            for &(_, y) in v.iter().filter(|(_, y)| y.is_finite()) {
+                lo = lo.min(y);
+                hi = hi.max(y);
+            }
+        }
+        if !(lo.is_finite() && hi.is_finite()) {
+            (lo, hi) = (0.0, 1.0);
+        }
+        if hi - lo < 1e-9 * hi.abs().max(1.0) {
+            (lo, hi) = (lo - 0.5 * lo.abs().max(1.0), hi + 0.5 * hi.abs().max(1.0));
+        }
+        let pad = 0.05 * (hi - lo);
+        let mut chart = ChartBuilder::on(area)
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(80)
+            .build_cartesian_2d(0.0..x_max, (lo - pad)..(hi + pad))
+            .map_err(err)?;
+        chart.configure_mesh().x_desc(x_desc).y_desc(panel.y_desc).draw().map_err(err)?;
+        for (i, (name, v)) in panel.series.iter().enumerate() {
+            let c = colours[i % colours.len()];
+            chart
+                .draw_series(LineSeries::new(v.iter().copied(), c))
+                .map_err(err)?
+                .label(*name)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(err)?;
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}

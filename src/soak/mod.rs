@@ -10,6 +10,7 @@
 
 pub mod campaign;
 pub mod detector;
+pub mod health;
 pub mod score;
 
 use std::collections::BTreeMap;

@@ -155,7 +155,9 @@ pub(super) fn on_command(
         return;
     }
     let a = Answer { tick: d.tick, epoch: d.epoch, command: d.command, arrived_ns };
+    shared.answer_depth.fetch_add(1, Ordering::Relaxed);
     if tx.try_send(a).is_err() {
+        shared.answer_depth.fetch_sub(1, Ordering::Relaxed);
         shared.dropped.fetch_add(1, Ordering::Relaxed);
     }
 }

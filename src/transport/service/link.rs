@@ -83,7 +83,10 @@ fn watch(
             kind: kind.into(),
             detail_json: detail.to_string(),
         };
-        let _ = out.try_send(Out::Event(m.to_wire()));
+        shared.outbox_depth.fetch_add(1, Ordering::Relaxed);
+        if out.try_send(Out::Event(m.to_wire())).is_err() {
+            shared.outbox_depth.fetch_sub(1, Ordering::Relaxed);
+        }
     };
     while !stop.load(Ordering::Relaxed) {
         let n = neighbours(session);

@@ -111,6 +111,9 @@ struct Shared {
     driving_presence: std::sync::atomic::AtomicU8,
     /// Set when the driving controller's presence changed, for the loop to announce.
     presence_changed: AtomicBool,
+    /// Messages in the outbox's queue, and answers in the loop's.
+    outbox_depth: AtomicU64,
+    answer_depth: AtomicU64,
 }
 
 /// A request the loop must act on, with the query to answer.
@@ -159,6 +162,8 @@ pub fn start(
         controllers: std::sync::Mutex::new(Presence::default()),
         driving_presence: std::sync::atomic::AtomicU8::new(inbox::NEVER_SEEN),
         presence_changed: AtomicBool::new(false),
+        outbox_depth: AtomicU64::new(0),
+        answer_depth: AtomicU64::new(0),
     });
     // Controllers come and go: the driving one's token going makes a lockstep loop wait for it.
     let presence_sub = {
@@ -235,10 +240,10 @@ pub fn start(
     let (out_tx, out_rx) = mpsc::sync_channel::<Out>(4096);
     let outbox = {
         let session = session.clone();
-        let keys = keys.clone();
+        let (keys, shared) = (keys.clone(), shared.clone());
         std::thread::Builder::new()
             .name("rig-outbox".into())
-            .spawn(move || outbox(session, keys, out_rx))
+            .spawn(move || outbox(session, keys, out_rx, &shared.outbox_depth))
             .map_err(|e| NodeError::Zenoh(format!("spawning the outbox: {e}")))?
     };
 

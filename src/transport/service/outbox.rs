@@ -2,7 +2,7 @@
 
 use super::*;
 
-pub(super) fn outbox(session: zenoh::Session, keys: RigKeys, rx: Receiver<Out>) {
+pub(super) fn outbox(session: zenoh::Session, keys: RigKeys, rx: Receiver<Out>, depth: &AtomicU64) {
     let publisher = |key: String, priority| {
         session
             .declare_publisher(key)
@@ -22,6 +22,7 @@ pub(super) fn outbox(session: zenoh::Session, keys: RigKeys, rx: Receiver<Out>) 
     };
     let (fault_key, control_key) = (keys.fault(), keys.control());
     for m in rx {
+        depth.fetch_sub(1, Ordering::Relaxed);
         let r = match m {
             Out::Truth(b) => truth.put(b).wait(),
             Out::Thermocouple(b) => thermo.put(b).wait(),

@@ -37,7 +37,10 @@ pub(super) struct ZenohPort {
 
 impl ZenohPort {
     pub(super) fn send(&mut self, m: Out) {
+        // Counted before it goes: the outbox may take it at once.
+        self.shared.outbox_depth.fetch_add(1, Ordering::Relaxed);
         if self.out_tx.try_send(m).is_err() {
+            self.shared.outbox_depth.fetch_sub(1, Ordering::Relaxed);
             self.dropped += 1;
         }
     }
@@ -250,6 +253,14 @@ impl ZenohPort {
     }
 }
 
+impl ZenohPort {
+    /// An answer out of the loop's queue.
+    fn took(&self, a: Answer) -> Answer {
+        self.shared.answer_depth.fetch_sub(1, Ordering::Relaxed);
+        a
+    }
+}
+
 impl Port for ZenohPort {
     fn expected(&self) -> String {
         self.expected.clone()
@@ -274,7 +285,7 @@ impl Port for ZenohPort {
     fn next_answer(&mut self, until_ns: u64) -> Option<Answer> {
         loop {
             match self.answers.try_recv() {
-                Ok(a) => return Some(a),
+                Ok(a) => return Some(self.took(a)),
                 Err(TryRecvError::Disconnected) => {
                     self.clock.sleep_until_ns(until_ns);
                     return None;
@@ -291,7 +302,7 @@ impl Port for ZenohPort {
             let slack = self.opts.poll_slack.as_nanos() as u64;
             if left > slack {
                 match self.answers.recv_timeout(Duration::from_nanos(left - slack)) {
-                    Ok(a) => return Some(a),
+                    Ok(a) => return Some(self.took(a)),
                     Err(RecvTimeoutError::Timeout) => {}
                     Err(RecvTimeoutError::Disconnected) => {
                         self.clock.sleep_until_ns(until_ns);
@@ -375,6 +386,8 @@ impl Port for ZenohPort {
             foreign_commands: foreign,
             controller_id: self.opts.controller_id.clone(),
             foreign_controller_seen: foreign > 0,
+            outbox_depth: self.shared.outbox_depth.load(Ordering::Relaxed),
+            answer_queue_depth: self.shared.answer_depth.load(Ordering::Relaxed),
         };
         self.send(Out::Status(m.to_wire()));
     }

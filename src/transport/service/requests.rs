@@ -41,6 +41,7 @@ impl ZenohPort {
         self.shared.epoch.store(self.epoch, Ordering::Release);
         // Answers of the old epoch still queued are stale.
         while self.answers.try_recv().is_ok() {
+            self.shared.answer_depth.fetch_sub(1, Ordering::Relaxed);
             self.shared.stale.fetch_add(1, Ordering::Relaxed);
         }
         Ok(())
