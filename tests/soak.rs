@@ -257,3 +257,51 @@ fn a_detector_that_drops_out_is_reported_absent_not_silent() {
     let absent: f64 = eps[2..].iter().map(|e| soak::episode_ticks(e, RATE) as f64 / RATE).sum();
     assert!((s.absent_time_s - absent).abs() < 1e-9);
 }
+
+/// The long-run health bench's short version: a campaign of 24 episodes sampled after each, by
+/// the health monitor listening to the rig's status. Every sample has memory, the loop's TET p99
+/// and queue depths; the queues stay shallow (a lockstep soak never has more than a few messages
+/// in flight), nothing is dropped, memory after the first quarter stays within 25% of its value
+/// then (the bench holds it to 5% over hours), and the CSV and plot are written.
+#[test]
+fn a_soak_campaign_keeps_its_queues_shallow_and_drops_nothing_as_the_health_monitor_sees_it() {
+    use flywheel_hil::soak::health::{self, HealthMonitor};
+    // Episodes of about 0.3 s simulated: each spans a few of the rig's 0.1 s status windows.
+    let text = format!(
+        "seed = 5\nepisodes = 24\nfault_free_share = 0.25\n[start]\nstate = \"levitated\"\nspeed_rev_per_min = 40000.0\n\
+         [timing]\nonset_window_s = [0.02, 0.04]\nrun_on_s = 0.25\n{MIX}"
+    );
+    let eps = Campaign::parse(&text, "test").unwrap().schedule();
+    let n = net();
+    let monitor =
+        std::rc::Rc::new(std::cell::RefCell::new(HealthMonitor::start(&n.sessions[0], "soak").unwrap()));
+    let m2 = monitor.clone();
+    let (p, cfg) = config::load_rig(None, &[]).unwrap();
+    let p = config::with_case(&p, "I-3", &[]).unwrap();
+    let opts = SoakOptions {
+        mode: LoopMode::Lockstep,
+        detector: DetectorChoice::Reference,
+        detector_wait: Duration::from_secs(10),
+        expect: Vec::new(),
+        progress: Box::new(move |done, _, _, _| {
+            m2.borrow_mut().sample(done);
+        }),
+    };
+    let r = soak::run(&p, &cfg, &eps, 7, n.sessions, opts).unwrap();
+    let samples = monitor.borrow().samples.clone();
+    assert_eq!(samples.len(), 24);
+    assert_eq!(samples.last().unwrap().episodes, r.episodes);
+    let ran: Vec<_> = samples.iter().filter(|s| s.tet_p99_us.is_finite()).collect();
+    assert!(ran.len() >= 18, "most episodes saw a running window: {}", ran.len());
+    assert!(ran.iter().all(|s| s.tet_p99_us > 0.0 && s.tet_p99_us < 1e6));
+    assert!(samples.iter().all(|s| s.outbox_depth_max < 64 && s.answer_queue_depth_max < 16), "{samples:?}");
+    assert!(samples.iter().all(|s| s.rss_mb > 0.0));
+    let h = health::summarize(&samples);
+    assert_eq!(h.dropped_outputs, 0);
+    assert!(h.rss_max_departure_pct < 25.0, "{h:?}");
+    let dir = tempfile::tempdir().unwrap();
+    health::write(dir.path(), &samples).unwrap();
+    let csv = std::fs::read_to_string(dir.path().join("health.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 25, "a header and a row per sample");
+    assert!(std::fs::metadata(dir.path().join("health.png")).unwrap().len() > 10_000);
+}
