@@ -118,6 +118,10 @@ fn bad_input_is_a_clear_error_not_a_panic() {
         (vec!["demo", "--foxglove", "127.0.0.1:99999"], "port `99999`"),
         (vec!["demo", "--foxglove", "--display-hz", "0"], "display rate 0 Hz"),
         (vec!["demo", "--foxglove", "--trail", "0"], "orbit trail of 0 samples"),
+        // Injection from the view is open to whoever reaches the port: off loopback it needs a
+        // second flag, and the error names both.
+        (vec!["demo", "--foxglove", "0.0.0.0:8765", "--allow-inject"], "--allow-remote-inject"),
+        (vec!["demo", "--foxglove", "192.168.1.20:8765", "--allow-inject"], "not a loopback address"),
     ] {
         let o = bin().args(&args).arg("--out").arg(dir.path()).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);

@@ -2,7 +2,9 @@
 //!
 //! `foxglove-bridge --connect tcp/127.0.0.1:7447 --rig-id rig-1 [--foxglove 127.0.0.1:8765]
 //! [--display-hz 200] [--allow-inject]`, then in Foxglove: Open connection → Foxglove WebSocket →
-//! `ws://127.0.0.1:8765`, and import the layout `tools/foxglove/flywheel-hil.json`.
+//! `ws://127.0.0.1:8765`, and import the layout `tools/foxglove/flywheel-hil.json`. The bridge
+//! listens on loopback unless told otherwise; `--allow-inject` on any other address is refused
+//! unless `--allow-remote-inject` accepts that anyone who reaches the port may change the rig.
 //!
 //! `foxglove-bridge --check 127.0.0.1:8765` connects to a bridge as a viewer and prints what
 //! arrives per topic.

@@ -563,6 +563,11 @@ pub struct ViewArgs {
     /// Let the Foxglove view inject faults and control the rig (refused without it).
     #[arg(long)]
     pub allow_inject: bool,
+    /// With --allow-inject on an address other than loopback: accept that anyone who can reach
+    /// the port may cut the magnets' power or reset the rig (the Foxglove WebSocket has no
+    /// authentication). Refused without it.
+    #[arg(long, requires = "allow_inject")]
+    pub allow_remote_inject: bool,
     /// Rate of the fast display streams and orbit views [per simulated second].
     #[arg(long, default_value_t = 200.0)]
     pub display_hz: f64,
@@ -583,6 +588,7 @@ impl ViewArgs {
             display_rate_hz: self.display_hz,
             trail_samples: self.trail,
             allow_inject: self.allow_inject,
+            allow_remote_inject: self.allow_remote_inject,
             ..Default::default()
         };
         o.check()?;
@@ -596,6 +602,15 @@ impl ViewArgs {
         rig_id: &str,
     ) -> Result<Option<crate::view::bridge::Bridge>> {
         let Some(o) = self.options(rig_id)? else { return Ok(None) };
+        if o.remote_inject() {
+            eprintln!(
+                "foxglove: WARNING: fault injection and rig control are open on {}:{}, which is not \
+                 loopback (--allow-remote-inject). The Foxglove WebSocket has no authentication: \
+                 anyone who can reach this port can cut the magnets' power, inject any fault, pause \
+                 or reset the rig. Serve on 127.0.0.1 and tunnel (ssh -L) unless the network is yours.",
+                o.host, o.port
+            );
+        }
         let b = crate::view::bridge::Bridge::start(session, o.clone())?;
         eprintln!(
             "foxglove: ws://{}:{} (Foxglove → Open connection → Foxglove WebSocket; layout tools/foxglove/flywheel-hil.json); fault injection {}",
@@ -720,7 +735,7 @@ pub fn check_job(addr: &str, seconds: f64, until: &[String]) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
-    use super::verdict;
+    use super::{verdict, ViewArgs};
     use crate::transport::service::{Orbit, ServiceReport};
 
     fn report(valid: bool, contact: Option<f64>) -> ServiceReport {
@@ -759,5 +774,46 @@ mod tests {
         assert!(invalid.line.starts_with("verdict: NOT SHOWN"));
         let none = verdict(&report(true, None), 0.3);
         assert!(none.failure.as_deref().is_some_and(|w| w.contains("never touched")));
+    }
+
+    fn view(addr: &str, inject: bool, remote: bool) -> ViewArgs {
+        ViewArgs {
+            foxglove: Some(addr.into()),
+            allow_inject: inject,
+            allow_remote_inject: remote,
+            display_hz: 200.0,
+            trail: 100,
+        }
+    }
+
+    #[test]
+    fn the_view_listens_on_loopback_unless_told_and_injects_remotely_only_with_a_second_flag() {
+        use clap::Parser;
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            view: ViewArgs,
+        }
+        // A bare --foxglove is loopback.
+        let bare = Cli::try_parse_from(["x", "--foxglove"]).unwrap().view.options("r").unwrap().unwrap();
+        assert_eq!((bare.host.as_str(), bare.port), ("127.0.0.1", 8765));
+        // --allow-remote-inject means nothing without --allow-inject: named, not ignored.
+        let e = Cli::try_parse_from(["x", "--foxglove", "--allow-remote-inject"]).err().unwrap().to_string();
+        assert!(e.contains("--allow-inject"), "{e}");
+
+        for addr in ["127.0.0.1:8765", "127.0.0.2:0", "[::1]:8765", "localhost:8765", "LOCALHOST:1"] {
+            let o = view(addr, true, false).options("r").unwrap_or_else(|e| panic!("{addr}: {e}")).unwrap();
+            assert!(o.allow_inject && !o.remote_inject(), "{addr}");
+        }
+        for addr in ["0.0.0.0:8765", "[::]:8765", "192.168.1.20:8765", "lab-host:8765", "[fe80::1]:9"] {
+            let e = view(addr, true, false).options("r").expect_err(addr).to_string();
+            assert!(e.contains("--allow-inject") && e.contains("--allow-remote-inject"), "{addr}: {e}");
+            assert!(e.contains("not a loopback address"), "{addr}: {e}");
+            let o = view(addr, true, true).options("r").unwrap_or_else(|e| panic!("{addr}: {e}")).unwrap();
+            assert!(o.remote_inject(), "{addr}");
+            // Without injection a remote view is only a view.
+            let o = view(addr, false, false).options("r").unwrap_or_else(|e| panic!("{addr}: {e}")).unwrap();
+            assert!(!o.allow_inject && !o.remote_inject(), "{addr}");
+        }
     }
 }

@@ -43,6 +43,12 @@ pub enum BridgeError {
     Trail(usize),
     #[error("viewer backlog must hold at least one message")]
     Backlog,
+    #[error(
+        "--allow-inject on {host}, which is not a loopback address: the Foxglove WebSocket has no \
+         authentication, so anyone who can reach the port could cut the magnets' power or reset \
+         the rig; serve on 127.0.0.1 (the default), or add --allow-remote-inject to accept that"
+    )]
+    RemoteInject { host: String },
     #[error(transparent)]
     Keys(#[from] crate::transport::keys::IdError),
     #[error("{what}: {reason}")]
@@ -79,6 +85,8 @@ pub struct BridgeOptions {
     pub trail_samples: usize,
     /// Forward requests that change the rig (fault injection, reset, pause, …).
     pub allow_inject: bool,
+    /// Allow `allow_inject` on a host that is not a loopback address (refused without it).
+    pub allow_remote_inject: bool,
     /// How long a forwarded request waits for the rig's reply.
     pub request_timeout: Duration,
     /// Messages queued per viewer before its oldest are dropped.
@@ -94,6 +102,7 @@ impl Default for BridgeOptions {
             display_rate_hz: 200.0,
             trail_samples: 100,
             allow_inject: false,
+            allow_remote_inject: false,
             request_timeout: Duration::from_secs(5),
             backlog: 1024,
         }
@@ -116,8 +125,24 @@ impl BridgeOptions {
         if self.backlog == 0 {
             return Err(BridgeError::Backlog);
         }
+        if self.allow_inject && !self.allow_remote_inject && !is_loopback(&self.host) {
+            return Err(BridgeError::RemoteInject { host: self.host.clone() });
+        }
         Ok(())
     }
+
+    /// Whether the view may change the rig and can be reached from other machines.
+    pub fn remote_inject(&self) -> bool {
+        self.allow_inject && !is_loopback(&self.host)
+    }
+}
+
+/// Whether `host` is reachable from this machine only: `localhost`, 127.0.0.0/8 or `::1`
+/// (brackets allowed). Any other name or address, `0.0.0.0` and `::` included, is not: a host
+/// name may resolve to anything.
+pub fn is_loopback(host: &str) -> bool {
+    let h = host.trim_start_matches('[').trim_end_matches(']');
+    h.eq_ignore_ascii_case("localhost") || h.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
 }
 
 /// What the bridge has done, for its report and the benchmark.
