@@ -1,7 +1,7 @@
 //! Hostile input for the Foxglove bridge, from a seed: service-call payloads (random bytes,
 //! random JSON of random shape, near-valid requests mutated) and malformed WebSocket frames (bad
 //! opcodes, truncated or lying service-call headers, text frames that are not the protocol's
-//! JSON). Shared by `tests/foxglove.rs` and `benches/bridge_fuzz.rs`; the same seed gives the
+//! JSON). Shared by `tests/foxglove_fuzz.rs` and `benches/bridge_fuzz.rs`; the same seed gives the
 //! same input.
 
 #![allow(dead_code)]
@@ -112,7 +112,11 @@ impl Fuzz {
             _ => {
                 let mut m = Map::new();
                 for _ in 0..self.rng.gen_range(0..6) {
-                    let k = if self.rng.gen_bool(0.7) { KEYS[self.rng.gen_range(0..KEYS.len())].to_string() } else { self.string() };
+                    let k = if self.rng.gen_bool(0.7) {
+                        KEYS[self.rng.gen_range(0..KEYS.len())].to_string()
+                    } else {
+                        self.string()
+                    };
                     let v = self.value(depth - 1);
                     m.insert(k, v);
                 }
@@ -175,7 +179,9 @@ impl Fuzz {
     /// what does not exist (services in `service_ids` and others).
     pub fn frame(&mut self, service_ids: &[u32]) -> Message {
         match self.rng.gen_range(0..8) {
-            0 => Message::binary((0..self.rng.gen_range(0..64)).map(|_| self.rng.gen::<u8>()).collect::<Vec<u8>>()),
+            0 => Message::binary(
+                (0..self.rng.gen_range(0..64)).map(|_| self.rng.gen::<u8>()).collect::<Vec<u8>>(),
+            ),
             1 | 2 => {
                 // A service call whose header lies: random service and call ids, an encoding
                 // length past the end or none, truncated anywhere.
@@ -197,7 +203,20 @@ impl Fuzz {
             }
             3 => Message::text(self.string()),
             4 => {
-                let op = ["subscribe", "unsubscribe", "advertise", "unadvertise", "callService", "getParameters", "setParameters", "subscribeParameterUpdates", "fetchAsset", "subscribeConnectionGraph", "", "\u{0}"][self.rng.gen_range(0..12)];
+                let op = [
+                    "subscribe",
+                    "unsubscribe",
+                    "advertise",
+                    "unadvertise",
+                    "callService",
+                    "getParameters",
+                    "setParameters",
+                    "subscribeParameterUpdates",
+                    "fetchAsset",
+                    "subscribeConnectionGraph",
+                    "",
+                    "\u{0}",
+                ][self.rng.gen_range(0..12)];
                 let mut m = match self.value(3) {
                     Value::Object(m) => m,
                     other => Map::from_iter([("subscriptions".to_string(), other)]),
@@ -228,14 +247,20 @@ impl Raw {
         stream.set_read_timeout(Some(Duration::from_millis(1))).map_err(|e| e.to_string())?;
         stream.set_nodelay(true).map_err(|e| e.to_string())?;
         let mut req = format!("ws://127.0.0.1:{port}").into_client_request().map_err(|e| e.to_string())?;
-        req.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().expect("a header value"));
+        req.headers_mut()
+            .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().expect("a header value"));
         let (ws, _) = tungstenite::client(req, stream).map_err(|e| format!("handshake: {e}"))?;
         Ok(Raw { ws })
     }
 
-    /// Sends `m` and reads what is waiting; Err when the server has closed the connection.
+    /// Sends `m`; Err when the server has closed the connection.
     pub fn send(&mut self, m: Message) -> Result<(), String> {
-        self.ws.send(m).map_err(|e| e.to_string())?;
+        self.ws.send(m).map_err(|e| e.to_string())
+    }
+
+    /// Reads what the server sent until it is quiet for a moment (so its replies never fill the
+    /// socket); Err when it has closed the connection.
+    pub fn drain(&mut self) -> Result<(), String> {
         loop {
             match self.ws.read() {
                 Ok(Message::Close(_)) => return Err("closed by the server".into()),
@@ -248,5 +273,14 @@ impl Raw {
                 Err(e) => return Err(e.to_string()),
             }
         }
+    }
+
+    /// Sends `m`, reading what is waiting every `every` frames (`i` counts them).
+    pub fn send_and_sometimes_drain(&mut self, m: Message, i: u64, every: u64) -> Result<(), String> {
+        self.send(m)?;
+        if i % every == every - 1 {
+            self.drain()?;
+        }
+        Ok(())
     }
 }
