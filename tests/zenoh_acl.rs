@@ -52,7 +52,11 @@ impl AclRig {
         std::env::set_current_dir(env!("CARGO_MANIFEST_DIR")).unwrap();
         let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
         let ep = format!("tcp/127.0.0.1:{port}");
-        let rig = ZenohArgs { zenoh_config: Some(file("acl-rig.json5")), listen: vec![ep.clone()], ..Default::default() };
+        let rig = ZenohArgs {
+            zenoh_config: Some(file("acl-rig.json5")),
+            listen: vec![ep.clone()],
+            ..Default::default()
+        };
         let session = rig.open().unwrap();
         let (p, cfg) = config::load_rig(None, &[]).unwrap();
         let p = config::with_case(&p, "I-3", &[]).unwrap();
@@ -66,7 +70,9 @@ impl AclRig {
     /// A participant joining with `acl-<role>.json5`.
     fn join(&self, role: &str) -> zenoh::Session {
         let f = file(&format!("acl-{role}.json5"));
-        ZenohArgs { zenoh_config: Some(f), connect: vec![self.ep.clone()], ..Default::default() }.open().unwrap()
+        ZenohArgs { zenoh_config: Some(f), connect: vec![self.ep.clone()], ..Default::default() }
+            .open()
+            .unwrap()
     }
 }
 
@@ -95,18 +101,35 @@ fn only_the_authenticated_injector_may_inject_faults_and_control_the_rig() {
     let injector = rig.join("injector");
     let operator = rig.join("operator");
     let controller = rig.join("controller");
-    assert!(ask(&injector, &keys.fault(), Some(fault_list()), Duration::from_secs(10)).is_some(), "the injector is answered");
+    assert!(
+        ask(&injector, &keys.fault(), Some(fault_list()), Duration::from_secs(10)).is_some(),
+        "the injector is answered"
+    );
     assert!(ask(&injector, &keys.control(), Some(control_query()), Duration::from_secs(5)).is_some());
     for (who, s) in [("operator", &operator), ("controller", &controller)] {
         // Both may do everything else: the description answers them.
-        let d = ask(s, &keys.describe(), None, Duration::from_secs(10)).unwrap_or_else(|| panic!("{who}: no description"));
+        let d = ask(s, &keys.describe(), None, Duration::from_secs(10))
+            .unwrap_or_else(|| panic!("{who}: no description"));
         assert_eq!(pb::RigDescription::from_wire(d.as_slice()).unwrap().rig_id, "acl-rig");
         // A wildcard reaches the fault queryable too unless the rules allow by inclusion.
         for key in [keys.fault(), "flywheel/v1/acl-rig/**".into(), "flywheel/v1/*/fault".into()] {
-            assert!(ask(s, &key, Some(fault_list()), Duration::from_secs(1)).is_none(), "{who}'s fault query on {key} answered");
+            assert!(
+                ask(s, &key, Some(fault_list()), Duration::from_secs(1)).is_none(),
+                "{who}'s fault query on {key} answered"
+            );
         }
-        assert!(ask(s, &keys.control(), Some(control_query()), Duration::from_secs(1)).is_none(), "{who}'s control query answered");
+        assert!(
+            ask(s, &keys.control(), Some(control_query()), Duration::from_secs(1)).is_none(),
+            "{who}'s control query answered"
+        );
     }
+    // A participant that does not log in gets nothing, not even the description.
+    let anonymous = node::open(node::loopback_config(&[], std::slice::from_ref(&rig.ep)).unwrap()).unwrap();
+    assert!(
+        ask(&anonymous, &keys.describe(), None, Duration::from_secs(2)).is_none(),
+        "answered without a login"
+    );
+    assert!(ask(&anonymous, &keys.fault(), Some(fault_list()), Duration::from_secs(1)).is_none());
     rig.handle.stop();
     let out = rig.handle.join().unwrap();
     assert_eq!(out.report.fault_requests, 1, "only the injector's request reached the rig");
@@ -121,7 +144,8 @@ fn only_the_controller_user_drives_the_rig() {
     let status = operator.declare_subscriber(keys.status()).wait().unwrap();
     // The operator answers the rig's samples under the rig's controller id, by the command key
     // and by a wildcard: with the access control off the rig would arm on its first answer.
-    let as_operator = node::serve_controller(&operator, "acl-drive", "reference", reference_controller()).unwrap();
+    let as_operator =
+        node::serve_controller(&operator, "acl-drive", "reference", reference_controller()).unwrap();
     let wild = operator.declare_publisher("flywheel/v1/acl-drive/**").wait().unwrap();
     wild.put(b"not a command".to_vec()).wait().unwrap();
     let end = Instant::now() + Duration::from_secs(2);
