@@ -50,7 +50,8 @@ impl Ca {
         p.subject_alt_names.push(SanType::IpAddress(IpAddr::V4(Ipv4Addr::LOCALHOST)));
         p.distinguished_name.push(DnType::CommonName, cn);
         p.key_usages = vec![KeyUsagePurpose::DigitalSignature];
-        p.extended_key_usages = vec![ExtendedKeyUsagePurpose::ServerAuth, ExtendedKeyUsagePurpose::ClientAuth];
+        p.extended_key_usages =
+            vec![ExtendedKeyUsagePurpose::ServerAuth, ExtendedKeyUsagePurpose::ClientAuth];
         let key = KeyPair::generate().unwrap();
         let cert = p.signed_by(&key, &self.cert, &self.key).unwrap();
         std::fs::write(dir.join(format!("{file}.pem")), cert.pem()).unwrap();
@@ -105,7 +106,8 @@ impl Pki {
         c.insert_json5(&format!("{tls}/root_ca_certificate"), &self.path("ca.pem")).unwrap();
         match cert {
             Some(f) => {
-                c.insert_json5(&format!("{tls}/connect_certificate"), &self.path(&format!("{f}.pem"))).unwrap();
+                c.insert_json5(&format!("{tls}/connect_certificate"), &self.path(&format!("{f}.pem")))
+                    .unwrap();
                 c.insert_json5(&format!("{tls}/connect_private_key"), &self.path(&format!("{f}-key.pem")))
                     .unwrap();
             }
@@ -176,7 +178,8 @@ fn ask(s: &zenoh::Session, key: &str, payload: Vec<u8>, wait: Duration) -> Optio
 fn every_shipped_mtls_config_parses() {
     for f in ["mtls-rig.json5", "mtls-controller.json5", "mtls-operator.json5", "mtls-injector.json5"] {
         let c = zenoh::Config::from_file(shipped(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
-        let endpoints = c.get_json(if f == "mtls-rig.json5" { "listen/endpoints" } else { "connect/endpoints" });
+        let endpoints =
+            c.get_json(if f == "mtls-rig.json5" { "listen/endpoints" } else { "connect/endpoints" });
         assert!(endpoints.unwrap().contains("tls/127.0.0.1:"), "{f}: a TLS endpoint");
     }
 }
@@ -188,8 +191,14 @@ fn participants_without_the_labs_certificate_see_nothing() {
     let (_rig, h) = start_rig(&pki, "mtls-strangers", LoopMode::Free, None);
     // The rig is there: an operator is answered and hears its samples.
     let operator = pki.open("operator");
-    assert_eq!(describe(&operator, &keys, Duration::from_secs(10)).expect("the operator is answered").rig_id, "mtls-strangers");
-    assert!(count_messages(&operator, &keys.fast_sample(), Duration::from_secs(1)) > 0, "the operator hears samples");
+    assert_eq!(
+        describe(&operator, &keys, Duration::from_secs(10)).expect("the operator is answered").rig_id,
+        "mtls-strangers"
+    );
+    assert!(
+        count_messages(&operator, &keys.fast_sample(), Duration::from_secs(1)) > 0,
+        "the operator hears samples"
+    );
 
     let no_cert = node::open(pki.participant("operator", None)).unwrap();
     let forged = node::open(pki.participant("controller", Some("forged-controller"))).unwrap();
@@ -205,14 +214,27 @@ fn participants_without_the_labs_certificate_see_nothing() {
         ("a plain TCP participant", &plain_tcp),
     ] {
         assert!(describe(s, &keys, Duration::from_secs(2)).is_none(), "{who} got the description");
-        assert_eq!(count_messages(s, &keys.fast_sample(), Duration::from_millis(800)), 0, "{who} heard samples");
-        assert_eq!(count_messages(s, &keys.status(), Duration::from_millis(500)), 0, "{who} heard the status");
-        assert!(ask(s, &keys.fault(), fault_list(), Duration::from_secs(1)).is_none(), "{who}: fault answered");
+        assert_eq!(
+            count_messages(s, &keys.fast_sample(), Duration::from_millis(800)),
+            0,
+            "{who} heard samples"
+        );
+        assert_eq!(
+            count_messages(s, &keys.status(), Duration::from_millis(500)),
+            0,
+            "{who} heard the status"
+        );
+        assert!(
+            ask(s, &keys.fault(), fault_list(), Duration::from_secs(1)).is_none(),
+            "{who}: fault answered"
+        );
     }
     // The forged controller and the stranger answer the rig's samples as its controller would:
     // none of their commands arrives (they never hear a sample either, so they answer sample 0).
-    let _forged = node::serve_controller(&forged, "mtls-strangers", "reference", reference_controller()).unwrap();
-    let _stranger = node::serve_controller(&stranger, "mtls-strangers", "reference", reference_controller()).unwrap();
+    let _forged =
+        node::serve_controller(&forged, "mtls-strangers", "reference", reference_controller()).unwrap();
+    let _stranger =
+        node::serve_controller(&stranger, "mtls-strangers", "reference", reference_controller()).unwrap();
     std::thread::sleep(Duration::from_secs(1));
     h.stop();
     let r = h.join().unwrap().report;
@@ -232,13 +254,20 @@ fn an_operator_reads_but_its_commands_faults_and_controls_never_reach_the_rig() 
     assert!(count_messages(&operator, &keys.status(), Duration::from_secs(1)) > 0, "status");
     // The operator runs the reference controller under the rig's controller id: with the
     // access control off it would arm the rig with its first answer.
-    let ctl = node::serve_controller(&operator, "mtls-operator", "reference", reference_controller()).unwrap();
+    let ctl =
+        node::serve_controller(&operator, "mtls-operator", "reference", reference_controller()).unwrap();
     // And it tries the keys it may not use, by name and by wildcard.
-    for key in [keys.fault(), format!("flywheel/v1/mtls-operator/**"), "flywheel/v1/*/fault".into()] {
-        assert!(ask(&operator, &key, fault_list(), Duration::from_secs(1)).is_none(), "fault query on {key} answered");
+    for key in [keys.fault(), "flywheel/v1/mtls-operator/**".to_string(), "flywheel/v1/*/fault".into()] {
+        assert!(
+            ask(&operator, &key, fault_list(), Duration::from_secs(1)).is_none(),
+            "fault query on {key} answered"
+        );
     }
     for key in [keys.control(), "flywheel/v1/**".into()] {
-        assert!(ask(&operator, &key, control_query(), Duration::from_secs(1)).is_none(), "control query on {key} answered");
+        assert!(
+            ask(&operator, &key, control_query(), Duration::from_secs(1)).is_none(),
+            "control query on {key} answered"
+        );
     }
     let wild = operator.declare_publisher("flywheel/v1/mtls-operator/**").wait().unwrap();
     wild.put(b"not even a command".to_vec()).wait().unwrap();
@@ -248,7 +277,11 @@ fn an_operator_reads_but_its_commands_faults_and_controls_never_reach_the_rig() 
     let r = h.join().unwrap().report;
     assert_eq!(r.armings, 0, "the operator's commands armed the rig");
     assert_eq!(r.last_answered_tick, 0);
-    assert_eq!((r.foreign_commands, r.rejected_messages), (0, 0), "a command of the operator's reached the rig");
+    assert_eq!(
+        (r.foreign_commands, r.rejected_messages),
+        (0, 0),
+        "a command of the operator's reached the rig"
+    );
     assert_eq!((r.fault_requests, r.control_requests), (0, 0), "a request of the operator's reached the rig");
 }
 
@@ -262,7 +295,8 @@ fn a_controller_certificate_arms_and_drives_the_rig() {
     let key = RigKeys::new("mtls-drive").unwrap().truth();
     let truth_seen_by = |s: &zenoh::Session| s.declare_subscriber(key.as_str()).wait().unwrap();
     let (truth_c, truth_o) = (truth_seen_by(&controller), truth_seen_by(&operator));
-    let _ctl = node::serve_controller(&controller, "mtls-drive", "reference", reference_controller()).unwrap();
+    let _ctl =
+        node::serve_controller(&controller, "mtls-drive", "reference", reference_controller()).unwrap();
     let out = h.join().unwrap();
     std::thread::sleep(Duration::from_millis(300));
     assert!(truth_o.drain().count() > 0, "the operator gets the ground truth");
@@ -284,7 +318,8 @@ fn only_the_injector_may_inject_faults_and_control_the_rig() {
     let injector = pki.open("injector");
     let operator = pki.open("operator");
     let controller = pki.open("controller");
-    let list = ask(&injector, &keys.fault(), fault_list(), Duration::from_secs(10)).expect("the injector is answered");
+    let list = ask(&injector, &keys.fault(), fault_list(), Duration::from_secs(10))
+        .expect("the injector is answered");
     assert!(pb::FaultReply::from_wire(list.as_slice()).unwrap().error.is_empty());
     let inject = pb::FaultRequest {
         action: Some(pb::fault_request::Action::Inject(pb::fault_request::Inject {
@@ -292,18 +327,29 @@ fn only_the_injector_may_inject_faults_and_control_the_rig() {
             at_s: Some(100.0),
         })),
     };
-    let reply = ask(&injector, &keys.fault(), inject.to_wire(), Duration::from_secs(5)).expect("inject answered");
+    let reply =
+        ask(&injector, &keys.fault(), inject.to_wire(), Duration::from_secs(5)).expect("inject answered");
     let reply = pb::FaultReply::from_wire(reply.as_slice()).unwrap();
     assert!(reply.error.is_empty() && reply.acknowledged_id != 0, "{reply:?}");
-    let state = ask(&injector, &keys.control(), control_query(), Duration::from_secs(5)).expect("control answered");
+    let state =
+        ask(&injector, &keys.control(), control_query(), Duration::from_secs(5)).expect("control answered");
     assert!(pb::ControlReply::from_wire(state.as_slice()).unwrap().error.is_empty());
 
     for (who, s) in [("operator", &operator), ("controller", &controller)] {
         // Both see the rig, so a refusal is the access control, not a missing link.
         assert!(describe(s, &keys, Duration::from_secs(10)).is_some(), "{who} sees the rig");
-        assert!(ask(s, &keys.fault(), fault_list(), Duration::from_secs(1)).is_none(), "{who}'s fault list answered");
-        assert!(ask(s, &keys.fault(), inject.to_wire(), Duration::from_secs(1)).is_none(), "{who}'s inject answered");
-        assert!(ask(s, &keys.control(), control_query(), Duration::from_secs(1)).is_none(), "{who}'s control answered");
+        assert!(
+            ask(s, &keys.fault(), fault_list(), Duration::from_secs(1)).is_none(),
+            "{who}'s fault list answered"
+        );
+        assert!(
+            ask(s, &keys.fault(), inject.to_wire(), Duration::from_secs(1)).is_none(),
+            "{who}'s inject answered"
+        );
+        assert!(
+            ask(s, &keys.control(), control_query(), Duration::from_secs(1)).is_none(),
+            "{who}'s control answered"
+        );
     }
     h.stop();
     let r = h.join().unwrap().report;
