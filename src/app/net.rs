@@ -602,14 +602,8 @@ impl ViewArgs {
         rig_id: &str,
     ) -> Result<Option<crate::view::bridge::Bridge>> {
         let Some(o) = self.options(rig_id)? else { return Ok(None) };
-        if o.remote_inject() {
-            eprintln!(
-                "foxglove: WARNING: fault injection and rig control are open on {}:{}, which is not \
-                 loopback (--allow-remote-inject). The Foxglove WebSocket has no authentication: \
-                 anyone who can reach this port can cut the magnets' power, inject any fault, pause \
-                 or reset the rig. Serve on 127.0.0.1 and tunnel (ssh -L) unless the network is yours.",
-                o.host, o.port
-            );
+        if let Some(w) = exposure_warning(&o) {
+            eprintln!("{w}");
         }
         let b = crate::view::bridge::Bridge::start(session, o.clone())?;
         eprintln!(
@@ -620,6 +614,19 @@ impl ViewArgs {
         );
         Ok(Some(b))
     }
+}
+
+/// What a bridge that lets anyone on the network change the rig says at start.
+fn exposure_warning(o: &crate::view::bridge::BridgeOptions) -> Option<String> {
+    o.remote_inject().then(|| {
+        format!(
+            "foxglove: WARNING: fault injection and rig control are open on {}:{}, which is not \
+             loopback (--allow-remote-inject). The Foxglove WebSocket has no authentication: \
+             anyone who can reach this port can cut the magnets' power, inject any fault, pause \
+             or reset the rig. Serve on 127.0.0.1 and tunnel (ssh -L) unless the network is yours.",
+            o.host, o.port
+        )
+    })
 }
 
 /// `HOST:PORT`, checked.
@@ -735,7 +742,7 @@ pub fn check_job(addr: &str, seconds: f64, until: &[String]) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
-    use super::{verdict, ViewArgs};
+    use super::{exposure_warning, verdict, ViewArgs};
     use crate::transport::service::{Orbit, ServiceReport};
 
     fn report(valid: bool, contact: Option<f64>) -> ServiceReport {
@@ -803,7 +810,7 @@ mod tests {
 
         for addr in ["127.0.0.1:8765", "127.0.0.2:0", "[::1]:8765", "localhost:8765", "LOCALHOST:1"] {
             let o = view(addr, true, false).options("r").unwrap_or_else(|e| panic!("{addr}: {e}")).unwrap();
-            assert!(o.allow_inject && !o.remote_inject(), "{addr}");
+            assert!(o.allow_inject && !o.remote_inject() && exposure_warning(&o).is_none(), "{addr}");
         }
         for addr in ["0.0.0.0:8765", "[::]:8765", "192.168.1.20:8765", "lab-host:8765", "[fe80::1]:9"] {
             let e = view(addr, true, false).options("r").expect_err(addr).to_string();
@@ -811,6 +818,11 @@ mod tests {
             assert!(e.contains("not a loopback address"), "{addr}: {e}");
             let o = view(addr, true, true).options("r").unwrap_or_else(|e| panic!("{addr}: {e}")).unwrap();
             assert!(o.remote_inject(), "{addr}");
+            // Accepted, it says at start what that exposes.
+            let w = exposure_warning(&o).unwrap_or_else(|| panic!("{addr}: no warning"));
+            for what in ["no authentication", "cut the magnets' power", "reset the rig", &o.host] {
+                assert!(w.contains(what), "{addr}: the warning does not say `{what}`: {w}");
+            }
             // Without injection a remote view is only a view.
             let o = view(addr, false, false).options("r").unwrap_or_else(|e| panic!("{addr}: {e}")).unwrap();
             assert!(!o.allow_inject && !o.remote_inject(), "{addr}");
