@@ -588,6 +588,11 @@ pub struct ViewArgs {
     /// Let the Foxglove view inject faults and control the rig (refused without it).
     #[arg(long)]
     pub allow_inject: bool,
+    /// With --allow-inject on an address other than loopback: accept that anyone who can reach
+    /// the port may cut the magnets' power or reset the rig (the Foxglove WebSocket has no
+    /// authentication). Refused without it.
+    #[arg(long, requires = "allow_inject")]
+    pub allow_remote_inject: bool,
     /// Rate of the fast display streams and orbit views [per simulated second].
     #[arg(long, default_value_t = 200.0)]
     pub display_hz: f64,
@@ -608,6 +613,7 @@ impl ViewArgs {
             display_rate_hz: self.display_hz,
             trail_samples: self.trail,
             allow_inject: self.allow_inject,
+            allow_remote_inject: self.allow_remote_inject,
             ..Default::default()
         };
         o.check()?;
@@ -621,6 +627,9 @@ impl ViewArgs {
         rig_id: &str,
     ) -> Result<Option<crate::view::bridge::Bridge>> {
         let Some(o) = self.options(rig_id)? else { return Ok(None) };
+        if let Some(w) = exposure_warning(&o) {
+            eprintln!("{w}");
+        }
         let b = crate::view::bridge::Bridge::start(session, o.clone())?;
         eprintln!(
             "foxglove: ws://{}:{} (Foxglove → Open connection → Foxglove WebSocket; layout tools/foxglove/flywheel-hil.json); fault injection {}",
@@ -630,6 +639,19 @@ impl ViewArgs {
         );
         Ok(Some(b))
     }
+}
+
+/// What a bridge that lets anyone on the network change the rig says at start.
+fn exposure_warning(o: &crate::view::bridge::BridgeOptions) -> Option<String> {
+    o.remote_inject().then(|| {
+        format!(
+            "foxglove: WARNING: fault injection and rig control are open on {}:{}, which is not \
+             loopback (--allow-remote-inject). The Foxglove WebSocket has no authentication: \
+             anyone who can reach this port can cut the magnets' power, inject any fault, pause \
+             or reset the rig. Serve on 127.0.0.1 and tunnel (ssh -L) unless the network is yours.",
+            o.host, o.port
+        )
+    })
 }
 
 /// `HOST:PORT`, checked.
@@ -745,7 +767,7 @@ pub fn check_job(addr: &str, seconds: f64, until: &[String]) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
-    use super::verdict;
+    use super::{exposure_warning, verdict, ViewArgs};
     use crate::transport::service::{Orbit, ServiceReport};
 
     fn report(valid: bool, contact: Option<f64>) -> ServiceReport {
@@ -784,5 +806,51 @@ mod tests {
         assert!(invalid.line.starts_with("verdict: NOT SHOWN"));
         let none = verdict(&report(true, None), 0.3);
         assert!(none.failure.as_deref().is_some_and(|w| w.contains("never touched")));
+    }
+
+    fn view(addr: &str, inject: bool, remote: bool) -> ViewArgs {
+        ViewArgs {
+            foxglove: Some(addr.into()),
+            allow_inject: inject,
+            allow_remote_inject: remote,
+            display_hz: 200.0,
+            trail: 100,
+        }
+    }
+
+    #[test]
+    fn the_view_listens_on_loopback_unless_told_and_injects_remotely_only_with_a_second_flag() {
+        use clap::Parser;
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            view: ViewArgs,
+        }
+        // A bare --foxglove is loopback.
+        let bare = Cli::try_parse_from(["x", "--foxglove"]).unwrap().view.options("r").unwrap().unwrap();
+        assert_eq!((bare.host.as_str(), bare.port), ("127.0.0.1", 8765));
+        // --allow-remote-inject means nothing without --allow-inject: named, not ignored.
+        let e = Cli::try_parse_from(["x", "--foxglove", "--allow-remote-inject"]).err().unwrap().to_string();
+        assert!(e.contains("--allow-inject"), "{e}");
+
+        for addr in ["127.0.0.1:8765", "127.0.0.2:0", "[::1]:8765", "localhost:8765", "LOCALHOST:1"] {
+            let o = view(addr, true, false).options("r").unwrap_or_else(|e| panic!("{addr}: {e}")).unwrap();
+            assert!(o.allow_inject && !o.remote_inject() && exposure_warning(&o).is_none(), "{addr}");
+        }
+        for addr in ["0.0.0.0:8765", "[::]:8765", "192.168.1.20:8765", "lab-host:8765", "[fe80::1]:9"] {
+            let e = view(addr, true, false).options("r").expect_err(addr).to_string();
+            assert!(e.contains("--allow-inject") && e.contains("--allow-remote-inject"), "{addr}: {e}");
+            assert!(e.contains("not a loopback address"), "{addr}: {e}");
+            let o = view(addr, true, true).options("r").unwrap_or_else(|e| panic!("{addr}: {e}")).unwrap();
+            assert!(o.remote_inject(), "{addr}");
+            // Accepted, it says at start what that exposes.
+            let w = exposure_warning(&o).unwrap_or_else(|| panic!("{addr}: no warning"));
+            for what in ["no authentication", "cut the magnets' power", "reset the rig", &o.host] {
+                assert!(w.contains(what), "{addr}: the warning does not say `{what}`: {w}");
+            }
+            // Without injection a remote view is only a view.
+            let o = view(addr, false, false).options("r").unwrap_or_else(|e| panic!("{addr}: {e}")).unwrap();
+            assert!(!o.allow_inject && !o.remote_inject(), "{addr}");
+        }
     }
 }
