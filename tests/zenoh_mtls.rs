@@ -131,6 +131,8 @@ fn start_rig(pki: &Pki, rig_id: &str, mode: LoopMode, ticks: Option<u64>) -> (ze
     let mut o = ServiceOptions::new(rig_id, mode, cfg.tick_rate_hz);
     o.ticks = ticks;
     o.arm_timeout = Duration::from_secs(60);
+    // Lockstep waits as long as it takes: five TLS rigs at once on a loaded 2-core machine.
+    o.lockstep_timeout = Duration::from_secs(30);
     let h = service::start(p, cfg, &session, o).unwrap();
     (session, h)
 }
