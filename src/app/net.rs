@@ -250,7 +250,7 @@ fn rig_presence_line(who: String, rig: String) -> impl Fn(bool) + Send + Sync + 
         let mut g = gone_at.lock().unwrap_or_else(|e| e.into_inner());
         if !up {
             *g = Some(Instant::now());
-            eprintln!("{who}: rig `{rig}` is gone (its liveliness token was withdrawn)");
+            eprintln!("{who}: rig `{rig}` is gone (stopped, crashed or out of reach: its liveliness token was withdrawn)");
         } else if let Some(t) = g.take() {
             eprintln!("{who}: rig `{rig}` is back after {:.1} s", t.elapsed().as_secs_f64());
         } else if !seen.swap(true, std::sync::atomic::Ordering::Relaxed) {
