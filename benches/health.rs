@@ -2,10 +2,11 @@
 //! queue depths and dropped outputs against wall time.
 //!
 //! `cargo bench --bench health` (`-- --minutes M`, default 125; `--rate R` episodes per wall
-//! second expected, default 2.6; `--sample-s S`, default 10; `--out DIR`, default
+//! second expected, default 5.0; `--sample-s S`, default 10; `--out DIR`, default
 //! `target/health`). Runs M × 60 × R lockstep soak episodes (a campaign of the bundled
-//! `config/campaign.toml`, about M minutes here) with the reference controller and detector on
-//! another zenoh session, samples every S seconds, writes `health.csv` and `health.png`, and prints
+//! `config/campaign.toml`, about M minutes here) against a rig serving in its own process
+//! (`flywheel-hil serve`), with the reference controller and detector in this one, samples the
+//! rig's resident memory and status every S seconds, writes `health.csv` and `health.png`, and prints
 //! the figures the targets are judged by: RSS flat within 5% after warm-up, no growing queue, TET
 //! p99 of the last ten minutes within 10% of the first ten's. The machine's floor is measured
 //! before and after, so that a change of the shared machine's speed shows beside the TET.
@@ -26,7 +27,7 @@ use flywheel_hil::transport::node;
 
 fn main() {
     let minutes: f64 = common::arg("--minutes", 125.0);
-    let rate: f64 = common::arg("--rate", 2.6);
+    let rate: f64 = common::arg("--rate", 5.0);
     let sample_s: f64 = common::arg("--sample-s", 10.0);
     let out = std::path::PathBuf::from(common::arg("--out", "target/health".to_string()));
     std::fs::create_dir_all(&out).unwrap();
@@ -38,13 +39,30 @@ fn main() {
     let p = config::with_case(&p, "I-3", &[]).unwrap();
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let ep = format!("tcp/127.0.0.1:{port}");
-    let rig = node::open(node::loopback_config(std::slice::from_ref(&ep), &[]).unwrap()).unwrap();
-    let peer = node::open(node::loopback_config(&[], &[ep]).unwrap()).unwrap();
-    let monitor = Rc::new(RefCell::new(HealthMonitor::start(&rig, "soak").unwrap()));
+    // The rig serves in a process of its own, so that the memory sampled is the rig's alone (this
+    // process holds the campaign's schedule and every episode's record for the score).
+    let mut rig = std::process::Command::new(env!("CARGO_BIN_EXE_flywheel-hil"))
+        .args(["serve", "--mode", "lockstep", "--rig-id", "soak-health", "--listen", &ep])
+        .args(["--command-timeout", "5"])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // The rig listens once it has built its physics: connect after that.
+    let up = Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(up.elapsed() < Duration::from_secs(60), "the rig process never listened on {ep}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // One session for the runner, the controller and the detector: zenoh peers do not route
+    // between other peers, and the runner must hear the detector's alarms.
+    let session = node::open(node::loopback_config(&[], &[ep]).unwrap()).unwrap();
+    let monitor =
+        Rc::new(RefCell::new(HealthMonitor::start(&session, "soak-health").unwrap().of_process(rig.id())));
     let m2 = monitor.clone();
     let mut next = Instant::now();
     let opts = SoakOptions {
         mode: LoopMode::Lockstep,
+        rig: soak::RigPlace::Remote("soak-health".into()),
         detector: DetectorChoice::Reference,
         detector_wait: Duration::from_secs(20),
         expect: Vec::new(),
@@ -65,7 +83,10 @@ fn main() {
             );
         }),
     };
-    let r = soak::run(&p, &cfg, &schedule, c.seed, [rig, peer], opts).unwrap();
+    let r = soak::run(&p, &cfg, &schedule, c.seed, [session.clone(), session], opts).unwrap();
+    let _ = rig.kill();
+    let _ = rig.wait();
+    println!("this process (campaign and scorer): RSS {:.1} MB at the end", soak::rss_mb());
     let floor_end = common::machine_floor_ns_per_op();
     let samples = monitor.borrow().samples.clone();
     health::write(&out, &samples).unwrap();

@@ -37,6 +37,7 @@ fn main() {
     let t2 = trend.clone();
     let opts = SoakOptions {
         mode: LoopMode::Lockstep,
+        rig: soak::RigPlace::Here,
         detector: DetectorChoice::Reference,
         detector_wait: Duration::from_secs(20),
         expect: Vec::new(),

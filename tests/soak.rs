@@ -170,6 +170,7 @@ fn run(episodes: &[Episode], detector: DetectorChoice, expect: &[&str], n: Net) 
     let p = config::with_case(&p, "I-3", &[]).unwrap();
     let opts = SoakOptions {
         mode: LoopMode::Lockstep,
+        rig: soak::RigPlace::Here,
         detector,
         detector_wait: Duration::from_secs(10),
         expect: expect.iter().map(|s| s.to_string()).collect(),
@@ -280,6 +281,7 @@ fn a_soak_campaign_keeps_its_queues_shallow_and_drops_nothing_as_the_health_moni
     let p = config::with_case(&p, "I-3", &[]).unwrap();
     let opts = SoakOptions {
         mode: LoopMode::Lockstep,
+        rig: soak::RigPlace::Here,
         detector: DetectorChoice::Reference,
         detector_wait: Duration::from_secs(10),
         expect: Vec::new(),
@@ -304,4 +306,37 @@ fn a_soak_campaign_keeps_its_queues_shallow_and_drops_nothing_as_the_health_moni
     let csv = std::fs::read_to_string(dir.path().join("health.csv")).unwrap();
     assert_eq!(csv.lines().count(), 25, "a header and a row per sample");
     assert!(std::fs::metadata(dir.path().join("health.png")).unwrap().len() > 10_000);
+}
+
+/// A campaign driven against a rig that serves elsewhere (its own session here, as another
+/// process or host would be) scores exactly as one that starts its rig itself: the same end
+/// states bit for bit, the same scores. Each episode is a `reset_to` request either way.
+#[test]
+fn a_campaign_against_a_rig_serving_elsewhere_scores_the_same_bit_for_bit() {
+    use flywheel_hil::transport::service::{self, ServiceOptions};
+    let eps = small(11, 4, MIX, 0.25);
+    let here = run(&eps, DetectorChoice::Reference, &[], net());
+    let n = net();
+    let (p, cfg) = config::load_rig(None, &[]).unwrap();
+    let p = config::with_case(&p, "I-3", &[]).unwrap();
+    let mut o = ServiceOptions::new("elsewhere", LoopMode::Lockstep, cfg.tick_rate_hz);
+    o.lockstep_timeout = Duration::from_secs(5);
+    let [rig_s, s] = n.sessions;
+    let h = service::start(p.clone(), cfg.clone(), &rig_s, o).unwrap();
+    let opts = SoakOptions {
+        mode: LoopMode::Lockstep,
+        rig: soak::RigPlace::Remote("elsewhere".into()),
+        detector: DetectorChoice::Reference,
+        detector_wait: Duration::from_secs(10),
+        expect: Vec::new(),
+        progress: Box::new(|_, _, _, _| {}),
+    };
+    let there = soak::run(&p, &cfg, &eps, 7, [s.clone(), s], opts).unwrap();
+    h.stop();
+    h.join().unwrap();
+    assert_eq!(here.digests, there.digests, "the same physics, bit for bit");
+    assert_eq!(serde_json::to_value(&here.classes).unwrap(), serde_json::to_value(&there.classes).unwrap());
+    assert_eq!(here.confusion, there.confusion);
+    assert_eq!(here.false_alarms, there.false_alarms);
+    assert_eq!(here.records["reference"], there.records["reference"], "the same alarms at the same ticks");
 }

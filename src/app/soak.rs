@@ -70,6 +70,7 @@ pub fn soak_job(src: &RigSource, z: &ZenohArgs, a: SoakArgs<'_>) -> Result<SoakR
     let b2 = bar.clone();
     let opts = SoakOptions {
         mode: a.mode,
+        rig: soak::RigPlace::Here,
         detector,
         detector_wait: Duration::from_secs(if a.detector == "external" { 3 } else { 20 }),
         expect: a.expect.to_vec(),

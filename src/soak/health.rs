@@ -13,7 +13,7 @@ use std::time::Instant;
 use serde::Serialize;
 use zenoh::Wait;
 
-use super::{rss_mb, Result, SoakError};
+use super::{rss_mb_of, Result, SoakError};
 use crate::transport::codec::Wire;
 use crate::transport::{keys::RigKeys, pb};
 
@@ -47,6 +47,8 @@ pub struct HealthMonitor {
     start: Instant,
     window: Arc<Mutex<Window>>,
     _status: zenoh::pubsub::Subscriber<()>,
+    /// Whose resident memory is sampled: `self`, or the rig's process id.
+    process: String,
     pub samples: Vec<HealthSample>,
 }
 
@@ -70,7 +72,20 @@ impl HealthMonitor {
             })
             .wait()
             .map_err(|e| SoakError::Zenoh { what: "subscribing to the status", reason: e.to_string() })?;
-        Ok(Self { start: Instant::now(), window, _status: status, samples: Vec::new() })
+        Ok(Self {
+            start: Instant::now(),
+            window,
+            _status: status,
+            process: "self".into(),
+            samples: Vec::new(),
+        })
+    }
+
+    /// Samples the resident memory of process `pid` (a rig serving in its own process) instead
+    /// of this one's.
+    pub fn of_process(mut self, pid: u32) -> Self {
+        self.process = pid.to_string();
+        self
     }
 
     /// Closes the window: one sample.
@@ -85,7 +100,7 @@ impl HealthMonitor {
         };
         let s = HealthSample {
             t_s: self.start.elapsed().as_secs_f64(),
-            rss_mb: rss_mb(),
+            rss_mb: rss_mb_of(&self.process),
             tet_p99_us: p99,
             outbox_depth_max: outbox,
             answer_queue_depth_max: answers,

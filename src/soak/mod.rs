@@ -40,9 +40,23 @@ pub enum DetectorChoice {
     External,
 }
 
+/// Where a campaign's rig runs.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub enum RigPlace {
+    /// Started here as `soak`, on `sessions[0]`, and stopped at the campaign's end.
+    #[default]
+    Here,
+    /// Already serving under this id on the network `sessions[0]` reaches (`serve --mode
+    /// lockstep`, controller id `reference`): driven by its control queries alone, and left
+    /// paused at the campaign's end.
+    Remote(String),
+}
+
 /// What the runner needs besides the campaign.
 pub struct SoakOptions {
     pub mode: LoopMode,
+    /// Where the rig runs.
+    pub rig: RigPlace,
     pub detector: DetectorChoice,
     /// How long to wait at an episode's end for a detector's heartbeat before calling it absent.
     pub detector_wait: Duration,
@@ -80,7 +94,12 @@ pub struct SoakReport {
 
 /// Resident memory of this process [MB] (from /proc; 0 where unavailable).
 pub fn rss_mb() -> f64 {
-    let pages = std::fs::read_to_string("/proc/self/statm")
+    rss_mb_of("self")
+}
+
+/// Resident memory of process `pid` (`"self"`: this one) [MB] (from /proc; 0 where unavailable).
+pub fn rss_mb_of(pid: &str) -> f64 {
+    let pages = std::fs::read_to_string(format!("/proc/{pid}/statm"))
         .ok()
         .and_then(|s| s.split_whitespace().nth(1).and_then(|v| v.parse::<f64>().ok()))
         .unwrap_or(0.0);
@@ -112,7 +131,11 @@ pub fn run(
     let start = Instant::now();
     let [rig_s, peer_s] = sessions;
     let runner_s = rig_s.clone();
-    let rig_id = "soak";
+    let rig_id = match &opts.rig {
+        RigPlace::Here => "soak".to_string(),
+        RigPlace::Remote(id) => id.clone(),
+    };
+    let rig_id = rig_id.as_str();
     let keys = RigKeys::new(rig_id)?;
     let _ctl = node::serve_controller(
         &peer_s,
@@ -143,7 +166,15 @@ pub fn run(
     let mut so = ServiceOptions::new(rig_id, opts.mode, cfg.tick_rate_hz);
     so.ticks = None;
     so.lockstep_timeout = Duration::from_secs(5);
-    let handle = service::start(params.clone(), cfg.clone(), &rig_s, so)?;
+    let handle = match &opts.rig {
+        RigPlace::Here => Some(service::start(params.clone(), cfg.clone(), &rig_s, so)?),
+        RigPlace::Remote(_) => {
+            // A rig elsewhere may still be building its physics: its liveliness token comes once
+            // its queryables are up.
+            wait_for_rig(&runner_s, &keys, rig_id, Duration::from_secs(60))?;
+            None
+        }
+    };
     // Pause the rig until the first episode is set up (it started on the configured start).
     control(&runner_s, &keys, pb::rig_control::Action::Pause(true))?;
     // Let the participants' subscriptions propagate before the first episode.
@@ -268,8 +299,10 @@ pub fn run(
         (opts.progress)(n as u64 + 1, faults, detections, false_alarms);
     }
     // A paused loop still checks the stop flag.
-    handle.stop();
-    handle.join()?;
+    if let Some(handle) = handle {
+        handle.stop();
+        handle.join()?;
+    }
 
     let end_beats: Vec<u64> = base.iter().map(|r| r.ticks - r.ticks % detector::HEARTBEAT_TICKS).collect();
     let records: BTreeMap<String, Vec<EpisodeRecord>> = known
@@ -342,6 +375,8 @@ pub enum SoakError {
     Reply(#[from] crate::transport::codec::CodecError),
     #[error("the rig did not answer a control request within 30 s")]
     NoAnswer,
+    #[error("rig `{rig_id}` not found: no liveliness token within {waited_s:.0} s")]
+    NoRig { rig_id: String, waited_s: f64 },
     #[error("the rig answered a control request with an error reply")]
     ErrorReply,
     #[error("the rig refused: {0}")]
@@ -363,6 +398,24 @@ pub fn episode_ticks(e: &Episode, tick_rate_hz: f64) -> u64 {
 }
 
 /// One rig-control request; an error reply is an error.
+/// Waits until rig `rig_id`'s liveliness token is seen, up to `limit`.
+fn wait_for_rig(s: &zenoh::Session, keys: &RigKeys, rig_id: &str, limit: Duration) -> Result<()> {
+    let start = Instant::now();
+    while start.elapsed() < limit {
+        let replies = s
+            .liveliness()
+            .get(keys.alive_rig())
+            .timeout(Duration::from_millis(500))
+            .wait()
+            .map_err(|e| SoakError::Zenoh { what: "looking for the rig", reason: e.to_string() })?;
+        if replies.recv().is_ok_and(|r| r.result().is_ok()) {
+            return Ok(());
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    Err(SoakError::NoRig { rig_id: rig_id.to_string(), waited_s: limit.as_secs_f64() })
+}
+
 fn control(s: &zenoh::Session, keys: &RigKeys, a: pb::rig_control::Action) -> Result<pb::ControlReply> {
     let r = s
         .get(keys.control())
