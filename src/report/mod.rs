@@ -283,23 +283,39 @@ pub fn plot_series(
         .build_cartesian_2d(0.0..t_max, (lo - pad)..(hi + pad))
         .map_err(err)?;
     chart.configure_mesh().x_desc("time (s)").y_desc(y_desc).draw().map_err(err)?;
-    let colours = [
-        BLUE,
-        RED,
-        GREEN,
-        MAGENTA,
-        CYAN,
-        BLACK,
-        RGBColor(255, 140, 0),
-        RGBColor(128, 0, 128),
-        RGBColor(128, 128, 0),
-    ];
-    for (i, (name, f)) in series.iter().enumerate() {
-        let c = colours[i % colours.len()];
+    draw_lines(&mut chart, series.iter().map(|(name, f)| (*name, samples.iter().map(|s| (s.t_s, f(s))))))?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// The colours of a plot's lines, in order.
+const LINE_COLOURS: [RGBColor; 9] = [
+    BLUE,
+    RED,
+    GREEN,
+    MAGENTA,
+    CYAN,
+    BLACK,
+    RGBColor(255, 140, 0),
+    RGBColor(128, 0, 128),
+    RGBColor(128, 128, 0),
+];
+
+/// Named lines on `chart`, coloured in turn, with their legend.
+fn draw_lines<'a, 'b: 'a, 'n, L: IntoIterator<Item = (f64, f64)>>(
+    chart: &mut ChartContext<
+        'a,
+        BitMapBackend<'b>,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    lines: impl IntoIterator<Item = (&'n str, L)>,
+) -> Result<()> {
+    for (i, (name, points)) in lines.into_iter().enumerate() {
+        let c = LINE_COLOURS[i % LINE_COLOURS.len()];
         chart
-            .draw_series(LineSeries::new(samples.iter().map(|s| (s.t_s, f(s))), c))
+            .draw_series(LineSeries::new(points, c))
             .map_err(err)?
-            .label(*name)
+            .label(name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
     }
     chart
@@ -308,7 +324,6 @@ pub fn plot_series(
         .border_style(BLACK)
         .draw()
         .map_err(err)?;
-    root.present().map_err(err)?;
     Ok(())
 }
 
@@ -624,7 +639,6 @@ pub fn plot_panels(path: &Path, title: &str, x_desc: &str, panels: &[Panel<'_>])
         .iter()
         .flat_map(|p| p.series.iter().flat_map(|(_, v)| v.iter().map(|&(x, _)| x)))
         .fold(1e-9, f64::max);
-    let colours = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
     for (area, panel) in root.split_evenly((panels.len().max(1), 1)).iter().zip(panels) {
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for (_, v) in &panel.series {
@@ -647,20 +661,7 @@ pub fn plot_panels(path: &Path, title: &str, x_desc: &str, panels: &[Panel<'_>])
             .build_cartesian_2d(0.0..x_max, (lo - pad)..(hi + pad))
             .map_err(err)?;
         chart.configure_mesh().x_desc(x_desc).y_desc(panel.y_desc).draw().map_err(err)?;
-        for (i, (name, v)) in panel.series.iter().enumerate() {
-            let c = colours[i % colours.len()];
-            chart
-                .draw_series(LineSeries::new(v.iter().copied(), c))
-                .map_err(err)?
-                .label(*name)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(err)?;
+        draw_lines(&mut chart, panel.series.iter().map(|(name, v)| (*name, v.iter().copied())))?;
     }
     root.present().map_err(err)?;
     Ok(())
