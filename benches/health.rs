@@ -1,10 +1,10 @@
 //! Long-run health of the rig service under a soak campaign: resident memory, the loop's TET p99,
 //! queue depths and dropped outputs against wall time.
 //!
-//! `cargo bench --bench health` (`-- --minutes M`, default 125; `--rate R` episodes per wall
-//! second expected, default 5.0; `--sample-s S`, default 10; `--out DIR`, default
-//! `target/health`). Runs M × 60 × R lockstep soak episodes (a campaign of the bundled
-//! `config/campaign.toml`, about M minutes here) against a rig serving in its own process
+//! `cargo bench --bench health` (`-- --minutes M`, default 125; `--rate R` the most episodes per
+//! wall second the campaign is sized for, default 10; `--sample-s S`, default 10; `--out DIR`,
+//! default `target/health`). Runs lockstep soak episodes of the bundled `config/campaign.toml` for
+//! M minutes of wall time (at most M × 60 × R of them) against a rig serving in its own process
 //! (`flywheel-hil serve`), with the reference controller and detector in this one, samples the
 //! rig's resident memory and status every S seconds, writes `health.csv` and `health.png`, and prints
 //! the figures the targets are judged by: RSS flat within 5% after warm-up, no growing queue, TET
@@ -27,7 +27,7 @@ use flywheel_hil::transport::node;
 
 fn main() {
     let minutes: f64 = common::arg("--minutes", 125.0);
-    let rate: f64 = common::arg("--rate", 5.0);
+    let rate: f64 = common::arg("--rate", 10.0);
     let sample_s: f64 = common::arg("--sample-s", 10.0);
     let out = std::path::PathBuf::from(common::arg("--out", "target/health".to_string()));
     std::fs::create_dir_all(&out).unwrap();
@@ -62,11 +62,13 @@ fn main() {
     let mut next = Instant::now();
     let opts = SoakOptions {
         mode: LoopMode::Lockstep,
-        rig: soak::RigPlace::Remote("soak-health".into()),
+        rig: soak::RigPlace::Remote(vec!["soak-health".into()]),
         detector: DetectorChoice::Reference,
         detector_wait: Duration::from_secs(20),
         expect: Vec::new(),
-        progress: Box::new(move |done, _, _, _| {
+        until: Some(Instant::now() + Duration::from_secs_f64(minutes * 60.0)),
+        progress: Box::new(move |p: &soak::Progress| {
+            let done = p.done;
             if Instant::now() < next {
                 return;
             }

@@ -41,7 +41,9 @@ fn main() {
         detector: DetectorChoice::Reference,
         detector_wait: Duration::from_secs(20),
         expect: Vec::new(),
-        progress: Box::new(move |done, _, _, _| {
+        until: None,
+        progress: Box::new(move |p: &soak::Progress| {
+            let done = p.done;
             if done == tenth {
                 *w2.borrow_mut() = rss_mb();
             }

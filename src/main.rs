@@ -219,10 +219,42 @@ enum Command {
         /// scored from when they first appear.
         #[arg(long = "detector-id")]
         detector_ids: Vec<String>,
+        /// Run the episodes on rigs already serving under these ids (comma separated), each free
+        /// rig taking the next episode, instead of on a rig of this process.
+        #[arg(long, value_delimiter = ',', conflicts_with = "fleet")]
+        rigs: Vec<String>,
+        /// Run the episodes on every rig alive under the prefix (see `fleet`).
+        #[arg(long)]
+        fleet: bool,
+        /// Stop after this many minutes of wall time (the episodes running then finish); the
+        /// report covers the episodes run.
+        #[arg(long, value_name = "MINUTES")]
+        for_minutes: Option<f64>,
         #[arg(long, default_value = "out/soak")]
         out: PathBuf,
         #[command(flatten)]
         zenoh: ZenohArgs,
+        #[command(flatten)]
+        cfg: ConfigArgs,
+    },
+    /// A local fleet for soak campaigns: a zenoh router and N rig services (`serve --client
+    /// --mode lockstep`), each in its own process, until stopped (`soak --fleet` runs on them).
+    Fleet {
+        /// Number of rigs.
+        #[arg(long, default_value_t = 2)]
+        rigs: usize,
+        /// The router's endpoint.
+        #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+        listen: String,
+        /// Rig ids are PREFIX-1 … PREFIX-N.
+        #[arg(long, default_value = "fleet")]
+        prefix: String,
+        /// Each rig's log goes to DIR/<id>.log.
+        #[arg(long, default_value = "out/fleet")]
+        logs: PathBuf,
+        /// Stop after this many seconds; runs until killed without it.
+        #[arg(long)]
+        duration: Option<f64>,
         #[command(flatten)]
         cfg: ConfigArgs,
     },
@@ -344,8 +376,38 @@ fn run() -> anyhow::Result<()> {
             app::net::serve_job(&cfg.source(), &zenoh, a)
         }
         Command::Controller { args } => args.run(),
-        Command::Soak { campaign, episodes, seed, mode, detector, detector_ids, out, zenoh, cfg } => {
+        Command::Fleet { rigs, listen, prefix, logs, duration, cfg } => {
+            let a = app::fleet::FleetArgs {
+                rigs,
+                listen: &listen,
+                prefix: &prefix,
+                logs: &logs,
+                duration_s: duration,
+            };
+            app::fleet::fleet_job(&cfg.source(), a)
+        }
+        Command::Soak {
+            campaign,
+            episodes,
+            seed,
+            mode,
+            detector,
+            detector_ids,
+            rigs,
+            fleet,
+            for_minutes,
+            out,
+            zenoh,
+            cfg,
+        } => {
+            let place = match (fleet, rigs.is_empty()) {
+                (true, _) => app::soak::Rigs::Fleet,
+                (false, false) => app::soak::Rigs::Named(rigs),
+                (false, true) => app::soak::Rigs::Here,
+            };
             let a = app::soak::SoakArgs {
+                rigs: place,
+                for_minutes,
                 campaign: campaign.as_deref(),
                 episodes,
                 seed,

@@ -174,7 +174,8 @@ fn run(episodes: &[Episode], detector: DetectorChoice, expect: &[&str], n: Net) 
         detector,
         detector_wait: Duration::from_secs(10),
         expect: expect.iter().map(|s| s.to_string()).collect(),
-        progress: Box::new(|_, _, _, _| {}),
+        until: None,
+        progress: Box::new(|_| {}),
     };
     soak::run(&p, &cfg, episodes, 7, n.sessions, opts).unwrap()
 }
@@ -285,7 +286,9 @@ fn a_soak_campaign_keeps_its_queues_shallow_and_drops_nothing_as_the_health_moni
         detector: DetectorChoice::Reference,
         detector_wait: Duration::from_secs(10),
         expect: Vec::new(),
-        progress: Box::new(move |done, _, _, _| {
+        until: None,
+        progress: Box::new(move |p: &soak::Progress| {
+            let done = p.done;
             m2.borrow_mut().sample(done);
         }),
     };
@@ -325,11 +328,12 @@ fn a_campaign_against_a_rig_serving_elsewhere_scores_the_same_bit_for_bit() {
     let h = service::start(p.clone(), cfg.clone(), &rig_s, o).unwrap();
     let opts = SoakOptions {
         mode: LoopMode::Lockstep,
-        rig: soak::RigPlace::Remote("elsewhere".into()),
+        rig: soak::RigPlace::Remote(vec!["elsewhere".into()]),
         detector: DetectorChoice::Reference,
         detector_wait: Duration::from_secs(10),
         expect: Vec::new(),
-        progress: Box::new(|_, _, _, _| {}),
+        until: None,
+        progress: Box::new(|_| {}),
     };
     let there = soak::run(&p, &cfg, &eps, 7, [s.clone(), s], opts).unwrap();
     h.stop();

@@ -3,7 +3,8 @@
 //! and heartbeats on the rig's `alarm` key, and runs until killed (or `--duration`). With
 //! `--exit-after-samples N` it exits after N samples: a detector that drops out, for tests.
 //!
-//! `reference-detector --rig-id soak --connect tcp/127.0.0.1:7447`
+//! `reference-detector --rig-id soak --connect tcp/127.0.0.1:7447`; `--rig-id fleet-1,fleet-2`
+//! serves several rigs (a detector of its own state for each; every alarm names its rig).
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -19,8 +20,9 @@ use flywheel_hil::soak::detector::{serve_detector, Detector, Raised, ReferenceDe
 #[derive(Parser)]
 #[command(name = "reference-detector", about = "The reference fault detector over zenoh")]
 struct Args {
-    #[arg(long, default_value = "rig-1")]
-    rig_id: String,
+    /// The rig or rigs (comma separated) to watch.
+    #[arg(long, default_value = "rig-1", value_delimiter = ',')]
+    rig_id: Vec<String>,
     #[arg(long, default_value = "reference")]
     detector_id: String,
     /// Stop after this many seconds of wall time.
@@ -63,12 +65,17 @@ fn run() -> Result<()> {
     let a = Args::parse();
     let (p, cfg) = config::load_rig(a.config.as_deref(), &a.set)?;
     let session = a.zenoh.open()?;
-    let det = Limited {
-        inner: ReferenceDetector::new(ReferenceParams::from_config(&p, &cfg)),
-        seen: Arc::new(AtomicU64::new(0)),
-        limit: a.exit_after_samples,
-    };
-    let _guard = serve_detector(&session, &a.rig_id, &a.detector_id, det)?;
+    // The sample limit counts every rig's samples.
+    let seen = Arc::new(AtomicU64::new(0));
+    let mut guards = Vec::with_capacity(a.rig_id.len());
+    for rig in &a.rig_id {
+        let det = Limited {
+            inner: ReferenceDetector::new(ReferenceParams::from_config(&p, &cfg)),
+            seen: seen.clone(),
+            limit: a.exit_after_samples,
+        };
+        guards.push(serve_detector(&session, rig, &a.detector_id, det)?);
+    }
     match a.duration {
         Some(d) if d.is_finite() && d > 0.0 => std::thread::sleep(Duration::from_secs_f64(d)),
         Some(d) => anyhow::bail!("--duration {d}: must be a positive number of seconds"),

@@ -17,6 +17,7 @@ use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
+pub mod fleet;
 pub mod net;
 pub mod soak;
 pub mod whirl_map;

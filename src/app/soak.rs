@@ -15,8 +15,22 @@ use crate::rig::LoopMode;
 use crate::soak::campaign::Campaign;
 use crate::soak::{self, DetectorChoice, SoakOptions, SoakReport};
 
+/// Which rigs run the campaign.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Rigs {
+    /// One started in this process.
+    Here,
+    /// These, serving elsewhere.
+    Named(Vec<String>),
+    /// Every rig alive under the prefix.
+    Fleet,
+}
+
 /// What `soak` is asked to do.
 pub struct SoakArgs<'a> {
+    pub rigs: Rigs,
+    /// Stop after this many minutes of wall time.
+    pub for_minutes: Option<f64>,
     pub campaign: Option<&'a Path>,
     pub episodes: Option<u32>,
     pub seed: Option<u64>,
@@ -28,9 +42,14 @@ pub struct SoakArgs<'a> {
     pub progress: bool,
 }
 
-/// Opens the rig's session (listening; the runner shares it) and the controller's and reference
-/// detector's.
-fn sessions(z: &ZenohArgs) -> Result<[zenoh::Session; 2]> {
+/// Opens the runner's session and the controllers' and reference detectors'. With the rig here:
+/// the rig's (listening; the runner shares it) and one connected to it. With rigs elsewhere: one
+/// session as `z` describes (a client of the fleet's router, say) for all.
+fn sessions(z: &ZenohArgs, rigs: &Rigs) -> Result<[zenoh::Session; 2]> {
+    if *rigs != Rigs::Here {
+        let s = z.open()?;
+        return Ok([s.clone(), s]);
+    }
     let (rig, peer) = z.hub_and_peer()?;
     Ok([rig.open()?, peer.open()?])
 }
@@ -60,33 +79,71 @@ pub fn soak_job(src: &RigSource, z: &ZenohArgs, a: SoakArgs<'_>) -> Result<SoakR
              be false; use lockstep (the default) or paced"
         );
     }
+    let until = match a.for_minutes {
+        Some(m) if m.is_finite() && m > 0.0 => {
+            Some(std::time::Instant::now() + Duration::from_secs_f64(m * 60.0))
+        }
+        Some(m) => bail!("--for-minutes {m}: expected a positive number of minutes"),
+        None => None,
+    };
+    let place = match &a.rigs {
+        Rigs::Here => soak::RigPlace::Here,
+        Rigs::Named(ids) => {
+            for id in ids {
+                crate::transport::keys::check_id(id).map_err(|e| anyhow::anyhow!("--rigs: {e}"))?;
+            }
+            soak::RigPlace::Remote(ids.clone())
+        }
+        Rigs::Fleet => soak::RigPlace::Fleet { wait: Duration::from_secs(30) },
+    };
     std::fs::create_dir_all(a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let schedule = c.schedule();
     let bar = if a.progress { ProgressBar::new(schedule.len() as u64) } else { ProgressBar::hidden() };
     bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} episodes · {msg} · {elapsed}")
+        ProgressStyle::with_template("{bar:30} {pos}/{len} episodes · {msg} · {elapsed}, ends in ~{eta}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let b2 = bar.clone();
     let opts = SoakOptions {
         mode: a.mode,
-        rig: soak::RigPlace::Here,
+        rig: place,
         detector,
         detector_wait: Duration::from_secs(if a.detector == "external" { 3 } else { 20 }),
         expect: a.expect.to_vec(),
-        progress: Box::new(move |done, faults, det, fa| {
-            b2.set_position(done);
-            b2.set_message(format!("{faults} faults, {det} detected, {fa} false alarms"));
+        until,
+        progress: Box::new(move |p| {
+            b2.set_position(p.done);
+            b2.set_message(format!(
+                "{}/{} rigs busy · {} faults, {} detected, {} false alarms",
+                p.rigs_busy, p.rigs, p.faults, p.detections, p.false_alarms
+            ));
         }),
     };
-    let report = soak::run(&params, &cfg, &schedule, c.seed, sessions(z)?, opts)?;
+    let result = soak::run(&params, &cfg, &schedule, c.seed, sessions(z, &a.rigs)?, opts);
     bar.finish_and_clear();
-    crate::report::write_json(&a.out.join("soak.json"), &report)?;
-    crate::report::write_json(&a.out.join("episodes.json"), &(&schedule, &report.records))?;
-    std::fs::write(a.out.join("soak.md"), markdown(&report))
-        .with_context(|| format!("writing {}", a.out.join("soak.md").display()))?;
-    latency_plot(&report, &a.out.join("latency.png"))?;
-    Ok(report)
+    match result {
+        Ok(report) => {
+            write_reports(a.out, &schedule, &report)?;
+            Ok(report)
+        }
+        // What was scored before the last rig went is written, then the error said.
+        Err(soak::SoakError::NoRigLeft { report }) => {
+            write_reports(a.out, &schedule, &report)?;
+            Err(soak::SoakError::NoRigLeft { report }).with_context(|| {
+                format!("the campaign stopped; {} holds what it scored", a.out.join("soak.json").display())
+            })
+        }
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// Writes `soak.json`, `episodes.json`, `soak.md` and `latency.png`.
+fn write_reports(out: &Path, schedule: &[soak::campaign::Episode], report: &SoakReport) -> Result<()> {
+    crate::report::write_json(&out.join("soak.json"), report)?;
+    crate::report::write_json(&out.join("episodes.json"), &(schedule, &report.records))?;
+    std::fs::write(out.join("soak.md"), markdown(report))
+        .with_context(|| format!("writing {}", out.join("soak.md").display()))?;
+    latency_plot(report, &out.join("latency.png"))
 }
 
 fn opt(v: Option<f64>) -> String {
@@ -107,6 +164,19 @@ pub fn markdown(r: &SoakReport) -> String {
         r.rss_start_mb,
         r.rss_end_mb
     );
+    if r.rigs.len() > 1 || !r.lost_rigs.is_empty() {
+        let each: Vec<String> = r.rigs.iter().map(|(id, t)| format!("`{id}` {}", t.episodes)).collect();
+        s += &format!("Episodes per rig: {}.\n\n", each.join(", "));
+        for l in &r.lost_rigs {
+            s += &format!(
+                "Rig `{}` was dropped in episode {} ({}); the episode ran again on another rig.\n\n",
+                l.rig_id, l.episode, l.reason
+            );
+        }
+    }
+    if r.episodes < r.planned_episodes {
+        s += &format!("{} of the campaign's {} episodes ran.\n\n", r.episodes, r.planned_episodes);
+    }
     s += "| class | injected | detected | latency p50 (ms) | p95 (ms) | max (ms) | touched down |\n|---|---:|---:|---:|---:|---:|---:|\n";
     for (k, c) in &r.classes {
         s += &format!(

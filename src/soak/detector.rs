@@ -224,6 +224,7 @@ pub fn serve_detector<D: Detector + Send + 'static>(
         .wait()
         .map_err(z)?;
     let id = detector_id.to_string();
+    let rig = rig_id.to_string();
     // (detector, epoch, last tick seen, alarm buffer)
     let st = Mutex::new((detector, u64::MAX, 0u64, Vec::new()));
     let sub = session
@@ -250,6 +251,7 @@ pub fn serve_detector<D: Detector + Send + 'static>(
                 confidence,
                 state: state as i32,
                 epoch: h.epoch,
+                rig_id: rig.clone(),
             };
             for r in buf.iter() {
                 let _ = publisher

@@ -10,6 +10,7 @@
 
 pub mod campaign;
 pub mod detector;
+mod fleet;
 pub mod health;
 pub mod score;
 
@@ -27,6 +28,7 @@ use crate::transport::keys::RigKeys;
 use crate::transport::service::{self, ServiceOptions};
 use crate::transport::{node, pb};
 use campaign::Episode;
+pub use fleet::{Progress, RigLoss};
 use score::{AlarmRecord, EpisodeRecord, Label, Score};
 
 /// Which detector the runner scores.
@@ -46,10 +48,13 @@ pub enum RigPlace {
     /// Started here as `soak`, on `sessions[0]`, and stopped at the campaign's end.
     #[default]
     Here,
-    /// Already serving under this id on the network `sessions[0]` reaches (`serve --mode
-    /// lockstep`, controller id `reference`): driven by its control queries alone, and left
-    /// paused at the campaign's end.
-    Remote(String),
+    /// Already serving under these ids on the network `sessions[0]` reaches (`serve --mode
+    /// lockstep`, controller id `reference`), each in its own process or host: driven by control
+    /// queries alone, each free rig taking the next episode, and left paused at the campaign's end.
+    Remote(Vec<String>),
+    /// Every rig whose liveliness token is seen under the prefix (waiting up to `wait` for the
+    /// first), as [`RigPlace::Remote`].
+    Fleet { wait: Duration },
 }
 
 /// What the runner needs besides the campaign.
@@ -63,14 +68,30 @@ pub struct SoakOptions {
     /// Detector ids to wait for at each episode's end (the reference detector's is implied);
     /// others are scored from the episode they first appear in, absent before.
     pub expect: Vec<String>,
-    /// Called after each episode with (episodes done, faults, detections, false alarms).
-    pub progress: Box<dyn FnMut(u64, u64, u64, u64)>,
+    /// Called after each episode (in the order they finish) with the campaign's counts so far.
+    pub progress: Box<dyn FnMut(&Progress)>,
+    /// Stop after the episode in progress once this instant has passed; the report covers the
+    /// episodes run (a campaign bounded by wall time rather than by its count).
+    pub until: Option<Instant>,
+}
+
+/// One rig's share of a campaign.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct RigTally {
+    pub episodes: u64,
+    /// Why it was dropped, if it was.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dropped: Option<String>,
 }
 
 /// The campaign's result (`soak.json`).
 #[derive(Debug, Clone, Serialize)]
 pub struct SoakReport {
+    /// Episodes run and scored.
     pub episodes: u64,
+    /// Episodes the campaign holds (more than run when it stopped at its deadline or ran out of
+    /// rigs).
+    pub planned_episodes: u64,
     pub seed: u64,
     pub fault_free_episodes: u64,
     pub detector: String,
@@ -85,6 +106,13 @@ pub struct SoakReport {
     pub rss_end_mb: f64,
     /// Every detector seen, scored side by side.
     pub detectors: BTreeMap<String, Score>,
+    /// Per rig: episodes run, and why it was dropped if it was.
+    pub rigs: BTreeMap<String, RigTally>,
+    /// Rigs dropped mid-episode; each one's episode ran again on another rig.
+    pub lost_rigs: Vec<RigLoss>,
+    /// Per episode run, in order: the rig that ran it.
+    #[serde(skip)]
+    pub ran_on: Vec<String>,
     /// Per episode: the schedule, the labels and each detector's alarms.
     #[serde(skip)]
     pub records: BTreeMap<String, Vec<EpisodeRecord>>,
@@ -108,17 +136,25 @@ pub fn rss_mb_of(pid: &str) -> f64 {
     pages * page / 1e6
 }
 
-/// What the runner heard from one detector in the current episode.
-#[derive(Default)]
+/// What the runner heard from one detector in one episode.
+#[derive(Debug, Clone, Default)]
 struct Heard {
     alarms: Vec<AlarmRecord>,
     last_heartbeat: u64,
 }
 
-/// Runs `episodes` on a rig service started here (in `opts.mode`) with the reference controller
-/// (and the reference detector, if chosen) as a participant of its own on `sessions[1]`, and
-/// scores the detectors. The runner shares the rig's session, `sessions[0]`: every participant
-/// connects to the rig, so what reaches the rig reaches the runner.
+/// How long a rig's status may be silent (it comes ten times a second, paused or not) before the
+/// rig is taken for dead and its episode run elsewhere.
+const RIG_SILENCE: Duration = Duration::from_secs(10);
+
+/// Runs `episodes` on the rigs `opts.rig` names — one started here (in `opts.mode`) or rigs
+/// serving elsewhere, each free rig taking the next episode — with the reference controller (and
+/// the reference detector, if chosen) for each rig as a participant of its own on `sessions[1]`,
+/// and scores the detectors. The runner listens on `sessions[0]` (the rig's own session when it
+/// runs here: every participant connects to it, so what reaches the rig reaches the runner).
+///
+/// Which rig ran which episode never changes a score or a digest: every episode starts from a
+/// pure function of the seed, and the outcomes are scored in episode order.
 pub fn run(
     params: &RigParams,
     cfg: &RigConfig,
@@ -131,188 +167,102 @@ pub fn run(
     let start = Instant::now();
     let [rig_s, peer_s] = sessions;
     let runner_s = rig_s.clone();
-    let rig_id = match &opts.rig {
-        RigPlace::Here => "soak".to_string(),
-        RigPlace::Remote(id) => id.clone(),
-    };
-    let rig_id = rig_id.as_str();
-    let keys = RigKeys::new(rig_id)?;
-    let _ctl = node::serve_controller(
-        &peer_s,
-        rig_id,
-        "reference",
-        ReferenceController::new(cfg.controller.clone(), cfg.tick_rate_hz),
-    )?;
-    let _det = match opts.detector {
-        DetectorChoice::Reference => Some(detector::serve_detector(
-            &peer_s,
-            rig_id,
-            "reference",
-            detector::ReferenceDetector::new(detector::ReferenceParams::from_config(params, cfg)),
-        )?),
-        _ => None,
-    };
-    let alarms = runner_s
-        .declare_subscriber(keys.alarm())
-        .with(zenoh::handlers::FifoChannel::new(100_000))
-        .wait()
-        .map_err(|e| SoakError::Zenoh { what: "subscribing to alarms", reason: e.to_string() })?;
-    let events = runner_s
-        .declare_subscriber(keys.event())
-        .with(zenoh::handlers::FifoChannel::new(100_000))
-        .wait()
-        .map_err(|e| SoakError::Zenoh { what: "subscribing to events", reason: e.to_string() })?;
-
-    let mut so = ServiceOptions::new(rig_id, opts.mode, cfg.tick_rate_hz);
-    so.ticks = None;
-    so.lockstep_timeout = Duration::from_secs(5);
-    let handle = match &opts.rig {
-        RigPlace::Here => Some(service::start(params.clone(), cfg.clone(), &rig_s, so)?),
-        RigPlace::Remote(_) => {
+    let rig_ids = match &opts.rig {
+        RigPlace::Here => vec!["soak".to_string()],
+        RigPlace::Remote(ids) => {
             // A rig elsewhere may still be building its physics: its liveliness token comes once
             // its queryables are up.
-            wait_for_rig(&runner_s, &keys, rig_id, Duration::from_secs(60))?;
-            None
+            for id in ids {
+                wait_for_rig(&runner_s, &RigKeys::new(id)?, id, Duration::from_secs(60))?;
+            }
+            ids.clone()
         }
+        RigPlace::Fleet { wait } => discover(&runner_s, *wait)?,
     };
-    // Pause the rig until the first episode is set up (it started on the configured start).
-    control(&runner_s, &keys, pb::rig_control::Action::Pause(true))?;
+    if rig_ids.is_empty() {
+        return Err(SoakError::NoRig { rig_id: "(any)".into(), waited_s: 0.0 });
+    }
+    let mut controllers = Vec::with_capacity(rig_ids.len());
+    let mut detectors = Vec::new();
+    let mut links = Vec::with_capacity(rig_ids.len());
+    for id in &rig_ids {
+        let c = ReferenceController::new(cfg.controller.clone(), cfg.tick_rate_hz);
+        controllers.push(node::serve_controller(&peer_s, id, "reference", c)?);
+        if opts.detector == DetectorChoice::Reference {
+            let d = detector::ReferenceDetector::new(detector::ReferenceParams::from_config(params, cfg));
+            detectors.push(detector::serve_detector(&peer_s, id, "reference", d)?);
+        }
+        links.push(fleet::RigLink::open(&runner_s, id)?);
+    }
+    // A rig of its own starts once its controller and detector are there.
+    let handle = match &opts.rig {
+        RigPlace::Here => {
+            let mut so = ServiceOptions::new("soak", opts.mode, cfg.tick_rate_hz);
+            so.ticks = None;
+            so.lockstep_timeout = Duration::from_secs(5);
+            Some(service::start(params.clone(), cfg.clone(), &rig_s, so)?)
+        }
+        _ => None,
+    };
+    // Pause every rig until its first episode is set up (it started on its configured start).
+    for id in &rig_ids {
+        control(&runner_s, &RigKeys::new(id)?, pb::rig_control::Action::Pause(true))?;
+    }
     // Let the participants' subscriptions propagate before the first episode.
     std::thread::sleep(Duration::from_millis(300));
 
-    let mut digests = Vec::new();
-    // Per episode: the base record (label, ticks, digest) and what each detector said.
-    let mut base: Vec<EpisodeRecord> = Vec::new();
-    let mut heard_all: Vec<BTreeMap<String, Heard>> = Vec::new();
-    let mut known: Vec<String> = opts.expect.clone();
-    if opts.detector == DetectorChoice::Reference && !known.iter().any(|d| d == "reference") {
-        known.insert(0, "reference".into());
+    let mut expect: Vec<String> = opts.expect.clone();
+    if opts.detector == DetectorChoice::Reference && !expect.iter().any(|d| d == "reference") {
+        expect.insert(0, "reference".into());
     }
-    let (mut faults, mut detections, mut false_alarms, mut sim_s) = (0u64, 0u64, 0u64, 0.0);
-    for (n, e) in episodes.iter().enumerate() {
-        let ticks = episode_ticks(e, cfg.tick_rate_hz);
-        let r = pb::ResetTo {
-            start: Some(e.start.clone()),
-            speed_rev_per_min: Some(e.speed_rev_per_min),
-            seed: Some(e.seed),
-            run_ticks: ticks,
-            fault_specs: e.fault.iter().map(|f| f.spec.clone()).collect(),
-        };
-        let epoch = control(&runner_s, &keys, pb::rig_control::Action::ResetTo(r))
-            .map_err(|source| SoakError::Episode { index: e.index, source: Box::new(source) })?
-            .epoch;
-        let epoch_start = Instant::now();
-        // The rig pauses itself at the episode's end and says so; its first contact comes as an
-        // event of the same epoch.
-        let mut first_contact = None;
-        loop {
-            let Ok(Some(s)) = events.recv_timeout(Duration::from_secs(1)) else {
-                if epoch_start.elapsed() > Duration::from_secs(3600) {
-                    return Err(SoakError::Stalled { index: e.index, ticks });
-                }
-                continue;
-            };
-            let Ok(ev) = pb::RigEvent::from_wire(s.payload().to_bytes().as_ref()) else { continue };
-            if ev.header.as_ref().is_none_or(|h| h.epoch != epoch) {
-                continue;
-            }
-            match ev.kind.as_str() {
-                "first_contact" => {
-                    let t = serde_json::from_str::<serde_json::Value>(&ev.detail_json)
-                        .ok()
-                        .and_then(|v| v["time_s"].as_f64());
-                    first_contact = first_contact.or(t);
-                }
-                "paused" => break,
-                _ => {}
-            }
-        }
-        let reply = control(&runner_s, &keys, pb::rig_control::Action::Query(true))?;
-        if reply.epoch != epoch || reply.tick != ticks {
-            return Err(SoakError::PausedElsewhere {
-                index: e.index,
-                epoch: reply.epoch,
-                tick: reply.tick,
-                expected_epoch: epoch,
-                expected_tick: ticks,
-            });
-        }
-        digests.push(reply.state_digest);
-        // Collect what the detectors said, waiting for each to report to the end.
-        let mut heard: BTreeMap<String, Heard> = BTreeMap::new();
-        let end_beat = ticks - ticks % detector::HEARTBEAT_TICKS;
-        let wait_start = Instant::now();
-        loop {
-            while let Ok(Some(s)) = alarms.try_recv() {
-                let Ok(a) = pb::Alarm::from_wire(s.payload().to_bytes().as_ref()) else { continue };
-                if a.epoch != epoch || crate::transport::keys::check_id(&a.detector_id).is_err() {
-                    continue;
-                }
-                if !known.contains(&a.detector_id) {
-                    known.push(a.detector_id.clone());
-                }
-                let h = heard.entry(a.detector_id.clone()).or_default();
-                match pb::alarm::State::try_from(a.state) {
-                    Ok(pb::alarm::State::Heartbeat) => h.last_heartbeat = h.last_heartbeat.max(a.tick),
-                    Ok(st) if a.tick <= ticks => h.alarms.push(AlarmRecord {
-                        tick: a.tick,
-                        class: a.fault_class,
-                        location: a.location,
-                        raised: st == pb::alarm::State::Raised,
-                    }),
-                    _ => {}
-                }
-            }
-            let done = known.iter().all(|d| heard.get(d).is_some_and(|h| h.last_heartbeat >= end_beat));
-            // With no detector known yet, give newcomers a moment rather than the whole wait.
-            let limit = if known.is_empty() { Duration::from_millis(200) } else { opts.detector_wait };
-            if (done && !known.is_empty()) || wait_start.elapsed() > limit {
-                break;
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
-        let label = e.fault.as_ref().map(|f| Label {
-            class: f.class.clone(),
-            location: f.location.clone(),
-            onset_tick: (f.onset_s * cfg.tick_rate_hz - 1e-9).ceil().max(0.0) as u64 + 1,
-            first_contact_s: first_contact,
-        });
-        faults += label.is_some() as u64;
-        let rec = EpisodeRecord {
-            index: e.index,
-            ticks,
-            tick_rate_hz: cfg.tick_rate_hz,
-            label,
-            alarms: Vec::new(),
-            present: false,
-            state_digest: reply.state_digest,
-        };
-        if let Some(h) = known.first().and_then(|d| heard.get(d)) {
-            let r = with_heard(&rec, Some(h), end_beat);
+    let ctx = fleet::EpisodeCtx {
+        tick_rate_hz: cfg.tick_rate_hz,
+        detector_wait: opts.detector_wait,
+        expect: expect.clone(),
+        silence: RIG_SILENCE,
+    };
+    let mut p = Progress { planned: episodes.len() as u64, ..Progress::default() };
+    let progress = &mut opts.progress;
+    let run = fleet::dispatch(&runner_s, links, episodes, &ctx, opts.until, |pos, o, busy, alive| {
+        let rec = base_record(&episodes[pos], o, cfg.tick_rate_hz);
+        p.faults += rec.label.is_some() as u64;
+        let primary = expect.first().or_else(|| o.heard.keys().next());
+        if let Some(h) = primary.and_then(|d| o.heard.get(d)) {
+            let r = with_heard(&rec, Some(h), end_beat(o.ticks));
             let s = score::score("progress", std::slice::from_ref(&r));
-            detections += s.classes.values().map(|c| c.detected).sum::<u64>();
-            false_alarms += s.false_alarms;
+            p.detections += s.classes.values().map(|c| c.detected).sum::<u64>();
+            p.false_alarms += s.false_alarms;
         }
-        base.push(rec);
-        heard_all.push(heard);
-        sim_s += ticks as f64 / cfg.tick_rate_hz;
-        (opts.progress)(n as u64 + 1, faults, detections, false_alarms);
-    }
+        p.done += 1;
+        (p.rigs_busy, p.rigs) = (busy, alive);
+        progress(&p);
+    });
     // A paused loop still checks the stop flag.
     if let Some(handle) = handle {
         handle.stop();
         handle.join()?;
     }
+    drop((controllers, detectors));
 
-    let end_beats: Vec<u64> = base.iter().map(|r| r.ticks - r.ticks % detector::HEARTBEAT_TICKS).collect();
+    // Scored in episode order, whichever rig ran which.
+    let ran: Vec<(&Episode, &fleet::Outcome)> =
+        episodes.iter().zip(&run.outcomes).filter_map(|(e, o)| o.as_ref().map(|o| (e, o))).collect();
+    let base: Vec<EpisodeRecord> = ran.iter().map(|(e, o)| base_record(e, o, cfg.tick_rate_hz)).collect();
+    let mut known = expect;
+    for (_, o) in &ran {
+        for d in o.heard.keys() {
+            if !known.contains(d) {
+                known.push(d.clone());
+            }
+        }
+    }
     let records: BTreeMap<String, Vec<EpisodeRecord>> = known
         .iter()
         .map(|d| {
             let v = base
                 .iter()
-                .zip(&heard_all)
-                .zip(&end_beats)
-                .map(|((r, h), &eb)| with_heard(r, h.get(d), eb))
+                .zip(&ran)
+                .map(|(r, (_, o))| with_heard(r, o.heard.get(d), end_beat(o.ticks)))
                 .collect();
             (d.clone(), v)
         })
@@ -333,24 +283,96 @@ pub fn run(
     if opts.detector == DetectorChoice::None {
         detectors.insert("none".into(), primary.clone());
     }
-    Ok(SoakReport {
-        episodes: episodes.len() as u64,
+    let mut rigs: BTreeMap<String, RigTally> =
+        rig_ids.iter().map(|id| (id.clone(), RigTally::default())).collect();
+    for (_, o) in &ran {
+        rigs.entry(o.rig.clone()).or_default().episodes += 1;
+    }
+    for l in &run.losses {
+        rigs.entry(l.rig_id.clone()).or_default().dropped = Some(l.reason.clone());
+    }
+    let report = SoakReport {
+        episodes: ran.len() as u64,
+        planned_episodes: episodes.len() as u64,
         seed,
-        fault_free_episodes: episodes.iter().filter(|e| e.fault.is_none()).count() as u64,
+        fault_free_episodes: ran.iter().filter(|(e, _)| e.fault.is_none()).count() as u64,
         detector: primary.detector.clone(),
         classes: primary.classes.clone(),
         false_alarms: primary.false_alarms,
         false_alarms_per_hour: primary.false_alarms_per_hour,
         confusion: primary.confusion.clone(),
         absent_episodes: primary.absent_episodes,
-        simulated_time_s: sim_s,
+        simulated_time_s: ran.iter().map(|(_, o)| o.ticks as f64 / cfg.tick_rate_hz).sum(),
         wall_time_s: start.elapsed().as_secs_f64(),
         rss_start_mb: rss_start,
         rss_end_mb: rss_mb(),
         detectors,
+        rigs,
+        lost_rigs: run.losses,
+        ran_on: ran.iter().map(|(_, o)| o.rig.clone()).collect(),
         records,
-        digests,
-    })
+        digests: ran.iter().map(|(_, o)| o.state_digest).collect(),
+    };
+    if run.no_rig_left {
+        return Err(SoakError::NoRigLeft { report: Box::new(report) });
+    }
+    Ok(report)
+}
+
+/// The tick of an episode's last heartbeat.
+fn end_beat(ticks: u64) -> u64 {
+    ticks - ticks % detector::HEARTBEAT_TICKS
+}
+
+/// An episode's record before any detector's alarms: its label, length and end state.
+fn base_record(e: &Episode, o: &fleet::Outcome, tick_rate_hz: f64) -> EpisodeRecord {
+    let label = e.fault.as_ref().map(|f| Label {
+        class: f.class.clone(),
+        location: f.location.clone(),
+        onset_tick: (f.onset_s * tick_rate_hz - 1e-9).ceil().max(0.0) as u64 + 1,
+        first_contact_s: o.first_contact_s,
+    });
+    EpisodeRecord {
+        index: e.index,
+        ticks: o.ticks,
+        tick_rate_hz,
+        label,
+        alarms: Vec::new(),
+        present: false,
+        state_digest: o.state_digest,
+    }
+}
+
+/// The ids of every rig whose liveliness token is seen under the prefix, sorted; waits up to
+/// `wait` for the first.
+fn discover(s: &zenoh::Session, wait: Duration) -> Result<Vec<String>> {
+    let start = Instant::now();
+    let key = format!("{}/*/alive/rig", crate::transport::keys::PREFIX);
+    loop {
+        let replies = s
+            .liveliness()
+            .get(&key)
+            .timeout(Duration::from_millis(1000))
+            .wait()
+            .map_err(|e| SoakError::Zenoh { what: "looking for rigs", reason: e.to_string() })?;
+        let mut ids: Vec<String> = std::iter::from_fn(|| replies.recv().ok())
+            .filter_map(|r| r.result().ok().map(|s| s.key_expr().as_str().to_string()))
+            .filter_map(|k| {
+                let rest = k.strip_prefix(crate::transport::keys::PREFIX)?.strip_prefix('/')?;
+                rest.strip_suffix("/alive/rig").map(str::to_string)
+            })
+            .filter(|id| crate::transport::keys::check_id(id).is_ok())
+            .collect();
+        ids.sort();
+        ids.dedup();
+        if !ids.is_empty() {
+            return Ok(ids);
+        }
+        if start.elapsed() >= wait {
+            return Err(SoakError::NoRig { rig_id: "(any)".into(), waited_s: wait.as_secs_f64() });
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
 }
 
 /// An episode's record as one detector saw it: present if it reported to the end.
@@ -373,7 +395,7 @@ pub enum SoakError {
     Keys(#[from] crate::transport::keys::IdError),
     #[error("the rig's reply: {0}")]
     Reply(#[from] crate::transport::codec::CodecError),
-    #[error("the rig did not answer a control request within 30 s")]
+    #[error("no answer to a control request: the rig is gone, or did not answer within 30 s")]
     NoAnswer,
     #[error("rig `{rig_id}` not found: no liveliness token within {waited_s:.0} s")]
     NoRig { rig_id: String, waited_s: f64 },
@@ -383,6 +405,10 @@ pub enum SoakError {
     Refused(String),
     #[error("episode {index}: {source}")]
     Episode { index: u32, source: Box<SoakError> },
+    #[error("rig `{rig_id}` fell silent: no status for {silent_s:.1} s")]
+    Silent { rig_id: String, silent_s: f64 },
+    #[error("no rig left after {} of {} episodes ({}); the report holds what was scored", .report.episodes, .report.planned_episodes, losses(&.report.lost_rigs))]
+    NoRigLeft { report: Box<SoakReport> },
     #[error("episode {index}: the rig did not reach tick {ticks} within an hour")]
     Stalled { index: u32, ticks: u64 },
     #[error("episode {index}: the rig paused at epoch {epoch} tick {tick}, expected {expected_epoch}/{expected_tick}")]
@@ -391,13 +417,18 @@ pub enum SoakError {
 
 pub type Result<T, E = SoakError> = std::result::Result<T, E>;
 
+fn losses(l: &[RigLoss]) -> String {
+    let each: Vec<String> =
+        l.iter().map(|l| format!("`{}` in episode {}: {}", l.rig_id, l.episode, l.reason)).collect();
+    each.join("; ")
+}
+
 /// Ticks of an episode: its duration rounded up to whole heartbeats.
 pub fn episode_ticks(e: &Episode, tick_rate_hz: f64) -> u64 {
     let t = (e.duration_s * tick_rate_hz).ceil() as u64;
     t.div_ceil(detector::HEARTBEAT_TICKS) * detector::HEARTBEAT_TICKS
 }
 
-/// One rig-control request; an error reply is an error.
 /// Waits until rig `rig_id`'s liveliness token is seen, up to `limit`.
 fn wait_for_rig(s: &zenoh::Session, keys: &RigKeys, rig_id: &str, limit: Duration) -> Result<()> {
     let start = Instant::now();
@@ -416,6 +447,7 @@ fn wait_for_rig(s: &zenoh::Session, keys: &RigKeys, rig_id: &str, limit: Duratio
     Err(SoakError::NoRig { rig_id: rig_id.to_string(), waited_s: limit.as_secs_f64() })
 }
 
+/// One rig-control request; an error reply is an error.
 fn control(s: &zenoh::Session, keys: &RigKeys, a: pb::rig_control::Action) -> Result<pb::ControlReply> {
     let r = s
         .get(keys.control())

@@ -1,0 +1,251 @@
+//! Soak campaigns across a fleet of rigs, each a `serve` process of its own, all clients of one
+//! zenoh router: the same scores bit for bit on one rig and on two, a rig killed mid-campaign
+//! dropped and its episode run again elsewhere, the last rig's loss stopping the campaign with
+//! what it scored, and a detector serving one rig of two scored absent on the other only.
+//! Loopback only, multicast scouting off, every wait bounded.
+
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use flywheel_hil::config;
+use flywheel_hil::rig::LoopMode;
+use flywheel_hil::soak::campaign::{Campaign, Episode};
+use flywheel_hil::soak::{self, DetectorChoice, Progress, RigPlace, SoakError, SoakOptions, SoakReport};
+use flywheel_hil::transport::node;
+
+const BIN: &str = env!("CARGO_BIN_EXE_flywheel-hil");
+
+fn endpoint() -> String {
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    format!("tcp/127.0.0.1:{port}")
+}
+
+fn client(ep: &str) -> zenoh::Session {
+    let mut c = node::loopback_config(&[], &[ep.to_string()]).unwrap();
+    c.insert_json5("mode", "\"client\"").unwrap();
+    node::open(c).unwrap()
+}
+
+/// A child process that is killed when dropped.
+struct Proc(Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// A rig serving as a client of the router at `ep`, as `fleet` starts them.
+fn serve(ep: &str, id: &str) -> Proc {
+    let c = Command::new(BIN)
+        .args(["serve", "--client", "--connect", ep, "--rig-id", id, "--mode", "lockstep"])
+        .args(["--command-timeout", "5"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    Proc(c)
+}
+
+/// A small campaign: short episodes of power losses and side loads, a quarter fault-free.
+fn small(seed: u64, episodes: u32) -> Vec<Episode> {
+    let text = format!(
+        "seed = {seed}\nepisodes = {episodes}\nfault_free_share = 0.25\n[start]\nstate = \"levitated\"\nspeed_rev_per_min = 40000.0\n\
+         [timing]\nonset_window_s = [0.02, 0.04]\nrun_on_s = 0.03\n\
+         [[fault]]\nkind = \"mb_failure\"\nweight = 1.0\nwhich = [\"all\", \"top\"]\nfailure = [\"power_loss\", \"trip\"]\nstuck_voltage_v = [0.0, 0.0]\n\
+         [[fault]]\nkind = \"side_load\"\nweight = 1.0\nbearing = [\"top\", \"bottom\"]\naxis = [\"x\", \"y\"]\nforce_n = [20.0, 60.0]\n"
+    );
+    Campaign::parse(&text, "test").unwrap().schedule()
+}
+
+fn campaign(
+    s: &zenoh::Session,
+    rig: RigPlace,
+    eps: &[Episode],
+    detector: DetectorChoice,
+    expect: &[&str],
+    progress: Box<dyn FnMut(&Progress)>,
+) -> Result<SoakReport, SoakError> {
+    campaign_until(s, rig, eps, detector, expect, progress, None)
+}
+
+fn campaign_until(
+    s: &zenoh::Session,
+    rig: RigPlace,
+    eps: &[Episode],
+    detector: DetectorChoice,
+    expect: &[&str],
+    progress: Box<dyn FnMut(&Progress)>,
+    until: Option<Instant>,
+) -> Result<SoakReport, SoakError> {
+    let (p, cfg) = config::load_rig(None, &[]).unwrap();
+    let p = config::with_case(&p, "I-3", &[]).unwrap();
+    let opts = SoakOptions {
+        mode: LoopMode::Lockstep,
+        rig,
+        detector,
+        detector_wait: Duration::from_secs(if expect.is_empty() { 10 } else { 2 }),
+        expect: expect.iter().map(|d| d.to_string()).collect(),
+        until,
+        progress,
+    };
+    soak::run(&p, &cfg, eps, 7, [s.clone(), s.clone()], opts)
+}
+
+fn named(ids: &[&str]) -> RigPlace {
+    RigPlace::Remote(ids.iter().map(|d| d.to_string()).collect())
+}
+
+/// `soak.json` without what belongs to the run rather than to the scores: wall time, memory,
+/// and which rigs took part.
+fn scores(r: &SoakReport) -> serde_json::Value {
+    let mut v = serde_json::to_value(r).unwrap();
+    for k in ["wall_time_s", "rss_start_mb", "rss_end_mb", "rigs", "lost_rigs"] {
+        assert!(v.as_object_mut().unwrap().remove(k).is_some(), "soak.json has `{k}`");
+    }
+    v
+}
+
+fn assert_same_scores(a: &SoakReport, b: &SoakReport) {
+    assert_eq!(a.digests, b.digests, "the same end states, bit for bit");
+    assert_eq!(scores(a), scores(b), "the same soak.json but for the run's own facts");
+    assert_eq!(a.records, b.records, "the same alarms at the same ticks");
+}
+
+/// `flywheel-hil fleet --rigs 2` starts a router and two rig processes; the same 12-episode
+/// campaign runs on one of them and then on both, and scores the same bit for bit, both rigs
+/// having taken episodes. Found by their liveliness tokens, the fleet is whole, and a campaign
+/// past its deadline stops after the episodes in flight.
+#[test]
+fn a_campaign_on_one_rig_and_on_two_scores_the_same_bit_for_bit() {
+    let ep = endpoint();
+    let logs = tempfile::tempdir().unwrap();
+    let fleet = Command::new(BIN)
+        .args(["fleet", "--rigs", "2", "--listen", &ep, "--duration", "900"])
+        .arg("--logs")
+        .arg(logs.path())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let _fleet = Proc(fleet);
+    // The router is up once its port accepts; the client then retries on its own.
+    let up = Instant::now();
+    while std::net::TcpStream::connect(ep.trim_start_matches("tcp/")).is_err() {
+        assert!(up.elapsed() < Duration::from_secs(60), "the fleet's router never listened on {ep}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let s = client(&ep);
+    let eps = small(11, 12);
+    let none = || Box::new(|_: &Progress| {}) as Box<dyn FnMut(&Progress)>;
+    let one = campaign(&s, named(&["fleet-1"]), &eps, DetectorChoice::Reference, &[], none()).unwrap();
+    // Both rigs up: the first served the whole campaign meanwhile, the second must answer too.
+    let two = campaign(&s, named(&["fleet-1", "fleet-2"]), &eps, DetectorChoice::Reference, &[], none());
+    let two = two.unwrap();
+    // Found by their tokens, with a deadline already passed: the two episodes handed out at the
+    // start finish, no more begin.
+    let fleet = RigPlace::Fleet { wait: Duration::from_secs(30) };
+    let found =
+        campaign_until(&s, fleet, &eps, DetectorChoice::None, &[], none(), Some(Instant::now())).unwrap();
+    eprintln!(
+        "one: {}\ntwo: {}",
+        serde_json::to_string(&one.rigs).unwrap(),
+        serde_json::to_string(&two.rigs).unwrap()
+    );
+    assert_eq!(one.episodes, 12);
+    assert_eq!(one.rigs["fleet-1"].episodes, 12);
+    assert_same_scores(&one, &two);
+    let (a, b) = (two.rigs["fleet-1"].episodes, two.rigs["fleet-2"].episodes);
+    assert!(a > 0 && b > 0 && a + b == 12, "both rigs took episodes: {a} + {b}");
+    assert_eq!(two.ran_on.iter().filter(|r| *r == "fleet-2").count() as u64, b);
+    assert!(two.lost_rigs.is_empty());
+    assert_eq!(found.rigs.keys().collect::<Vec<_>>(), ["fleet-1", "fleet-2"], "the fleet is found whole");
+    assert_eq!((found.episodes, found.planned_episodes), (2, 12), "stopped at its deadline");
+    assert_eq!(found.digests, one.digests[..2]);
+}
+
+/// Two rigs; the second is killed (SIGKILL) when three episodes are done. It is dropped, the
+/// episode it held runs again on the first, and the campaign's scores are those of an undisturbed
+/// campaign on the first alone. Then the first is killed two episodes into a campaign of its
+/// own: no rig is left, and the error holds the two episodes scored.
+#[test]
+fn a_killed_rig_is_dropped_its_episode_runs_again_elsewhere_and_the_last_loss_stops_the_campaign() {
+    let ep = endpoint();
+    let _router = flywheel_hil::app::fleet::router(&ep).unwrap();
+    let first = Arc::new(Mutex::new(Some(serve(&ep, "loss-1"))));
+    let second = Arc::new(Mutex::new(Some(serve(&ep, "loss-2"))));
+    let s = client(&ep);
+    let eps = small(13, 12);
+    let calm =
+        campaign(&s, named(&["loss-1"]), &eps, DetectorChoice::Reference, &[], Box::new(|_| {})).unwrap();
+    let kill_at = |rig: Arc<Mutex<Option<Proc>>>, at: u64| -> Box<dyn FnMut(&Progress)> {
+        Box::new(move |p: &Progress| {
+            if p.done == at {
+                drop(rig.lock().unwrap().take());
+            }
+        })
+    };
+    let t = Instant::now();
+    let hit =
+        campaign(&s, named(&["loss-1", "loss-2"]), &eps, DetectorChoice::Reference, &[], kill_at(second, 3))
+            .unwrap();
+    eprintln!("lost: {:?} ({:.1} s)", hit.lost_rigs, t.elapsed().as_secs_f64());
+    assert_eq!(hit.lost_rigs.len(), 1, "{:?}", hit.lost_rigs);
+    assert_eq!(hit.lost_rigs[0].rig_id, "loss-2");
+    assert!(hit.rigs["loss-2"].dropped.is_some());
+    let rerun = hit.lost_rigs[0].episode;
+    let pos = eps.iter().position(|e| e.index == rerun).unwrap();
+    assert_eq!(hit.ran_on[pos], "loss-1", "the lost rig's episode ran again on the other");
+    assert_eq!(hit.episodes, 12);
+    assert_same_scores(&calm, &hit);
+
+    let err = campaign(&s, named(&["loss-1"]), &eps, DetectorChoice::Reference, &[], kill_at(first, 2));
+    let Err(SoakError::NoRigLeft { report }) = err else { panic!("expected no rig left: {err:?}") };
+    let said = SoakError::NoRigLeft { report: report.clone() }.to_string();
+    assert!(said.contains("no rig left after 2 of 12 episodes") && said.contains("loss-1"), "{said}");
+    assert_eq!(report.episodes, 2);
+    assert_eq!(report.digests, calm.digests[..2], "what was scored before the loss stands");
+    assert_eq!(report.records["reference"][..], calm.records["reference"][..2]);
+}
+
+/// An external detector serving one rig of two is scored absent on the other rig's episodes
+/// only; one serving both is present throughout; their alarms name their rig.
+#[test]
+fn a_detector_serving_one_rig_of_two_is_scored_absent_on_the_other_only() {
+    let ep = endpoint();
+    let _router = flywheel_hil::app::fleet::router(&ep).unwrap();
+    let _rigs = [serve(&ep, "det-1"), serve(&ep, "det-2")];
+    let detector = |rigs: &str, id: &str| {
+        let c = Command::new(env!("CARGO_BIN_EXE_reference-detector"))
+            .args(["--rig-id", rigs, "--detector-id", id, "--client", "--connect", &ep, "--duration", "600"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        Proc(c)
+    };
+    let _one = detector("det-1", "one");
+    let _both = detector("det-1,det-2", "both");
+    let s = client(&ep);
+    let eps = small(17, 12);
+    let r = campaign(
+        &s,
+        named(&["det-1", "det-2"]),
+        &eps,
+        DetectorChoice::External,
+        &["one", "both"],
+        Box::new(|_| {}),
+    )
+    .unwrap();
+    let on_2 = r.ran_on.iter().filter(|id| *id == "det-2").count() as u64;
+    eprintln!("det-2 ran {on_2} of 12; one: {:?}", r.detectors["one"]);
+    assert!(on_2 > 0 && on_2 < 12, "both rigs took episodes: {on_2} on det-2");
+    let (one, both) = (&r.detectors["one"], &r.detectors["both"]);
+    assert_eq!((one.absent_episodes, one.scored_episodes), (on_2, 12 - on_2), "absent on det-2 only");
+    assert_eq!((both.absent_episodes, both.scored_episodes), (0, 12), "present on both");
+    // The power losses it saw, it detected.
+    let (inj, det): (u64, u64) =
+        one.classes.values().map(|c| (c.injected, c.detected)).fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+    assert!(inj > 0 && det > 0, "{one:?}");
+}
