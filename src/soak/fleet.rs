@@ -7,7 +7,7 @@
 //! outcomes in index order.
 
 use std::collections::{BTreeMap, VecDeque};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 
@@ -32,7 +32,10 @@ pub(super) struct RigLink {
     /// or not, while the rig lives).
     last_status_ms: Arc<AtomicU64>,
     clock: Instant,
+    /// Set when the rig's liveliness token goes (it stopped, crashed or fell out of reach).
+    gone: Arc<AtomicBool>,
     _status: zenoh::pubsub::Subscriber<()>,
+    _alive: zenoh::pubsub::Subscriber<()>,
 }
 
 impl RigLink {
@@ -52,7 +55,29 @@ impl RigLink {
             .callback(move |_| l2.store(clock.elapsed().as_millis() as u64, Ordering::Relaxed))
             .wait()
             .map_err(z("subscribing to status"))?;
-        Ok(RigLink { id: rig_id.to_string(), keys, events, alarms, last_status_ms, clock, _status: status })
+        let gone = Arc::new(AtomicBool::new(false));
+        let g2 = gone.clone();
+        let alive = s
+            .liveliness()
+            .declare_subscriber(keys.alive_rig())
+            .callback(move |t| {
+                if t.kind() == zenoh::sample::SampleKind::Delete {
+                    g2.store(true, Ordering::Relaxed);
+                }
+            })
+            .wait()
+            .map_err(z("watching the rig's liveliness token"))?;
+        Ok(RigLink {
+            id: rig_id.to_string(),
+            keys,
+            events,
+            alarms,
+            last_status_ms,
+            clock,
+            gone,
+            _status: status,
+            _alive: alive,
+        })
     }
 
     /// How long since the rig's last status (since the link opened if none came yet).
@@ -105,7 +130,10 @@ fn run_episode(
     // of the same epoch.
     let mut first_contact_s = None;
     loop {
-        let Ok(Some(sample)) = link.events.recv_timeout(Duration::from_secs(1)) else {
+        let Ok(Some(sample)) = link.events.recv_timeout(Duration::from_millis(200)) else {
+            if link.gone.load(Ordering::Relaxed) {
+                return Err(SoakError::Gone { rig_id: link.id.clone() });
+            }
             let silent = link.silent_for();
             if silent > ctx.silence {
                 return Err(SoakError::Silent { rig_id: link.id.clone(), silent_s: silent.as_secs_f64() });

@@ -405,6 +405,8 @@ pub enum SoakError {
     Refused(String),
     #[error("episode {index}: {source}")]
     Episode { index: u32, source: Box<SoakError> },
+    #[error("rig `{rig_id}` is gone: its liveliness token went (stopped, crashed or out of reach)")]
+    Gone { rig_id: String },
     #[error("rig `{rig_id}` fell silent: no status for {silent_s:.1} s")]
     Silent { rig_id: String, silent_s: f64 },
     #[error("no rig left after {} of {} episodes ({}); the report holds what was scored", .report.episodes, .report.planned_episodes, losses(&.report.lost_rigs))]
