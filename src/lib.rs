@@ -18,7 +18,8 @@
 //! - [`transport`]: the wire contract (`proto/`), the key expressions, the codec, a controller's
 //!   zenoh session ([`transport::node`]) and the rig's ([`transport::service`]).
 //! - [`record`]: MCAP recording and CSV conversion. [`view`]: the Foxglove bridge and display
-//!   topics. [`soak`]: fault-detector campaigns and scoring.
+//!   topics. [`soak`]: fault-detector campaigns on one rig or a fleet (one worker thread per rig,
+//!   handing out episodes), and scoring.
 //! - [`report`]: writing results: JSON, CSV time series, PNG plots, Markdown tables.
 //! - [`app`]: the command-line jobs.
 //!
