@@ -197,6 +197,7 @@ fn a_killed_rig_is_dropped_its_episode_runs_again_elsewhere_and_the_last_loss_st
     let rerun = hit.lost_rigs[0].episode;
     let pos = eps.iter().position(|e| e.index == rerun).unwrap();
     assert_eq!(hit.ran_on[pos], "loss-1", "the lost rig's episode ran again on the other");
+    assert_eq!(hit.lost_rigs[0].rerun_on.as_deref(), Some("loss-1"), "and the report says so");
     assert_eq!(hit.episodes, 12);
     assert_same_scores(&calm, &hit);
 
@@ -248,4 +249,41 @@ fn a_detector_serving_one_rig_of_two_is_scored_absent_on_the_other_only() {
     let (inj, det): (u64, u64) =
         one.classes.values().map(|c| (c.injected, c.detected)).fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
     assert!(inj > 0 && det > 0, "{one:?}");
+}
+
+/// `soak --rigs` from the command line against one rig that is killed mid-campaign: the job
+/// fails saying no rig is left, and `soak.json` and `soak.md` hold the episodes scored before.
+#[test]
+fn the_soak_command_whose_last_rig_dies_says_so_and_writes_what_it_scored() {
+    let ep = endpoint();
+    let _router = flywheel_hil::app::fleet::router(&ep).unwrap();
+    let rig = serve(&ep, "cli-1");
+    let out = tempfile::tempdir().unwrap();
+    let soak = Command::new(BIN)
+        .args(["soak", "--rigs", "cli-1", "--client", "--connect", &ep, "--episodes", "400"])
+        .arg("--out")
+        .arg(out.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Some episodes in (each is a fraction of a second), the rig dies.
+    std::thread::sleep(Duration::from_secs(4));
+    drop(rig);
+    let done = soak.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert!(!done.status.success(), "the job fails when no rig is left");
+    assert!(stderr.contains("no rig left after") && stderr.contains("cli-1"), "{stderr}");
+    assert!(stderr.contains("soak.json holds what it scored"), "{stderr}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("soak.json")).unwrap()).unwrap();
+    let (ran, planned) = (report["episodes"].as_u64().unwrap(), report["planned_episodes"].as_u64().unwrap());
+    assert_eq!(planned, 400);
+    assert!(ran < 400, "{ran} episodes");
+    assert_eq!(report["rigs"]["cli-1"]["episodes"].as_u64(), Some(ran));
+    assert_eq!(report["lost_rigs"][0]["rig_id"], "cli-1");
+    assert!(report["lost_rigs"][0]["rerun_on"].is_null(), "no rig left to run it again");
+    let md = std::fs::read_to_string(out.path().join("soak.md")).unwrap();
+    assert!(md.contains(&format!("{ran} of the campaign's 400 episodes ran")), "{md}");
+    assert!(md.contains("the campaign ended before the episode ran again"), "{md}");
 }

@@ -168,8 +168,12 @@ pub fn markdown(r: &SoakReport) -> String {
         let each: Vec<String> = r.rigs.iter().map(|(id, t)| format!("`{id}` {}", t.episodes)).collect();
         s += &format!("Episodes per rig: {}.\n\n", each.join(", "));
         for l in &r.lost_rigs {
+            let then = match &l.rerun_on {
+                Some(r) => format!("the episode ran again on `{r}`"),
+                None => "the campaign ended before the episode ran again".to_string(),
+            };
             s += &format!(
-                "Rig `{}` was dropped in episode {} ({}); the episode ran again on another rig.\n\n",
+                "Rig `{}` was dropped in episode {} ({}); {then}.\n\n",
                 l.rig_id, l.episode, l.reason
             );
         }

@@ -220,9 +220,11 @@ struct Done {
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct RigLoss {
     pub rig_id: String,
-    /// The episode it was running, run again on another rig.
+    /// The episode it was running.
     pub episode: u32,
     pub reason: String,
+    /// The rig that ran that episode again (none: the campaign ended first).
+    pub rerun_on: Option<String>,
 }
 
 /// The dispatcher's state as the progress callback sees it.
@@ -282,7 +284,7 @@ pub(super) fn dispatch(
             if let Err(e) = spawned {
                 jobs[r] = None;
                 let reason = format!("its worker thread could not start: {e}");
-                losses.push(RigLoss { rig_id: ids[r].clone(), episode: 0, reason });
+                losses.push(RigLoss { rig_id: ids[r].clone(), episode: 0, reason, rerun_on: None });
             }
         }
         drop(done_tx);
@@ -300,7 +302,12 @@ pub(super) fn dispatch(
                         queue.push_front(pos);
                         jobs[r] = None;
                         let reason = "its worker thread ended".to_string();
-                        losses.push(RigLoss { rig_id: ids[r].clone(), episode: episodes[pos].index, reason });
+                        losses.push(RigLoss {
+                            rig_id: ids[r].clone(),
+                            episode: episodes[pos].index,
+                            reason,
+                            rerun_on: None,
+                        });
                     }
                 }
             }
@@ -324,12 +331,17 @@ pub(super) fn dispatch(
                     jobs[d.rig] = None;
                     tracing::warn!(rig = %ids[d.rig], episode = episodes[d.pos].index, "rig dropped: {e}");
                     let episode = episodes[d.pos].index;
-                    losses.push(RigLoss { rig_id: ids[d.rig].clone(), episode, reason: e.to_string() });
+                    let reason = e.to_string();
+                    losses.push(RigLoss { rig_id: ids[d.rig].clone(), episode, reason, rerun_on: None });
                 }
             }
         }
         drop(jobs);
         !queue.is_empty() && !stopping
     });
+    for l in &mut losses {
+        let ran = episodes.iter().zip(&outcomes).find(|(e, o)| e.index == l.episode && o.is_some());
+        l.rerun_on = ran.and_then(|(_, o)| o.as_ref()).map(|o| o.rig.clone());
+    }
     FleetRun { outcomes, losses, no_rig_left }
 }

@@ -409,7 +409,7 @@ pub enum SoakError {
     Gone { rig_id: String },
     #[error("rig `{rig_id}` fell silent: no status for {silent_s:.1} s")]
     Silent { rig_id: String, silent_s: f64 },
-    #[error("no rig left after {} of {} episodes ({}); the report holds what was scored", .report.episodes, .report.planned_episodes, losses(&.report.lost_rigs))]
+    #[error("no rig left after {} of {} episodes ({})", .report.episodes, .report.planned_episodes, losses(&.report.lost_rigs))]
     NoRigLeft { report: Box<SoakReport> },
     #[error("episode {index}: the rig did not reach tick {ticks} within an hour")]
     Stalled { index: u32, ticks: u64 },
