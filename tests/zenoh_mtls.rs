@@ -291,7 +291,8 @@ fn an_operator_reads_but_its_commands_faults_and_controls_never_reach_the_rig() 
 #[ignore = "intermittent under mTLS with access control and CPU load: with two busy loops beside it, \
 3 runs in 16 saw two consecutive ticks wait out the 30 s command timeout (the rig resending the \
 sample every 20 ms, no answer reaching it, no link outage, armings 1); 0 in 10 with the rig's \
-access control off, 0 in 13 on an idle machine; cause inside the ACL path not found yet"]
+access control off, 0 in 12 with the operator's session replaced by a second controller's, 0 in 13 \
+on an idle machine; cause not found yet"]
 fn a_controller_certificate_arms_and_drives_the_rig() {
     let pki = Pki::new();
     let (_rig, h) = start_rig(&pki, "mtls-drive", LoopMode::Lockstep, Some(300));
