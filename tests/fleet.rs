@@ -60,18 +60,8 @@ fn small(seed: u64, episodes: u32) -> Vec<Episode> {
     Campaign::parse(&text, "test").unwrap().schedule()
 }
 
+/// A campaign on `rig` with the reference controller, run to its end or to `until`.
 fn campaign(
-    s: &zenoh::Session,
-    rig: RigPlace,
-    eps: &[Episode],
-    detector: DetectorChoice,
-    expect: &[&str],
-    progress: Box<dyn FnMut(&Progress)>,
-) -> Result<SoakReport, SoakError> {
-    campaign_until(s, rig, eps, detector, expect, progress, None)
-}
-
-fn campaign_until(
     s: &zenoh::Session,
     rig: RigPlace,
     eps: &[Episode],
@@ -139,15 +129,15 @@ fn a_campaign_on_one_rig_and_on_two_scores_the_same_bit_for_bit() {
     let s = client(&ep);
     let eps = small(11, 12);
     let none = || Box::new(|_: &Progress| {}) as Box<dyn FnMut(&Progress)>;
-    let one = campaign(&s, named(&["fleet-1"]), &eps, DetectorChoice::Reference, &[], none()).unwrap();
+    let one = campaign(&s, named(&["fleet-1"]), &eps, DetectorChoice::Reference, &[], none(), None).unwrap();
     // Both rigs up: the first served the whole campaign meanwhile, the second must answer too.
-    let two = campaign(&s, named(&["fleet-1", "fleet-2"]), &eps, DetectorChoice::Reference, &[], none());
+    let two =
+        campaign(&s, named(&["fleet-1", "fleet-2"]), &eps, DetectorChoice::Reference, &[], none(), None);
     let two = two.unwrap();
     // Found by their tokens, with a deadline already passed: the two episodes handed out at the
     // start finish, no more begin.
     let fleet = RigPlace::Fleet { wait: Duration::from_secs(30) };
-    let found =
-        campaign_until(&s, fleet, &eps, DetectorChoice::None, &[], none(), Some(Instant::now())).unwrap();
+    let found = campaign(&s, fleet, &eps, DetectorChoice::None, &[], none(), Some(Instant::now())).unwrap();
     eprintln!(
         "one: {}\ntwo: {}",
         serde_json::to_string(&one.rigs).unwrap(),
@@ -177,8 +167,8 @@ fn a_killed_rig_is_dropped_its_episode_runs_again_elsewhere_and_the_last_loss_st
     let second = Arc::new(Mutex::new(Some(serve(&ep, "loss-2"))));
     let s = client(&ep);
     let eps = small(13, 12);
-    let calm =
-        campaign(&s, named(&["loss-1"]), &eps, DetectorChoice::Reference, &[], Box::new(|_| {})).unwrap();
+    let calm = campaign(&s, named(&["loss-1"]), &eps, DetectorChoice::Reference, &[], Box::new(|_| {}), None)
+        .unwrap();
     let kill_at = |rig: Arc<Mutex<Option<Proc>>>, at: u64| -> Box<dyn FnMut(&Progress)> {
         Box::new(move |p: &Progress| {
             if p.done == at {
@@ -187,9 +177,16 @@ fn a_killed_rig_is_dropped_its_episode_runs_again_elsewhere_and_the_last_loss_st
         })
     };
     let t = Instant::now();
-    let hit =
-        campaign(&s, named(&["loss-1", "loss-2"]), &eps, DetectorChoice::Reference, &[], kill_at(second, 3))
-            .unwrap();
+    let hit = campaign(
+        &s,
+        named(&["loss-1", "loss-2"]),
+        &eps,
+        DetectorChoice::Reference,
+        &[],
+        kill_at(second, 3),
+        None,
+    )
+    .unwrap();
     eprintln!("lost: {:?} ({:.1} s)", hit.lost_rigs, t.elapsed().as_secs_f64());
     assert_eq!(hit.lost_rigs.len(), 1, "{:?}", hit.lost_rigs);
     assert_eq!(hit.lost_rigs[0].rig_id, "loss-2");
@@ -201,7 +198,7 @@ fn a_killed_rig_is_dropped_its_episode_runs_again_elsewhere_and_the_last_loss_st
     assert_eq!(hit.episodes, 12);
     assert_same_scores(&calm, &hit);
 
-    let err = campaign(&s, named(&["loss-1"]), &eps, DetectorChoice::Reference, &[], kill_at(first, 2));
+    let err = campaign(&s, named(&["loss-1"]), &eps, DetectorChoice::Reference, &[], kill_at(first, 2), None);
     let Err(SoakError::NoRigLeft { report }) = err else { panic!("expected no rig left: {err:?}") };
     let said = SoakError::NoRigLeft { report: report.clone() }.to_string();
     assert!(said.contains("no rig left after 2 of 12 episodes") && said.contains("loss-1"), "{said}");
@@ -237,6 +234,7 @@ fn a_detector_serving_one_rig_of_two_is_scored_absent_on_the_other_only() {
         DetectorChoice::External,
         &["one", "both"],
         Box::new(|_| {}),
+        None,
     )
     .unwrap();
     let on_2 = r.ran_on.iter().filter(|id| *id == "det-2").count() as u64;

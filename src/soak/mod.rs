@@ -403,8 +403,6 @@ pub enum SoakError {
     ErrorReply,
     #[error("the rig refused: {0}")]
     Refused(String),
-    #[error("episode {index}: {source}")]
-    Episode { index: u32, source: Box<SoakError> },
     #[error("rig `{rig_id}` is gone: its liveliness token went (stopped, crashed or out of reach)")]
     Gone { rig_id: String },
     #[error("rig `{rig_id}` fell silent: no status for {silent_s:.1} s")]
