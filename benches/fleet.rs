@@ -79,11 +79,7 @@ fn measure(rigs: usize, episodes: u32) -> Measured {
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
-    let up = Instant::now();
-    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-        assert!(up.elapsed() < Duration::from_secs(60), "the fleet never listened on {ep}");
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    common::wait_listening(port, "the fleet's router");
     let mut c = node::loopback_config(&[], &[ep]).unwrap();
     c.insert_json5("mode", "\"client\"").unwrap();
     let s = node::open(c).unwrap();

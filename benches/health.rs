@@ -48,11 +48,7 @@ fn main() {
         .spawn()
         .unwrap();
     // The rig listens once it has built its physics: connect after that.
-    let up = Instant::now();
-    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-        assert!(up.elapsed() < Duration::from_secs(60), "the rig process never listened on {ep}");
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    common::wait_listening(port, "the rig process");
     // One session for the runner, the controller and the detector: zenoh peers do not route
     // between other peers, and the runner must hear the detector's alarms.
     let session = node::open(node::loopback_config(&[], &[ep]).unwrap()).unwrap();

@@ -51,3 +51,14 @@ pub fn arg<T: std::str::FromStr>(name: &str, default: T) -> T {
         .and_then(|s| s.parse().ok())
         .unwrap_or(default)
 }
+
+/// Waits until something listens on loopback `port` (a process started by the bench), up to
+/// 60 s; `what` names it in the failure.
+#[allow(dead_code)]
+pub fn wait_listening(port: u16, what: &str) {
+    let up = Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(up.elapsed().as_secs() < 60, "{what} never listened on 127.0.0.1:{port}");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+}
