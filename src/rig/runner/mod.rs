@@ -37,416 +37,27 @@
 //! the run **invalid**: a [`RigEvent::RunInvalid`], `valid = false` with the reason, and the run
 //! stops or continues as configured. In the other modes nothing can be late on the wall.
 
+mod answers;
+mod in_process;
+mod overload;
+mod port;
+mod stats;
+
 use hdrhistogram::Histogram;
-use serde::{Deserialize, Serialize};
 
 use super::clock::Clock;
-use super::controller::{Command, Controller, Observation};
-use super::{LoopMode, Rig, RigEvent};
+use super::controller::{Command, Observation};
+use super::events::RigEvent;
+use super::plant::Rig;
+use super::settings::{InvalidAction, LoopMode};
 use crate::sim::ode::IntegrationError;
+use answers::{Slot, RING};
+use overload::PerSecond;
+use stats::histogram;
 
-/// Late streaks at least this long are counted together (the loop counts them in a fixed array).
-pub const LONG_STREAK: u64 = 128;
-
-/// The largest `rig.command_delay_ticks`.
-pub const MAX_DELAY_TICKS: u32 = 32;
-/// Answer slots: more than the largest delay, so a slot is never reused while it may be due.
-const RING: usize = 64;
-
-/// What the loop does once its run is invalid.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum InvalidAction {
-    /// End the run after the tick that made it invalid.
-    Stop,
-    /// Keep running, flagged invalid.
-    Continue,
-}
-
-/// When a realtime run stops being a valid real-time run (`[rig.overload]`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct OverloadPolicy {
-    /// Wall time after arming in which overruns and late answers are counted but tolerated [s].
-    pub startup_window_s: f64,
-    /// Overruns in a row that make the run invalid.
-    pub max_consecutive_overruns: u32,
-    /// Overruns within any one second of wall time that make the run invalid.
-    pub max_overruns_per_s: u32,
-    /// Late answers in a row that make the run invalid.
-    pub max_consecutive_late: u32,
-    /// Late answers within any one second of wall time that make the run invalid.
-    pub max_late_per_s: u32,
-    pub on_invalid: InvalidAction,
-}
-
-impl Default for OverloadPolicy {
-    fn default() -> Self {
-        Self {
-            startup_window_s: 0.2,
-            max_consecutive_overruns: 20,
-            max_overruns_per_s: 2000,
-            max_consecutive_late: 5,
-            max_late_per_s: 10,
-            on_invalid: InvalidAction::Stop,
-        }
-    }
-}
-
-impl OverloadPolicy {
-    pub fn validate(&self) -> Result<(), super::RigConfigError> {
-        if !(self.startup_window_s.is_finite() && self.startup_window_s >= 0.0) {
-            return Err(super::RigConfigError::range(
-                "overload.startup_window_s",
-                self.startup_window_s,
-                "≥ 0",
-            ));
-        }
-        for (k, v) in [
-            ("max_consecutive_overruns", self.max_consecutive_overruns),
-            ("max_overruns_per_s", self.max_overruns_per_s),
-            ("max_consecutive_late", self.max_consecutive_late),
-            ("max_late_per_s", self.max_late_per_s),
-        ] {
-            if !(1..=1_000_000).contains(&v) {
-                return Err(super::RigConfigError::range(
-                    format!("overload.{k}"),
-                    f64::from(v),
-                    "within 1..=1000000",
-                ));
-            }
-        }
-        Ok(())
-    }
-}
-
-/// A controller's answer as it reached the loop.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Answer {
-    /// The sample it answers.
-    pub tick: u64,
-    pub epoch: u64,
-    pub command: Command,
-    /// When it arrived, on the loop's clock [ns].
-    pub arrived_ns: u64,
-}
-
-/// What the port tells the loop between ticks, and the epoch it runs in.
-#[derive(Debug, Default)]
-pub struct LoopControl {
-    pub paused: bool,
-    /// End the run before the next tick.
-    pub stop: bool,
-    epoch: u64,
-    rearm: bool,
-}
-
-impl LoopControl {
-    pub fn epoch(&self) -> u64 {
-        self.epoch
-    }
-    /// The rig was replaced: a new epoch, nothing carried over; the loop arms again on the new
-    /// rig's sample 0.
-    pub fn new_epoch(&mut self) {
-        self.epoch += 1;
-        self.rearm = true;
-    }
-}
-
-/// Why the loop ended early.
-#[derive(Debug, thiserror::Error)]
-pub enum LoopError {
-    /// The physics failed at a tick. The run's report up to there comes with it: the loop
-    /// published a `physics_error` event and a final status (invalid, with the reason) first.
-    #[error("{error}")]
-    Physics { error: IntegrationError, report: Box<RunReport> },
-    #[error("not armed: {who} did not answer sample {tick} within {waited_s:.1} s")]
-    NotArmed { who: String, tick: u64, waited_s: f64 },
-    #[error("{0}")]
-    Port(String),
-}
-
-/// The transport between the loop and the controller: it moves samples out and answers in, and
-/// serves whatever else goes on between ticks (requests, slow outputs). It never paces.
-pub trait Port {
-    /// Who the loop waits for while arming, and where: for the error when nobody answers.
-    fn expected(&self) -> String;
-    /// Sends sample `obs.tick` (`repeat`: again, while it is waited for).
-    fn send_sample(&mut self, obs: &Observation, epoch: u64, repeat: bool);
-    /// The next answer to arrive, waiting for it until `until_ns` on the loop's clock; `None` once
-    /// that time has come (at once when it has passed).
-    fn next_answer(&mut self, until_ns: u64) -> Option<Answer>;
-    /// Before each tick and while idle: requests that act on the rig (may replace it, then calling
-    /// [`LoopControl::new_epoch`]), pause, stop.
-    fn between_ticks(
-        &mut self,
-        _rig: &mut Rig,
-        _ctl: &mut LoopControl,
-        _status: &LoopStatus,
-    ) -> Result<(), LoopError> {
-        Ok(())
-    }
-    /// After each tick, once its sample is out: the slower outputs.
-    fn after_tick(&mut self, _rig: &mut Rig, _ctl: &mut LoopControl, _status: &LoopStatus) {}
-    /// Every `status_every_ticks`: the live status, with the timings since the last call.
-    fn status(&mut self, _rig: &Rig, _status: &LoopStatus, _window: &Window) {}
-    /// Whether the controller is known to be gone (its liveliness token withdrawn: it crashed,
-    /// or the network between lost it). Asked while a lockstep or paced tick waits for its
-    /// answer: the loop then stops waiting on the tick and arms again on the sample it waited
-    /// for, bounded by the arm timeout. A port that cannot tell says `false`.
-    fn controller_absent(&mut self) -> bool {
-        false
-    }
-}
-
-/// How a run goes.
-#[derive(Debug, Clone)]
-pub struct RunOptions {
-    pub mode: LoopMode,
-    /// Ticks to run; until the port stops the loop without it.
-    pub ticks: Option<u64>,
-    /// Paced: simulated seconds per wall second (1 = real time).
-    pub speed: f64,
-    /// Lockstep and paced: how long a tick waits for its due answer before running without it
-    /// [ns].
-    pub lockstep_timeout_ns: u64,
-    /// How long arming waits for the first answer [ns].
-    pub arm_timeout_ns: u64,
-    /// How often an unanswered sample is sent again while it is waited for [ns].
-    pub resend_ns: u64,
-    /// A [`Port::status`] every this many ticks.
-    pub status_every_ticks: u64,
-    /// Keep every tick's execution time (benches; allocated once up front).
-    pub keep_tet: bool,
-}
-
-impl RunOptions {
-    pub fn new(mode: LoopMode, tick_rate_hz: f64) -> Self {
-        Self {
-            mode,
-            ticks: None,
-            speed: 1.0,
-            lockstep_timeout_ns: 2_000_000_000,
-            arm_timeout_ns: 30_000_000_000,
-            resend_ns: 20_000_000,
-            status_every_ticks: (tick_rate_hz / 10.0).round().max(1.0) as u64,
-            keep_tet: false,
-        }
-    }
-}
-
-/// Percentiles of one timing [µs].
-#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
-pub struct Percentiles {
-    pub p50_us: f64,
-    pub p99_us: f64,
-    pub p999_us: f64,
-    pub max_us: f64,
-    pub count: u64,
-}
-
-impl Percentiles {
-    pub fn of(h: &Histogram<u64>) -> Self {
-        if h.is_empty() {
-            return Self::default();
-        }
-        let us = |ns: u64| ns as f64 / 1e3;
-        Self {
-            p50_us: us(h.value_at_quantile(0.5)),
-            p99_us: us(h.value_at_quantile(0.99)),
-            p999_us: us(h.value_at_quantile(0.999)),
-            max_us: us(h.max()),
-            count: h.len(),
-        }
-    }
-}
-
-fn histogram() -> Histogram<u64> {
-    // 1 ns to 100 s at 3 significant digits; fixed bounds, so recording never allocates.
-    Histogram::new_with_bounds(1, 100_000_000_000, 3).expect("valid histogram bounds")
-}
-
-/// Timings since the last [`Port::status`] [ns].
-pub struct Window {
-    pub tet_wall: Histogram<u64>,
-    pub tet_cpu: Histogram<u64>,
-    pub round_trip: Histogram<u64>,
-    /// Ticks run, and the wall time since the window opened.
-    pub ticks: u64,
-    pub wall_ns: u64,
-    started_ns: u64,
-}
-
-impl Window {
-    fn new() -> Self {
-        Self {
-            tet_wall: histogram(),
-            tet_cpu: histogram(),
-            round_trip: histogram(),
-            ticks: 0,
-            wall_ns: 0,
-            started_ns: 0,
-        }
-    }
-    fn reset(&mut self, now_ns: u64) {
-        for h in [&mut self.tet_wall, &mut self.tet_cpu, &mut self.round_trip] {
-            h.reset();
-        }
-        (self.ticks, self.wall_ns, self.started_ns) = (0, 0, now_ns);
-    }
-    /// Ticks per wall second over the window.
-    pub fn rate_hz(&self) -> f64 {
-        if self.wall_ns == 0 {
-            0.0
-        } else {
-            self.ticks as f64 * 1e9 / self.wall_ns as f64
-        }
-    }
-}
-
-/// The loop's live counts (what a status message carries).
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct LoopStatus {
-    pub mode: String,
-    pub command_delay_ticks: u32,
-    pub armed: bool,
-    pub paused: bool,
-    /// False once the overload policy judged the run invalid (see `invalid_reason`).
-    pub valid: bool,
-    pub invalid_reason: Option<String>,
-    pub ticks: u64,
-    /// Ticks that had an answer due (from tick d of each epoch on).
-    pub commands_due: u64,
-    /// Due answers that were there when their tick started.
-    pub commands_on_time: u64,
-    /// Due answers that came while their tick waited for them (realtime: within
-    /// `command_wait_s`; lockstep and paced: within the timeout).
-    pub commands_waited: u64,
-    /// Due answers that had not come by the end of the wait: the last answer was held.
-    pub late_commands: u64,
-    pub max_late_streak: u64,
-    /// Answers that came after their tick had run without them (never applied).
-    pub late_arrivals: u64,
-    pub duplicate_commands: u64,
-    /// Answers from another epoch.
-    pub stale_commands: u64,
-    /// Answers to samples not published yet: forged or confused.
-    pub unpublished_commands: u64,
-    pub overruns: u64,
-    /// Overruns whose tick's thread CPU time alone exceeded the period.
-    pub overruns_rig: u64,
-    pub overruns_machine: u64,
-    pub max_overrun_streak: u64,
-    /// How far the loop fell behind its schedule at worst [µs] (realtime).
-    pub max_lag_us: f64,
-    /// Simulated time run and the wall time it took (armed, not paused) [s].
-    pub simulated_s: f64,
-    pub wall_s: f64,
-    /// Wall time the ticks spent waiting for their due answers [s].
-    pub controller_wait_s: f64,
-    /// The newest sample whose answer drove a tick.
-    pub last_answered_tick: u64,
-    /// Times the loop armed (once per epoch).
-    pub armings: u64,
-}
-
-impl LoopStatus {
-    /// Simulated seconds per wall second.
-    pub fn realtime_factor(&self) -> f64 {
-        if self.wall_s > 0.0 {
-            self.simulated_s / self.wall_s
-        } else {
-            0.0
-        }
-    }
-    /// Share of the due answers that were on time (there at the tick's start or within the wait).
-    pub fn on_time_share(&self) -> f64 {
-        if self.commands_due == 0 {
-            1.0
-        } else {
-            (self.commands_on_time + self.commands_waited) as f64 / self.commands_due as f64
-        }
-    }
-}
-
-/// What a finished run hands back.
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct RunReport {
-    #[serde(flatten)]
-    pub status: LoopStatus,
-    pub realtime_factor: f64,
-    pub achieved_rate_hz: f64,
-    /// Task execution time per tick (from the due answer in hand to the sample and the slow
-    /// outputs out): wall time, the loop thread's CPU time, and its CPU time split into the
-    /// rig's tick and the rest.
-    pub tet_wall: Percentiles,
-    pub tet_cpu: Percentiles,
-    pub tet_cpu_physics: Percentiles,
-    pub tet_cpu_io: Percentiles,
-    /// Sample published → its answer arrived.
-    pub round_trip: Percentiles,
-    /// Per tick, the wall time waited for the due answer.
-    pub controller_wait: Percentiles,
-    /// Per tick, the share of the tick's wall time spent waiting for the controller (paced),
-    /// in percent.
-    pub controller_share_p50_pct: f64,
-    pub controller_share_p99_pct: f64,
-    /// Lengths of the late-answer streaks: streak length → how many (the key
-    /// [`LONG_STREAK`] counts that length and every longer one).
-    pub late_streaks: std::collections::BTreeMap<u64, u64>,
-    /// Every tick's wall execution time [ns], when asked for.
-    #[serde(skip)]
-    pub tet_ns: Vec<u64>,
-}
-
-impl RunReport {
-    /// Percentile of the kept per-tick execution times [µs] (needs `keep_tet`).
-    pub fn tet_percentile_us(&self, q: f64) -> f64 {
-        percentile_us(&self.tet_ns, q)
-    }
-}
-
-/// The `q` quantile of durations in ns, in µs (0 for none).
-pub fn percentile_us(ns: &[u64], q: f64) -> f64 {
-    if ns.is_empty() {
-        return 0.0;
-    }
-    let mut v = ns.to_vec();
-    v.sort_unstable();
-    let i = ((q * (v.len() - 1) as f64).round() as usize).min(v.len() - 1);
-    v[i] as f64 / 1e3
-}
-
-/// Events within the last second, for a per-second limit, in a fixed ring (no allocation once
-/// built).
-struct PerSecond {
-    times_ns: Vec<u64>,
-    head: usize,
-    len: usize,
-}
-
-impl PerSecond {
-    fn new(limit: u32) -> Self {
-        Self { times_ns: vec![0; limit as usize + 1], head: 0, len: 0 }
-    }
-    /// Records an event at `t_ns`; true when more than the limit fell within the last second.
-    fn record(&mut self, t_ns: u64) -> bool {
-        let cap = self.times_ns.len();
-        self.times_ns[self.head] = t_ns;
-        self.head = (self.head + 1) % cap;
-        self.len = (self.len + 1).min(cap);
-        // The oldest of limit + 1 events.
-        self.len == cap && t_ns.saturating_sub(self.times_ns[self.head % cap]) < 1_000_000_000
-    }
-}
-
-#[derive(Debug, Clone, Copy)]
-enum Slot {
-    Empty,
-    Held { tick: u64, command: Command, arrived_ns: u64 },
-    Used { tick: u64 },
-    Missed,
-}
+pub use in_process::{run_loop, InProcess, LoopStats};
+pub use port::{Answer, LoopControl, LoopError, Port, RunOptions};
+pub use stats::{percentile_us, LoopStatus, Percentiles, RunReport, Window, LONG_STREAK};
 
 /// The loop's state.
 struct Runner {
@@ -482,90 +93,6 @@ struct Runner {
     share: Histogram<u64>,
     window: Window,
     report: RunReport,
-}
-
-impl Runner {
-    fn insert(&mut self, a: Answer, epoch: u64) {
-        if a.epoch != epoch {
-            self.status.stale_commands += 1;
-            return;
-        }
-        if a.tick > self.published {
-            self.status.unpublished_commands += 1;
-            return;
-        }
-        let i = (a.tick as usize) % RING;
-        if a.tick < self.next_due {
-            match self.slots[i] {
-                Slot::Used { tick } if tick == a.tick => self.status.duplicate_commands += 1,
-                _ => self.status.late_arrivals += 1,
-            }
-            return;
-        }
-        match self.slots[i] {
-            Slot::Held { tick, .. } if tick == a.tick => self.status.duplicate_commands += 1,
-            _ => {
-                self.slots[i] = Slot::Held { tick: a.tick, command: a.command, arrived_ns: a.arrived_ns };
-                let rt = a.arrived_ns.saturating_sub(self.published_ns[i]).max(1);
-                let _ = self.rtt.record(rt);
-                let _ = self.window.round_trip.record(rt);
-            }
-        }
-    }
-
-    fn held(&self, tick: u64) -> bool {
-        matches!(self.slots[(tick as usize) % RING], Slot::Held { tick: t, .. } if t == tick)
-    }
-
-    /// Receives answers until `until_ns` or until sample `want`'s answer is in (when given).
-    fn receive<P: Port>(&mut self, port: &mut P, until_ns: u64, want: Option<u64>, epoch: u64) {
-        while !want.is_some_and(|w| self.held(w)) {
-            match port.next_answer(until_ns) {
-                Some(a) => self.insert(a, epoch),
-                None => return,
-            }
-        }
-    }
-
-    fn publish<P: Port, C: Clock>(&mut self, port: &mut P, clock: &C, obs: &Observation, epoch: u64) {
-        self.published = obs.tick;
-        let i = (obs.tick as usize) % RING;
-        self.slots[i] = Slot::Empty;
-        self.published_ns[i] = clock.now_ns();
-        port.send_sample(obs, epoch, false);
-        // The stamp after sending: the round trip then starts when the sample is out.
-        self.published_ns[i] = clock.now_ns();
-    }
-
-    /// Judges one more late answer or overrun (`what`) against the policy: `streak` of them in a
-    /// row against `max_streak`, and whether more than `max_per_s` fell within the last second.
-    fn judge(
-        &mut self,
-        rig: &mut Rig,
-        what: &str,
-        streak: u64,
-        max_streak: u32,
-        over_per_s: bool,
-        max_per_s: u32,
-    ) {
-        if !self.status.valid {
-            return;
-        }
-        if streak >= u64::from(max_streak) {
-            self.invalidate(rig, format!("{streak} {what} in a row (limit {max_streak})"));
-        } else if over_per_s {
-            self.invalidate(rig, format!("more than {max_per_s} {what} within one second"));
-        }
-    }
-
-    fn invalidate(&mut self, rig: &mut Rig, reason: String) {
-        if self.status.valid {
-            rig.events.push(RigEvent::RunInvalid { time_s: rig.time_s(), reason: reason.clone() });
-            tracing::warn!("run invalid: {reason}");
-            self.status.valid = false;
-            self.status.invalid_reason = Some(reason);
-        }
-    }
 }
 
 /// Runs the rig behind `port`, paced as `opts.mode` says, on `clock`: the one loop of every mode
@@ -681,10 +208,10 @@ pub fn run<C: Clock, P: Port>(
                     if r.status.armings > 0 && r.published != u64::MAX && r.published >= want {
                         // Resuming: the sample is out already; its answer may be in.
                         if !r.held(want) {
-                            port.send_sample(&obs, ctl.epoch, true);
+                            port.send_sample(&obs, ctl.epoch(), true);
                         }
                     } else {
-                        r.publish(port, clock, &obs, ctl.epoch);
+                        r.publish(port, clock, &obs, ctl.epoch());
                         r.obs_ring[(want as usize) % RING] = obs;
                     }
                     (now, now + r.opts.resend_ns)
@@ -692,7 +219,7 @@ pub fn run<C: Clock, P: Port>(
                 Some(a) => a,
             };
             let until = resend_at.min(now + 1_000_000).min(since + r.opts.arm_timeout_ns);
-            r.receive(port, until, Some(want), ctl.epoch);
+            r.receive(port, until, Some(want), ctl.epoch());
             let now = clock.now_ns();
             if r.held(want) {
                 rig.events.push(RigEvent::Armed { time_s: rig.time_s(), tick: want });
@@ -705,7 +232,7 @@ pub fn run<C: Clock, P: Port>(
                     // them in order (a controller answers a sample it has answered again).
                     for t in want + 1..=r.published {
                         if !r.held(t) {
-                            port.send_sample(&r.obs_ring[(t as usize) % RING], ctl.epoch, true);
+                            port.send_sample(&r.obs_ring[(t as usize) % RING], ctl.epoch(), true);
                         }
                     }
                 }
@@ -726,7 +253,7 @@ pub fn run<C: Clock, P: Port>(
                 });
             }
             let resend_at = if now >= resend_at {
-                port.send_sample(&obs, ctl.epoch, true);
+                port.send_sample(&obs, ctl.epoch(), true);
                 now + r.opts.resend_ns
             } else {
                 resend_at
@@ -738,7 +265,7 @@ pub fn run<C: Clock, P: Port>(
         // Tick n: integrates to n·T and publishes sample n.
         let n = rig.ticks() + 1;
         match mode {
-            LoopMode::Realtime | LoopMode::Paced => r.receive(port, start_at, None, ctl.epoch),
+            LoopMode::Realtime | LoopMode::Paced => r.receive(port, start_at, None, ctl.epoch()),
             LoopMode::Lockstep | LoopMode::Free => {}
         }
         let tick_start = clock.now_ns();
@@ -746,19 +273,19 @@ pub fn run<C: Clock, P: Port>(
         let mut applied: Option<Command> = None;
         if let Some(k) = due {
             // Take what has arrived; then wait as the mode says.
-            r.receive(port, tick_start, Some(k), ctl.epoch);
+            r.receive(port, tick_start, Some(k), ctl.epoch());
             let was_there = r.held(k);
             if !was_there {
                 match mode {
                     LoopMode::Realtime => {
-                        r.receive(port, tick_start + r.command_wait_ns, Some(k), ctl.epoch);
+                        r.receive(port, tick_start + r.command_wait_ns, Some(k), ctl.epoch());
                     }
                     LoopMode::Lockstep | LoopMode::Paced => {
                         let end = tick_start + r.opts.lockstep_timeout_ns;
                         loop {
                             let now = clock.now_ns();
                             let resend = (now + r.opts.resend_ns).min(end);
-                            r.receive(port, resend, Some(k), ctl.epoch);
+                            r.receive(port, resend, Some(k), ctl.epoch());
                             if r.held(k) || clock.now_ns() >= end {
                                 break;
                             }
@@ -768,7 +295,7 @@ pub fn run<C: Clock, P: Port>(
                             }
                             // A sample the controller may have missed: the due one again.
                             let obs = r.obs_ring[(k as usize) % RING];
-                            port.send_sample(&obs, ctl.epoch, true);
+                            port.send_sample(&obs, ctl.epoch(), true);
                         }
                     }
                     LoopMode::Free => {}
@@ -854,7 +381,7 @@ pub fn run<C: Clock, P: Port>(
             }
         };
         let cpu_physics = clock.cpu_ns().saturating_sub(cpu0);
-        r.publish(port, clock, &obs, ctl.epoch);
+        r.publish(port, clock, &obs, ctl.epoch());
         r.obs_ring[(obs.tick as usize) % RING] = obs;
         r.status.ticks += 1;
         r.status.simulated_s = rig.time_s() - sim_at_arming;
@@ -961,58 +488,5 @@ pub fn mode_name(m: LoopMode) -> &'static str {
         LoopMode::Paced => "paced",
         LoopMode::Lockstep => "lockstep",
         LoopMode::Free => "free",
-    }
-}
-
-/// An in-process controller as a port: it answers each sample the moment it is sent (a repeated
-/// sample gets its first answer again), and `on_tick` sees the rig after every tick.
-pub struct InProcess<'a, K, F, C> {
-    pub controller: &'a mut K,
-    pub on_tick: F,
-    pub clock: &'a C,
-    /// Answers not yet taken: at most one a sample in flight, so never more than the delay
-    /// (the capacity is reserved up front; pushing never allocates).
-    pending: std::collections::VecDeque<Answer>,
-    last: Option<(u64, u64, Command)>,
-}
-
-impl<'a, K: Controller, F: FnMut(&mut Rig), C: Clock> InProcess<'a, K, F, C> {
-    pub fn new(controller: &'a mut K, clock: &'a C, on_tick: F) -> Self {
-        let pending = std::collections::VecDeque::with_capacity(RING);
-        Self { controller, on_tick, clock, pending, last: None }
-    }
-}
-
-impl<K: Controller, F: FnMut(&mut Rig), C: Clock> Port for InProcess<'_, K, F, C> {
-    fn expected(&self) -> String {
-        "the in-process controller".into()
-    }
-    fn send_sample(&mut self, obs: &Observation, epoch: u64, _repeat: bool) {
-        let command = match self.last {
-            Some((e, t, c)) if e == epoch && t == obs.tick => c,
-            _ => {
-                let c = self.controller.step(obs);
-                self.last = Some((epoch, obs.tick, c));
-                c
-            }
-        };
-        if self.pending.len() < RING {
-            self.pending.push_back(Answer {
-                tick: obs.tick,
-                epoch,
-                command,
-                arrived_ns: self.clock.now_ns(),
-            });
-        }
-    }
-    fn next_answer(&mut self, until_ns: u64) -> Option<Answer> {
-        if let Some(a) = self.pending.pop_front() {
-            return Some(a);
-        }
-        self.clock.sleep_until_ns(until_ns);
-        None
-    }
-    fn after_tick(&mut self, rig: &mut Rig, _ctl: &mut LoopControl, _status: &LoopStatus) {
-        (self.on_tick)(rig);
     }
 }

@@ -1,0 +1,61 @@
+//! The overload judge: late answers and overruns, in a row and within one second, against the
+//! policy of a real-time run.
+
+use super::super::events::RigEvent;
+use super::super::plant::Rig;
+use super::Runner;
+
+/// Events within the last second, for a per-second limit, in a fixed ring (no allocation once
+/// built).
+pub(super) struct PerSecond {
+    times_ns: Vec<u64>,
+    head: usize,
+    len: usize,
+}
+
+impl PerSecond {
+    pub(super) fn new(limit: u32) -> Self {
+        Self { times_ns: vec![0; limit as usize + 1], head: 0, len: 0 }
+    }
+    /// Records an event at `t_ns`; true when more than the limit fell within the last second.
+    pub(super) fn record(&mut self, t_ns: u64) -> bool {
+        let cap = self.times_ns.len();
+        self.times_ns[self.head] = t_ns;
+        self.head = (self.head + 1) % cap;
+        self.len = (self.len + 1).min(cap);
+        // The oldest of limit + 1 events.
+        self.len == cap && t_ns.saturating_sub(self.times_ns[self.head % cap]) < 1_000_000_000
+    }
+}
+
+impl Runner {
+    /// Judges one more late answer or overrun (`what`) against the policy: `streak` of them in a
+    /// row against `max_streak`, and whether more than `max_per_s` fell within the last second.
+    pub(super) fn judge(
+        &mut self,
+        rig: &mut Rig,
+        what: &str,
+        streak: u64,
+        max_streak: u32,
+        over_per_s: bool,
+        max_per_s: u32,
+    ) {
+        if !self.status.valid {
+            return;
+        }
+        if streak >= u64::from(max_streak) {
+            self.invalidate(rig, format!("{streak} {what} in a row (limit {max_streak})"));
+        } else if over_per_s {
+            self.invalidate(rig, format!("more than {max_per_s} {what} within one second"));
+        }
+    }
+
+    pub(super) fn invalidate(&mut self, rig: &mut Rig, reason: String) {
+        if self.status.valid {
+            rig.events.push(RigEvent::RunInvalid { time_s: rig.time_s(), reason: reason.clone() });
+            tracing::warn!("run invalid: {reason}");
+            self.status.valid = false;
+            self.status.invalid_reason = Some(reason);
+        }
+    }
+}
