@@ -18,13 +18,14 @@ use flywheel_hil::model::damper::FilmModel;
 use flywheel_hil::rig::clock::RealClock;
 use flywheel_hil::rig::controller::ReferenceController;
 use flywheel_hil::rig::faults::parse_fault;
-use flywheel_hil::rig::{run_loop, LoopMode, LoopStats, Rig};
+use flywheel_hil::rig::runner::RunReport;
+use flywheel_hil::rig::{run_loop, LoopMode, Rig};
 
-fn report(label: &str, s: &LoopStats, period_us: f64) {
+fn report(label: &str, s: &RunReport, period_us: f64) {
     let (p50, p99, max) = (s.tet_percentile_us(0.5), s.tet_percentile_us(0.99), s.tet_percentile_us(1.0));
     println!(
         "{label}: {} ticks; TET p50 {p50:.1} µs ({:.0}% of the {period_us:.0} µs period), p99 {p99:.1} µs ({:.0}%), max {max:.1} µs ({:.0}%)",
-        s.ticks,
+        s.status.ticks,
         100.0 * p50 / period_us,
         100.0 * p99 / period_us,
         100.0 * max / period_us
@@ -51,7 +52,7 @@ fn work(rig: &Rig) -> [u64; 9] {
 }
 
 /// The drop's ticks in TET bands, with each band's mean TET and mean work per tick.
-fn tail_breakdown(s: &LoopStats, per_tick: &[[u64; 9]]) {
+fn tail_breakdown(s: &RunReport, per_tick: &[[u64; 9]]) {
     let mut order: Vec<usize> = (0..per_tick.len().min(s.tet_ns.len())).collect();
     order.sort_by_key(|&i| s.tet_ns[i]);
     let n = order.len();
@@ -113,10 +114,10 @@ fn main() {
         let mut rig = Rig::new(p, cfg.clone()).unwrap();
         let mut ctl = ReferenceController::new(cfg.controller.clone(), cfg.tick_rate_hz);
         let clock = RealClock::new();
-        let lev = run_loop(&mut rig, &mut ctl, &clock, LoopMode::Free, 3000, |_| {}).unwrap();
+        let lev = run_loop(&mut rig, &mut ctl, &clock, LoopMode::Free, 3000, |_| {}).unwrap().report;
         report(&format!("{label}, levitated at 40,000 rev/min"), &lev, period_us);
         let (f, _) = parse_fault("mb:all:power_loss").unwrap();
-        rig.inject(f, None);
+        rig.inject(f, None, &mut Vec::new());
         let mut last = work(&rig);
         let mut per_tick = Vec::with_capacity(5000);
         let drop = run_loop(&mut rig, &mut ctl, &clock, LoopMode::Free, 5000, |r| {
@@ -124,7 +125,8 @@ fn main() {
             per_tick.push(std::array::from_fn(|k| now[k] - last[k]));
             last = now;
         })
-        .unwrap();
+        .unwrap()
+        .report;
         report(&format!("{label}, drop (all bearings lose power; 0.5 s)"), &drop, period_us);
         tail_breakdown(&drop, &per_tick);
         if let FilmModel::FiniteElement(fe) = &rig.model.film {

@@ -20,9 +20,10 @@ fn rig(extra: &[&str]) -> (Rig, ReferenceController) {
     (Rig::new(p, cfg).unwrap(), ctl)
 }
 
-fn run(rig: &mut Rig, ctl: &mut ReferenceController, seconds: f64) {
+/// Runs `seconds` in lockstep; returns the events said meanwhile.
+fn run(rig: &mut Rig, ctl: &mut ReferenceController, seconds: f64) -> Vec<RigEvent> {
     let ticks = (seconds * rig.cfg.tick_rate_hz).round() as u64;
-    run_loop(rig, ctl, &MockClock::new(), LoopMode::Lockstep, ticks, |_| {}).unwrap();
+    run_loop(rig, ctl, &MockClock::new(), LoopMode::Lockstep, ticks, |_| {}).unwrap().events
 }
 
 /// Drives a rig tick by tick with a controller, the answer to tick k applied at tick k+1.
@@ -30,15 +31,16 @@ struct Stepper {
     rig: Rig,
     ctl: ReferenceController,
     answer: Option<Command>,
+    events: Vec<RigEvent>,
 }
 
 impl Stepper {
     fn new(extra: &[&str]) -> Self {
         let (rig, ctl) = rig(extra);
-        Self { rig, ctl, answer: None }
+        Self { rig, ctl, answer: None, events: Vec::new() }
     }
     fn step(&mut self) -> Observation {
-        let obs = *self.rig.tick(self.answer.as_ref()).unwrap();
+        let obs = *self.rig.tick(self.answer.as_ref(), &mut self.events).unwrap();
         self.answer = Some(self.ctl.step(&obs));
         obs
     }
@@ -78,7 +80,7 @@ fn bearing_failure_drops_the_rotor_like_the_offline_simulator() {
     // The state at the instant of the failure, for the offline simulator.
     let (t0, y0, modes) = (s.rig.integrator.t, s.rig.integrator.y, s.rig.integrator.modes);
     let (fault, _) = parse_fault("mb:all:trip").unwrap();
-    s.rig.inject(fault, None);
+    s.rig.inject(fault, None, &mut s.events);
     let window = 0.03;
     while s.rig.time_s() < t_fail + window - 1e-9 {
         s.step();
@@ -128,7 +130,7 @@ fn side_load_command_shifts_the_rotor_as_the_actuator_predicts() {
     // rotor translates without tilting (a tilt would settle with the slow gyroscopic precession).
     for spec in ["side_load:top:x:100", "side_load:bottom:x:100"] {
         let (fault, _) = parse_fault(spec).unwrap();
-        s.rig.inject(fault, None);
+        s.rig.inject(fault, None, &mut s.events);
     }
     for _ in 0..3000 {
         s.step();
@@ -166,10 +168,10 @@ fn sensor_faults_change_outputs_not_the_ground_truth() {
         }
         // Same commands into both for the faulted tick: the physics of that tick is the same.
         let (fault, _) = parse_fault(spec).unwrap();
-        b.rig.inject(fault, None);
+        b.rig.inject(fault, None, &mut b.events);
         let cmd = a.answer;
-        let oa = *a.rig.tick(cmd.as_ref()).unwrap();
-        let ob = *b.rig.tick(cmd.as_ref()).unwrap();
+        let oa = *a.rig.tick(cmd.as_ref(), &mut a.events).unwrap();
+        let ob = *b.rig.tick(cmd.as_ref(), &mut b.events).unwrap();
         let (ga, gb) = (a.rig.ground_truth(), b.rig.ground_truth());
         assert_eq!(ga.probe_true_um, gb.probe_true_um, "{spec}: truth moved");
         assert_eq!(ga.sample.rotor_speed_rev_per_min, gb.sample.rotor_speed_rev_per_min, "{spec}");
@@ -191,10 +193,10 @@ fn silent_controller_trips_the_watchdog_and_its_policy_applies() {
         let set = format!("rig.watchdog_policy=\"{policy}\"");
         let (mut r, mut c) = rig(&[set.as_str()]);
         let (fault, at) = parse_fault("controller_loss@0.02").unwrap();
-        r.inject(fault, at);
-        run(&mut r, &mut c, 0.05);
+        r.inject(fault, at, &mut Vec::new());
+        let events = run(&mut r, &mut c, 0.05);
         let wd: Vec<RigEvent> =
-            r.events.iter().filter(|e| matches!(e, RigEvent::Watchdog { .. })).cloned().collect();
+            events.iter().filter(|e| matches!(e, RigEvent::Watchdog { .. })).cloned().collect();
         assert_eq!(wd.len(), 1, "{policy}: one watchdog event");
         let RigEvent::Watchdog { time_s, silent_s, policy: p } = wd[0].clone() else { unreachable!() };
         assert!((silent_s - r.cfg.watchdog_timeout_s).abs() < 1.5 / r.cfg.tick_rate_hz, "{silent_s}");
@@ -222,9 +224,9 @@ fn bad_commands_are_rejected_and_the_last_good_one_stays() {
     let applied = s.rig.ground_truth().control_current_a;
     let mut bad = s.answer.unwrap();
     bad.control_current_a[0] = f64::NAN;
-    s.rig.tick(Some(&bad)).unwrap();
+    s.rig.tick(Some(&bad), &mut s.events).unwrap();
     bad.control_current_a[0] = 1e6;
-    s.rig.tick(Some(&bad)).unwrap();
+    s.rig.tick(Some(&bad), &mut s.events).unwrap();
     assert_eq!(s.rig.rejected_commands(), 2);
     assert_eq!(s.rig.ground_truth().control_current_a, applied, "the last good command stays in force");
     for _ in 0..2000 {
@@ -238,7 +240,7 @@ fn lockstep_runs_with_the_same_seed_are_bit_identical() {
     let trace = |seed: &str| {
         let mut s = Stepper::new(&[seed]);
         let (fault, at) = parse_fault("mb:top:power_loss@0.03").unwrap();
-        s.rig.inject(fault, at);
+        s.rig.inject(fault, at, &mut s.events);
         let mut out = Vec::new();
         for _ in 0..500 {
             let o = s.step();
@@ -276,16 +278,20 @@ fn realtime_pacing_counts_overruns_and_realigns() {
     // Fast ticks (each costing 10 µs of the mock clock): the loop waits for every 100 µs start
     // and never overruns; 50 ticks end 10 µs into the 50th period.
     let clock = MockClock::new();
-    let s = run_loop(&mut r, &mut c, &clock, LoopMode::Realtime, 50, |_| clock.advance_ns(10_000)).unwrap();
-    assert_eq!(s.overruns, 0);
+    let s = run_loop(&mut r, &mut c, &clock, LoopMode::Realtime, 50, |_| clock.advance_ns(10_000))
+        .unwrap()
+        .report;
+    assert_eq!(s.status.overruns, 0);
     assert_eq!(s.tet_percentile_us(0.5), 10.0);
     assert_eq!(clock.now_ns(), 49 * 100_000 + 10_000, "paced to the wall");
     // Slow ticks (150 µs each): every tick overruns, the schedule realigns to now, and the lag
     // stays at one tick's excess instead of growing.
     let clock = MockClock::new();
-    let s = run_loop(&mut r, &mut c, &clock, LoopMode::Realtime, 50, |_| clock.advance_ns(150_000)).unwrap();
-    assert_eq!(s.overruns, 50);
-    assert_eq!(s.max_lag_us, 50.0, "realigned after each overrun");
+    let s = run_loop(&mut r, &mut c, &clock, LoopMode::Realtime, 50, |_| clock.advance_ns(150_000))
+        .unwrap()
+        .report;
+    assert_eq!(s.status.overruns, 50);
+    assert_eq!(s.status.max_lag_us, 50.0, "realigned after each overrun");
     assert_eq!(s.tet_percentile_us(0.99), 150.0);
     assert_eq!(clock.now_ns(), 50 * 150_000, "back to back, none skipped");
 }
@@ -301,7 +307,7 @@ fn film_solves(r: &Rig) -> u64 {
 fn a_levitated_rotor_leaves_the_fe_films_at_rest_and_a_drop_wakes_them() {
     let (mut r, mut c) = rig(&[]);
     let (fault, at) = parse_fault("mb:all:power_loss@0.06").unwrap();
-    r.inject(fault, at);
+    r.inject(fault, at, &mut Vec::new());
     // The catcher bearings settle from their initial state, then nothing touches them.
     run(&mut r, &mut c, 0.02);
     let settled = film_solves(&r);
@@ -330,7 +336,7 @@ fn film_factors_prepared_on_a_thread_or_a_slice_a_tick_give_the_same_bits() {
     let trace = |extra: &[&str]| {
         let mut s = Stepper::new(extra);
         let (fault, at) = parse_fault("mb:all:power_loss@0.005").unwrap();
-        s.rig.inject(fault, at);
+        s.rig.inject(fault, at, &mut s.events);
         let mut out = Vec::new();
         for _ in 0..600 {
             let o = s.step();
@@ -353,7 +359,7 @@ fn film_factors_prepared_on_a_thread_or_a_slice_a_tick_give_the_same_bits() {
 fn whirl_eccentricity(extra: &[&str]) -> f64 {
     let mut s = Stepper::new(extra);
     let (fault, at) = parse_fault("mb:all:power_loss@0.005").unwrap();
-    s.rig.inject(fault, at);
+    s.rig.inject(fault, at, &mut s.events);
     let (mut sum, mut n) = (0.0, 0);
     while s.rig.time_s() < 0.105 - 1e-9 {
         s.step();

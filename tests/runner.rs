@@ -11,7 +11,7 @@ use flywheel_hil::rig::controller::{Controller, Observation, ReferenceController
 use flywheel_hil::rig::runner::{
     self, Answer, LoopControl, LoopError, LoopStatus, Port, RunOptions, RunReport,
 };
-use flywheel_hil::rig::{run_loop, LoopMode, Rig, RigEvent};
+use flywheel_hil::rig::{run_loop, EventSink, LoopMode, Rig, RigEvent};
 
 const T: u64 = 100_000; // the 10 kHz period [ns]
 
@@ -39,6 +39,7 @@ struct Scripted<'a> {
     pending: Vec<Answer>,
     answered: Option<u64>,
     sends: RefCell<Vec<(u64, bool)>>,
+    events: Vec<RigEvent>,
 }
 
 impl<'a> Scripted<'a> {
@@ -52,7 +53,14 @@ impl<'a> Scripted<'a> {
             pending: Vec::new(),
             answered: None,
             sends: RefCell::new(Vec::new()),
+            events: Vec::new(),
         }
+    }
+}
+
+impl EventSink for Scripted<'_> {
+    fn emit(&mut self, event: RigEvent) {
+        self.events.push(event);
     }
 }
 
@@ -205,7 +213,7 @@ fn arming_waits_for_the_first_answer_resends_the_sample_and_starts_the_run_there
     assert!(sends.iter().filter(|(k, _)| *k == 0).skip(1).all(|(_, rep)| *rep));
     assert_eq!(rep.status.armings, 1);
     assert_eq!(rep.status.late_commands, 0, "no tick ran before the controller answered");
-    assert!(matches!(r.events.first(), Some(RigEvent::Armed { tick: 0, .. })), "{:?}", r.events.first());
+    assert!(matches!(p.events.first(), Some(RigEvent::Armed { tick: 0, .. })), "{:?}", p.events.first());
     // The run's wall time starts at arming, not at the first send.
     assert!((rep.status.wall_s - 100.0 * T as f64 / 1e9).abs() < 2e-4, "{}", rep.status.wall_s);
 }
@@ -239,7 +247,7 @@ fn an_overrun_streak_past_the_startup_window_makes_the_run_invalid_and_stops_it(
     assert_eq!(s.invalid_reason.as_deref(), Some("20 overruns in a row (limit 20)"));
     assert_eq!(s.ticks, 3019, "stopped at the tick that made it invalid");
     assert_eq!(s.overruns, 20);
-    let ev: Vec<_> = r.events.iter().filter(|e| matches!(e, RigEvent::RunInvalid { .. })).collect();
+    let ev: Vec<_> = p.events.iter().filter(|e| matches!(e, RigEvent::RunInvalid { .. })).collect();
     assert_eq!(ev.len(), 1, "one event");
 }
 
@@ -292,7 +300,7 @@ fn the_realtime_watchdog_counts_wall_time_and_lockstep_counts_ticks() {
     let mut p = Scripted::new(&clock, c, Box::new(|k, _| (k <= 1000).then_some(0)));
     p.cost = Box::new(|k| if k > 1000 { 900_000 } else { 10_000 });
     run(&mut r, &mut p, LoopMode::Realtime, 1100).unwrap();
-    let wd = r.events.iter().find_map(|e| match e {
+    let wd = p.events.iter().find_map(|e| match e {
         RigEvent::Watchdog { time_s, silent_s, .. } => Some((*time_s, *silent_s)),
         _ => None,
     });
@@ -312,7 +320,7 @@ fn the_realtime_watchdog_counts_wall_time_and_lockstep_counts_ticks() {
     o.ticks = Some(1100);
     o.lockstep_timeout_ns = 1_000_000;
     let rep = runner::run(&mut r, &mut p, &clock, o).unwrap();
-    let t = r.events.iter().find_map(|e| match e {
+    let t = p.events.iter().find_map(|e| match e {
         RigEvent::Watchdog { time_s, .. } => Some(*time_s),
         _ => None,
     });
@@ -349,6 +357,11 @@ fn paced_mode_never_runs_ahead_of_the_wall_and_matches_lockstep() {
 #[test]
 fn answers_from_another_epoch_or_to_unsent_samples_are_refused_and_counted() {
     struct Odd<'a>(Scripted<'a>);
+    impl EventSink for Odd<'_> {
+        fn emit(&mut self, event: RigEvent) {
+            self.0.emit(event);
+        }
+    }
     impl Port for Odd<'_> {
         fn expected(&self) -> String {
             self.0.expected()

@@ -139,7 +139,7 @@ fn real_time_mode_arms_paces_ticks_and_accounts_for_every_due_command() {
     assert!(r.round_trip.count >= r.commands_on_time + r.commands_waited, "each applied answer was timed");
     assert_eq!(r.overruns, r.overruns_rig + r.overruns_machine, "every overrun attributed");
     assert_eq!(r.tet_wall.count, 2000);
-    assert!(matches!(out.rig.events.first(), Some(flywheel_hil::rig::RigEvent::Armed { tick: 0, .. })));
+    assert!(matches!(out.events.first(), Some(flywheel_hil::rig::RigEvent::Armed { tick: 0, .. })));
 }
 
 #[test]
@@ -469,7 +469,6 @@ fn faults_are_acknowledged_activated_and_shown_in_truth_and_control_requests_act
     h.stop();
     let out = h.join().unwrap();
     assert!(out
-        .rig
         .events
         .iter()
         .any(|e| matches!(e, flywheel_hil::rig::RigEvent::FaultActivated { id: i, .. } if *i == id)));

@@ -451,8 +451,9 @@ pub fn rig_job(
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut rig = Rig::new(params, cfg.clone())?;
     rig.set_run_end(duration_s);
+    let mut events = Vec::new();
     for (f, at) in parsed {
-        rig.inject(f, at);
+        rig.inject(f, at, &mut events);
     }
     let mut ctl = ReferenceController::new(cfg.controller.clone(), cfg.tick_rate_hz);
     let ticks = (duration_s * cfg.tick_rate_hz).round() as u64;
@@ -460,7 +461,7 @@ pub fn rig_job(
     let mut truth = Vec::with_capacity((ticks / dec + 1) as usize);
     let clock = RealClock::new();
     let start = std::time::Instant::now();
-    let stats = run_loop(&mut rig, &mut ctl, &clock, LoopMode::Free, ticks, |r| {
+    let run = run_loop(&mut rig, &mut ctl, &clock, LoopMode::Free, ticks, |r| {
         if r.ticks() % dec == 0 {
             truth.push(r.ground_truth());
         }
@@ -468,17 +469,18 @@ pub fn rig_job(
     .context("rig run")?;
     let wall = start.elapsed().as_secs_f64();
     report::write_csv(&out.join("ground_truth.csv"), &truth)?;
-    report::write_json(&out.join("events.json"), &rig.events)?;
+    events.extend(run.events);
+    report::write_json(&out.join("events.json"), &events)?;
     let orbit = rig.levitated_max_orbit_m();
     let summary = RigSummary {
         levitated_max_orbit_um: [("top", orbit[0] * 1e6), ("bottom", orbit[1] * 1e6)].into_iter().collect(),
         first_contact_s: rig.first_contact_s(),
         bearing_failure_s: rig.bearing_failed_at_s(),
-        ticks: stats.ticks,
+        ticks: run.report.status.ticks,
         tick_rate_hz: cfg.tick_rate_hz,
-        tet_p50_us: stats.tet_percentile_us(0.5),
-        tet_p99_us: stats.tet_percentile_us(0.99),
-        tet_max_us: stats.tet_percentile_us(1.0),
+        tet_p50_us: run.report.tet_percentile_us(0.5),
+        tet_p99_us: run.report.tet_percentile_us(0.99),
+        tet_max_us: run.report.tet_percentile_us(1.0),
         rejected_commands: rig.rejected_commands(),
         simulated_time_s: rig.time_s(),
         wall_time_s: wall,

@@ -355,7 +355,7 @@ pub fn demo_job(src: &RigSource, z: &ZenohArgs, d: DemoArgs<'_>, rt: &RtArgs, vi
 
     let rig = &output.rig;
     crate::report::write_json(&out.join("rig.json"), &output.report)?;
-    crate::report::write_json(&out.join("events.json"), &rig.events)?;
+    crate::report::write_json(&out.join("events.json"), &output.events)?;
     if let Some(e) = &output.physics_error {
         bail!("the rig stopped: {e} (rig.json and events.json are in {})", out.display());
     }

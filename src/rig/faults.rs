@@ -14,12 +14,12 @@
 //!
 //! Examples: `mb:all:power_loss@0.2`, `side_load:top:x:444.82`, `sensor:probe.top_x:offset=0.5@0.1`.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::rig::sensors::{Channel, SensorFault};
 
 /// Which magnetic bearing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum MbSelect {
     Top,
@@ -29,7 +29,7 @@ pub enum MbSelect {
 }
 
 /// A radial magnetic bearing: where a side load can act.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RadialBearing {
     Top,
@@ -46,7 +46,7 @@ impl RadialBearing {
 }
 
 /// A radial bearing's axis.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RadialAxis {
     X,
@@ -64,7 +64,7 @@ impl RadialAxis {
 }
 
 /// How it fails.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum MbFailure {
     PowerLoss,
@@ -72,7 +72,7 @@ pub enum MbFailure {
     Stuck { voltage_v: f64 },
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Body {
     Motor,
@@ -80,7 +80,7 @@ pub enum Body {
 }
 
 /// One fault.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", tag = "type")]
 pub enum Fault {
     MagneticBearing {
@@ -214,7 +214,7 @@ pub fn parse_fault(spec: &str) -> Result<(Fault, Option<f64>), FaultSpecError> {
 }
 
 /// Where a fault is in its life.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FaultState {
     Scheduled,
@@ -223,7 +223,7 @@ pub enum FaultState {
 }
 
 /// A fault the rig knows about.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FaultEntry {
     pub id: u32,
     pub fault: Fault,

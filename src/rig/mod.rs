@@ -22,9 +22,9 @@ pub mod sensors;
 pub mod settings;
 pub mod truth;
 
-pub use events::RigEvent;
+pub use events::{EventSink, RigEvent};
 pub use plant::{Rig, RigError};
-pub use runner::{run_loop, LoopStats};
+pub use runner::{run_loop, InProcessRun};
 pub use settings::{
     InvalidAction, LoopMode, MotorParams, OverloadPolicy, RigConfig, RigConfigError, StartState,
     WatchdogPolicy, MAX_DELAY_TICKS,

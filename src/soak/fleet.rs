@@ -16,7 +16,8 @@ use zenoh::Wait;
 use super::campaign::Episode;
 use super::score::AlarmRecord;
 use super::{control, detector, episode_ticks, Heard, Result, SoakError};
-use crate::transport::codec::Wire;
+use crate::rig::RigEvent;
+use crate::transport::codec::{self, Wire};
 use crate::transport::keys::RigKeys;
 use crate::transport::pb;
 
@@ -147,14 +148,9 @@ fn run_episode(
         if ev.header.as_ref().is_none_or(|h| h.epoch != epoch) {
             continue;
         }
-        match ev.kind.as_str() {
-            "first_contact" => {
-                let t = serde_json::from_str::<serde_json::Value>(&ev.detail_json)
-                    .ok()
-                    .and_then(|v| v["time_s"].as_f64());
-                first_contact_s = first_contact_s.or(t);
-            }
-            "paused" => break,
+        match codec::decode_event(&ev) {
+            Ok(RigEvent::FirstContact { time_s }) => first_contact_s = first_contact_s.or(Some(time_s)),
+            Ok(RigEvent::Paused { .. }) => break,
             _ => {}
         }
     }

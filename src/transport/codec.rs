@@ -7,6 +7,7 @@ use prost::Message;
 use super::pb;
 use crate::model::flywheel::amb_axis;
 use crate::rig::controller::{Command, Observation};
+use crate::rig::RigEvent;
 
 /// Why an incoming message was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -59,6 +60,18 @@ pub fn encode_into<M: Message>(m: &M, buf: &mut Vec<u8>) {
     buf.clear();
     // Encoding into a Vec grows it as needed and cannot fail.
     let _ = m.encode(buf);
+}
+
+/// An event as the `event` key carries it: its kind, and the event itself as JSON (its kind under
+/// `event`, its fields beside it). The one place an event becomes a message.
+pub fn event(header: Option<pb::Header>, e: &RigEvent) -> pb::RigEvent {
+    pb::RigEvent { header, kind: e.kind().into(), detail_json: serde_json::to_string(e).unwrap_or_default() }
+}
+
+/// The event an `event` message carries, or why it is not one this build knows.
+pub fn decode_event(m: &pb::RigEvent) -> Result<RigEvent, CodecError> {
+    serde_json::from_str(&m.detail_json)
+        .map_err(|e| CodecError::Decode { what: "RigEvent.detail_json", reason: e.to_string() })
 }
 
 /// The fast-path sample of one tick.
@@ -197,6 +210,57 @@ fn shape(what: &'static str, field: &'static str, got: usize, expected: usize) -
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_event_kind_travels_as_its_tag_and_decodes_back_to_itself() {
+        use crate::rig::faults::parse_fault;
+        use crate::rig::WatchdogPolicy;
+        let (fault, _) = parse_fault("sensor:probe.top_x:offset=0.5").unwrap();
+        let id = String::from("ctl");
+        let events = [
+            RigEvent::FaultInjected { time_s: 0.1, id: 1, at_s: 0.2, fault },
+            RigEvent::FaultActivated { time_s: 0.2, id: 1, fault },
+            RigEvent::FaultCleared { time_s: 0.3, id: 1 },
+            RigEvent::FirstContact { time_s: 0.25 },
+            RigEvent::Watchdog { time_s: 0.4, silent_s: 0.002, policy: WatchdogPolicy::HoldLast },
+            RigEvent::CommandRejected { time_s: 0.5, reason: "axis 0".into() },
+            RigEvent::MotorTripped { time_s: 0.6 },
+            RigEvent::Armed { time_s: 0.0, tick: 0 },
+            RigEvent::RunInvalid { time_s: 0.7, reason: "late".into() },
+            RigEvent::PhysicsError { time_s: 0.8, tick: 8000, reason: "step".into() },
+            RigEvent::ControllerLost { controller_id: id.clone(), tick: 9, epoch: 1, policy: "wait".into() },
+            RigEvent::ControllerBack {
+                controller_id: id.clone(),
+                tick: 19,
+                epoch: 1,
+                lost_at_tick: 9,
+                absent_s: 0.5,
+            },
+            RigEvent::ControllerTakeover { from: id.clone(), to: "b".into(), tick: 3, epoch: 0 },
+            RigEvent::ForeignController {
+                controller_id: "x".into(),
+                driving_controller_id: id,
+                tick: 4,
+                epoch: 0,
+            },
+            RigEvent::Paused { tick: 5000, epoch: 2 },
+            RigEvent::LinkLost { tick: 7 },
+            RigEvent::LinkRestored { tick: 70, lost_at_tick: 7, outage_s: 1.5, neighbours: 1 },
+        ];
+        for e in events {
+            let m = event(None, &e);
+            let json: serde_json::Value = serde_json::from_str(&m.detail_json).unwrap();
+            assert_eq!(json["event"], m.kind.as_str(), "{e:?}");
+            assert_eq!(m.kind, e.kind());
+            assert_eq!(decode_event(&m).unwrap(), e);
+        }
+        let odd = pb::RigEvent {
+            kind: "future_kind".into(),
+            detail_json: "{\"event\":\"future_kind\"}".into(),
+            ..Default::default()
+        };
+        assert!(matches!(decode_event(&odd), Err(CodecError::Decode { .. })));
+    }
 
     fn obs() -> Observation {
         Observation {

@@ -11,7 +11,8 @@
 
 use std::collections::VecDeque;
 
-use crate::transport::codec::Wire;
+use crate::rig::RigEvent;
+use crate::transport::codec::{self, Wire};
 use foxglove::messages::{log::Level, Log, Timestamp};
 
 use crate::transport::pb;
@@ -283,9 +284,13 @@ impl Display {
 
     fn event_log(&mut self, e: &pb::RigEvent) {
         let h = e.header.clone().unwrap_or_default();
-        let level = match e.kind.as_str() {
-            "watchdog" | "first_contact" => Level::Error,
-            "fault_activated" | "motor_tripped" | "command_rejected" => Level::Warning,
+        let level = match codec::decode_event(e) {
+            Ok(RigEvent::Watchdog { .. } | RigEvent::FirstContact { .. }) => Level::Error,
+            Ok(
+                RigEvent::FaultActivated { .. }
+                | RigEvent::MotorTripped { .. }
+                | RigEvent::CommandRejected { .. },
+            ) => Level::Warning,
             _ => Level::Info,
         };
         let wall = u64::try_from(h.wall_time_unix_ns).unwrap_or(0);

@@ -4,38 +4,38 @@ use crate::model::amb::{self, AmplifierMode};
 use crate::model::flywheel::amb_axis;
 use crate::sim::pis::PiTracker;
 
-use super::super::events::RigEvent;
+use super::super::events::{EventSink, RigEvent};
 use super::super::faults::{self, Fault, MbFailure, MbSelect};
 use super::Rig;
 
 impl Rig {
     /// Registers a fault (now or at `at_s`); returns its id.
-    pub fn inject(&mut self, fault: Fault, at_s: Option<f64>) -> u32 {
+    pub fn inject(&mut self, fault: Fault, at_s: Option<f64>, events: &mut dyn EventSink) -> u32 {
         let now = self.time_s();
         let id = self.faults.inject(fault, at_s, now);
         let at = at_s.unwrap_or(now).max(now);
-        self.events.push(RigEvent::FaultInjected { time_s: now, id, at_s: at, fault });
+        events.emit(RigEvent::FaultInjected { time_s: now, id, at_s: at, fault });
         id
     }
 
     /// Clears fault `id`: its effect ends at once.
-    pub fn clear_fault(&mut self, id: u32) -> bool {
+    pub fn clear_fault(&mut self, id: u32, events: &mut dyn EventSink) -> bool {
         match self.faults.clear(id) {
             Some(e) => {
                 self.undo(&e.fault);
-                self.events.push(RigEvent::FaultCleared { time_s: self.time_s(), id });
+                events.emit(RigEvent::FaultCleared { time_s: self.time_s(), id });
                 true
             }
             None => false,
         }
     }
 
-    pub fn clear_all_faults(&mut self) {
+    pub fn clear_all_faults(&mut self, events: &mut dyn EventSink) {
         let mut out = Vec::new();
         self.faults.clear_all(&mut out);
         for e in out {
             self.undo(&e.fault);
-            self.events.push(RigEvent::FaultCleared { time_s: self.time_s(), id: e.id });
+            events.emit(RigEvent::FaultCleared { time_s: self.time_s(), id: e.id });
         }
     }
 
@@ -48,7 +48,7 @@ impl Rig {
         }
     }
 
-    pub(super) fn apply(&mut self, fault: &Fault) {
+    pub(super) fn apply(&mut self, fault: &Fault, events: &mut dyn EventSink) {
         let t = self.time_s();
         match *fault {
             Fault::MagneticBearing { which, failure } => {
@@ -66,7 +66,7 @@ impl Rig {
                 }
                 if self.cfg.motor.trip_on_bearing_failure && !self.motor_tripped {
                     self.motor_tripped = true;
-                    self.events.push(RigEvent::MotorTripped { time_s: t });
+                    events.emit(RigEvent::MotorTripped { time_s: t });
                 }
             }
             Fault::SideLoad { bearing, axis, force_n } => {

@@ -14,7 +14,7 @@ use crate::sim::pis::PiTracker;
 use crate::sim::system::SystemIntegrator;
 
 use super::controller::{Command, Observation};
-use super::events::RigEvent;
+use super::events::{EventSink, RigEvent};
 use super::faults::{self, FaultEntry, FaultManager};
 use super::film;
 use super::sensors::{self, SensorBank, SensorError};
@@ -41,7 +41,6 @@ pub struct Rig {
     pub cfg: RigConfig,
     pub sensors: SensorBank,
     pub faults: FaultManager,
-    pub events: Vec<RigEvent>,
     tick: u64,
     dt_s: f64,
     coils: [[CoilState; 2]; amb_axis::COUNT],
@@ -146,7 +145,6 @@ impl Rig {
             integrator,
             sensors,
             faults: FaultManager::default(),
-            events: Vec::new(),
             tick: 0,
             dt_s,
             coils,
@@ -259,10 +257,14 @@ impl Rig {
     }
 
     /// One tick: `command` is the answer due now (None: none came), the silence counted in ticks
-    /// since the last one.
-    pub fn tick(&mut self, command: Option<&Command>) -> Result<&Observation, IntegrationError> {
+    /// since the last one; what happens is said into `events`.
+    pub fn tick(
+        &mut self,
+        command: Option<&Command>,
+        events: &mut dyn EventSink,
+    ) -> Result<&Observation, IntegrationError> {
         let silent_s = (self.tick - self.last_command_tick) as f64 * self.dt_s;
-        self.tick_timed(command, silent_s)
+        self.tick_timed(command, silent_s, events)
     }
 
     /// One tick: `command` is the answer due now (None: none came); `silent_s` is how long the
@@ -272,6 +274,7 @@ impl Rig {
         &mut self,
         command: Option<&Command>,
         silent_s: f64,
+        events: &mut dyn EventSink,
     ) -> Result<&Observation, IntegrationError> {
         let t0 = self.time_s();
         let phi0 = self.integrator.y[ix::PHR];
@@ -280,8 +283,8 @@ impl Rig {
         let mut due = std::mem::take(&mut self.due);
         self.faults.activate_due(t0, &mut due);
         for e in &due {
-            self.events.push(RigEvent::FaultActivated { time_s: t0, id: e.id, fault: e.fault });
-            self.apply(&e.fault);
+            events.emit(RigEvent::FaultActivated { time_s: t0, id: e.id, fault: e.fault });
+            self.apply(&e.fault, events);
         }
         self.due = due;
 
@@ -296,7 +299,7 @@ impl Rig {
                 Err(reason) => {
                     self.rejected_commands += 1;
                     if self.rejected_commands <= 10 {
-                        self.events.push(RigEvent::CommandRejected { time_s: t0, reason });
+                        events.emit(RigEvent::CommandRejected { time_s: t0, reason });
                     }
                 }
             },
@@ -304,7 +307,7 @@ impl Rig {
                 let silent = silent_s;
                 if silent >= self.cfg.watchdog_timeout_s && !self.watchdog_fired {
                     self.watchdog_fired = true;
-                    self.events.push(RigEvent::Watchdog {
+                    events.emit(RigEvent::Watchdog {
                         time_s: t0,
                         silent_s: silent,
                         policy: self.cfg.watchdog_policy,
@@ -339,7 +342,6 @@ impl Rig {
         let t1 = (self.tick + 1) as f64 * self.dt_s;
         let first = &mut self.first_contact_s;
         let tracker = &mut self.drop_tracker;
-        let events = &mut self.events;
         self.integrator.advance_to(&mut self.model, t1, |v, md: &mut FlywheelModel| {
             let d = md.diagnostics();
             if first.is_none()
@@ -348,7 +350,7 @@ impl Rig {
                     || d.axial.force_n > 0.0)
             {
                 *first = Some(v.t_end);
-                events.push(RigEvent::FirstContact { time_s: v.t_end });
+                events.emit(RigEvent::FirstContact { time_s: v.t_end });
             }
             if let Some(tr) = tracker {
                 tr.observe(v.t_end, v.y_end, d);

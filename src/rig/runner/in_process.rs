@@ -1,14 +1,13 @@
 //! An in-process controller as a port, and the loop run with it ([`run_loop`]).
 
-use serde::Serialize;
-
 use super::super::clock::{self, Clock};
 use super::super::controller::{self, Command, Controller, Observation};
+use super::super::events::{EventSink, RigEvent};
 use super::super::plant::Rig;
 use super::super::settings::LoopMode;
 use super::answers::RING;
 use super::port::{Answer, LoopControl, LoopError, Port, RunOptions};
-use super::stats::{percentile_us, LoopStatus, RunReport};
+use super::stats::{LoopStatus, RunReport};
 
 /// An in-process controller as a port: it answers each sample the moment it is sent (a repeated
 /// sample gets its first answer again), and `on_tick` sees the rig after every tick.
@@ -20,12 +19,20 @@ pub struct InProcess<'a, K, F, C> {
     /// (the capacity is reserved up front; pushing never allocates).
     pending: std::collections::VecDeque<Answer>,
     last: Option<(u64, u64, Command)>,
+    /// The events said during the run.
+    pub events: Vec<RigEvent>,
 }
 
 impl<'a, K: Controller, F: FnMut(&mut Rig), C: Clock> InProcess<'a, K, F, C> {
     pub fn new(controller: &'a mut K, clock: &'a C, on_tick: F) -> Self {
         let pending = std::collections::VecDeque::with_capacity(RING);
-        Self { controller, on_tick, clock, pending, last: None }
+        Self { controller, on_tick, clock, pending, last: None, events: Vec::new() }
+    }
+}
+
+impl<K, F, C> EventSink for InProcess<'_, K, F, C> {
+    fn emit(&mut self, event: RigEvent) {
+        self.events.push(event);
     }
 }
 
@@ -63,32 +70,17 @@ impl<K: Controller, F: FnMut(&mut Rig), C: Clock> Port for InProcess<'_, K, F, C
     }
 }
 
-/// Timing of an in-process loop's ticks (task execution time per tick, as real-time targets
-/// record it).
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct LoopStats {
-    pub ticks: u64,
-    pub overruns: u64,
-    /// How far the loop fell behind the wall clock at worst [µs] (realtime mode).
-    pub max_lag_us: f64,
-    #[serde(skip)]
-    pub tet_ns: Vec<u64>,
-    /// Everything the loop counted.
-    #[serde(skip)]
+/// What an in-process run hands back: the loop's report and the events said during it.
+#[derive(Debug, Clone, Default)]
+pub struct InProcessRun {
     pub report: RunReport,
-}
-
-impl LoopStats {
-    /// Percentile of the task execution time [µs].
-    pub fn tet_percentile_us(&self, q: f64) -> f64 {
-        percentile_us(&self.tet_ns, q)
-    }
+    pub events: Vec<RigEvent>,
 }
 
 /// Runs `ticks` ticks with an in-process controller through the one loop ([`super::run`]),
 /// paced as `mode` says on `clock`; the controller answers each sample at once, so every mode
 /// keeps the timing contract (the answer to sample k drives tick k + `rig.command_delay_ticks`).
-/// `on_tick` sees the rig after every tick.
+/// `on_tick` sees the rig after every tick. Every tick's execution time is kept.
 pub fn run_loop<C: clock::Clock, K: controller::Controller, F: FnMut(&mut Rig)>(
     rig: &mut Rig,
     controller: &mut K,
@@ -96,17 +88,11 @@ pub fn run_loop<C: clock::Clock, K: controller::Controller, F: FnMut(&mut Rig)>(
     mode: LoopMode,
     ticks: u64,
     on_tick: F,
-) -> Result<LoopStats, LoopError> {
+) -> Result<InProcessRun, LoopError> {
     let mut port = InProcess::new(controller, clock, on_tick);
     let mut opts = RunOptions::new(mode, rig.cfg.tick_rate_hz);
     opts.ticks = Some(ticks);
     opts.keep_tet = true;
-    let mut report = super::run(rig, &mut port, clock, opts)?;
-    Ok(LoopStats {
-        ticks: report.status.ticks,
-        overruns: report.status.overruns,
-        max_lag_us: report.status.max_lag_us,
-        tet_ns: std::mem::take(&mut report.tet_ns),
-        report: RunReport { tet_ns: Vec::new(), ..report },
-    })
+    let report = super::run(rig, &mut port, clock, opts)?;
+    Ok(InProcessRun { report, events: port.events })
 }

@@ -55,7 +55,7 @@ use answers::{Slot, RING};
 use overload::PerSecond;
 use stats::histogram;
 
-pub use in_process::{run_loop, InProcess, LoopStats};
+pub use in_process::{run_loop, InProcess, InProcessRun};
 pub use port::{Answer, LoopControl, LoopError, Port, RunOptions};
 pub use stats::{percentile_us, LoopStatus, Percentiles, RunReport, Window, LONG_STREAK};
 
@@ -222,7 +222,7 @@ pub fn run<C: Clock, P: Port>(
             r.receive(port, until, Some(want), ctl.epoch());
             let now = clock.now_ns();
             if r.held(want) {
-                rig.events.push(RigEvent::Armed { time_s: rig.time_s(), tick: want });
+                port.emit(RigEvent::Armed { time_s: rig.time_s(), tick: want });
                 r.status.armed = true;
                 r.status.armings += 1;
                 arming = None;
@@ -342,7 +342,7 @@ pub fn run<C: Clock, P: Port>(
                         let over = r.late_window.record(tick_start);
                         let (streak, max, per_s) =
                             (r.late_streak, policy.max_consecutive_late, policy.max_late_per_s);
-                        r.judge(rig, "late commands", streak, max, over, per_s);
+                        r.judge(rig.time_s(), port, "late commands", streak, max, over, per_s);
                     }
                 }
             }
@@ -362,16 +362,12 @@ pub fn run<C: Clock, P: Port>(
             (n - r.last_applied_tick) as f64 * period_ns as f64 / 1e9
         };
         let cpu0 = clock.cpu_ns();
-        let obs = match rig.tick_timed(applied.as_ref(), silent_s).copied() {
+        let obs = match rig.tick_timed(applied.as_ref(), silent_s, port).copied() {
             Ok(o) => o,
             Err(e) => {
                 // Said on the network before the loop ends: the event, then a final status.
                 let reason = format!("physics error at tick {n}: {e}");
-                rig.events.push(RigEvent::PhysicsError {
-                    time_s: rig.time_s(),
-                    tick: n,
-                    reason: reason.clone(),
-                });
+                port.emit(RigEvent::PhysicsError { time_s: rig.time_s(), tick: n, reason: reason.clone() });
                 r.status.valid = false;
                 r.status.invalid_reason = Some(reason);
                 port.after_tick(rig, &mut ctl, &r.status);
@@ -429,7 +425,7 @@ pub fn run<C: Clock, P: Port>(
                         let over = r.overruns_window.record(now);
                         let (streak, max, per_s) =
                             (r.overrun_streak, policy.max_consecutive_overruns, policy.max_overruns_per_s);
-                        r.judge(rig, "overruns", streak, max, over, per_s);
+                        r.judge(rig.time_s(), port, "overruns", streak, max, over, per_s);
                     }
                 } else {
                     r.overrun_streak = 0;

@@ -1,8 +1,7 @@
 //! The overload judge: late answers and overruns, in a row and within one second, against the
 //! policy of a real-time run.
 
-use super::super::events::RigEvent;
-use super::super::plant::Rig;
+use super::super::events::{EventSink, RigEvent};
 use super::Runner;
 
 /// Events within the last second, for a per-second limit, in a fixed ring (no allocation once
@@ -33,7 +32,8 @@ impl Runner {
     /// row against `max_streak`, and whether more than `max_per_s` fell within the last second.
     pub(super) fn judge(
         &mut self,
-        rig: &mut Rig,
+        time_s: f64,
+        events: &mut dyn EventSink,
         what: &str,
         streak: u64,
         max_streak: u32,
@@ -44,15 +44,15 @@ impl Runner {
             return;
         }
         if streak >= u64::from(max_streak) {
-            self.invalidate(rig, format!("{streak} {what} in a row (limit {max_streak})"));
+            self.invalidate(time_s, events, format!("{streak} {what} in a row (limit {max_streak})"));
         } else if over_per_s {
-            self.invalidate(rig, format!("more than {max_per_s} {what} within one second"));
+            self.invalidate(time_s, events, format!("more than {max_per_s} {what} within one second"));
         }
     }
 
-    pub(super) fn invalidate(&mut self, rig: &mut Rig, reason: String) {
+    pub(super) fn invalidate(&mut self, time_s: f64, events: &mut dyn EventSink, reason: String) {
         if self.status.valid {
-            rig.events.push(RigEvent::RunInvalid { time_s: rig.time_s(), reason: reason.clone() });
+            events.emit(RigEvent::RunInvalid { time_s, reason: reason.clone() });
             tracing::warn!("run invalid: {reason}");
             self.status.valid = false;
             self.status.invalid_reason = Some(reason);

@@ -2,6 +2,7 @@
 //! the loop, the requests between ticks ([`LoopControl`]), the run's options and its errors.
 
 use super::super::controller::{Command, Observation};
+use super::super::events::EventSink;
 use super::super::plant::Rig;
 use super::super::settings::LoopMode;
 use super::stats::{LoopStatus, RunReport, Window};
@@ -54,8 +55,9 @@ pub enum LoopError {
 }
 
 /// The transport between the loop and the controller: it moves samples out and answers in, and
-/// serves whatever else goes on between ticks (requests, slow outputs). It never paces.
-pub trait Port {
+/// serves whatever else goes on between ticks (requests, slow outputs), and is where the rig and
+/// the loop say their events. It never paces.
+pub trait Port: EventSink {
     /// Who the loop waits for while arming, and where: for the error when nobody answers.
     fn expected(&self) -> String;
     /// Sends sample `obs.tick` (`repeat`: again, while it is waited for).

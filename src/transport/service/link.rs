@@ -75,14 +75,10 @@ fn watch(
     let mut outages = Outages::default();
     let mut ever_connected = false;
     let mut lost: Option<(std::time::Instant, u64)> = None;
-    let event = |kind: &str, detail: serde_json::Value| {
+    let event = |e: RigEvent| {
         let tick = shared.published.load(Ordering::Acquire);
         let epoch = shared.epoch.load(Ordering::Acquire);
-        let m = pb::RigEvent {
-            header: header(rig_id, tick, tick as f64 / tick_rate_hz, epoch),
-            kind: kind.into(),
-            detail_json: detail.to_string(),
-        };
+        let m = codec::event(header(rig_id, tick, tick as f64 / tick_rate_hz, epoch), &e);
         shared.outbox_depth.fetch_add(1, Ordering::Relaxed);
         if out.try_send(Out::Event(m.to_wire())).is_err() {
             shared.outbox_depth.fetch_sub(1, Ordering::Relaxed);
@@ -95,7 +91,7 @@ fn watch(
             (false, None) if ever_connected => {
                 tracing::warn!("rig `{rig_id}`: lost every router and peer at tick {tick}; zenoh reconnects");
                 lost = Some((std::time::Instant::now(), tick));
-                event("link_lost", serde_json::json!({ "tick": tick }));
+                event(RigEvent::LinkLost { tick });
             }
             (true, Some((since, lost_tick))) => {
                 let outage_s = since.elapsed().as_secs_f64();
@@ -103,12 +99,7 @@ fn watch(
                 outages.total_s += outage_s;
                 lost = None;
                 tracing::warn!("rig `{rig_id}`: link restored after {outage_s:.3} s ({n} routers and peers)");
-                event(
-                    "link_restored",
-                    serde_json::json!({
-                        "tick": tick, "lost_at_tick": lost_tick, "outage_s": outage_s, "neighbours": n,
-                    }),
-                );
+                event(RigEvent::LinkRestored { tick, lost_at_tick: lost_tick, outage_s, neighbours: n });
             }
             (true, None) => ever_connected = true,
             _ => {}

@@ -35,7 +35,7 @@ use crate::rig::controller::Observation;
 use crate::rig::faults::{self, FaultState};
 use crate::rig::runner::{self, Answer, LoopControl, LoopError, LoopStatus, Port, RunOptions, Window};
 use crate::rig::sensors::Channel;
-use crate::rig::{GroundTruth, LoopMode, Rig, RigConfig, RigEvent};
+use crate::rig::{EventSink, GroundTruth, LoopMode, Rig, RigConfig, RigEvent};
 
 pub use crate::rig::runner::Percentiles;
 
@@ -67,6 +67,8 @@ pub struct ServiceOutput {
     pub physics_error: Option<String>,
     /// The decimated ground truth, when [`ServiceOptions::keep_truth`] asked for it.
     pub truth: Vec<GroundTruth>,
+    /// Every event the service published, in order (`events.json`).
+    pub events: Vec<RigEvent>,
 }
 
 /// A running service.
@@ -144,7 +146,8 @@ pub fn start(
     if !(opts.speed.is_finite() && opts.speed > 0.0) {
         return Err(NodeError::Speed(opts.speed));
     }
-    let rig = new_rig(&params, &cfg, &opts)?;
+    let mut events = port::EventQueue::default();
+    let rig = new_rig(&params, &cfg, &opts, &mut events)?;
     let limit = cfg.amb.radial.max_coil_current_a.max(cfg.amb.axial.max_coil_current_a);
     let clock = RealClock::new();
 
@@ -278,7 +281,7 @@ pub fn start(
                 fast,
                 buf: Vec::with_capacity(512),
                 dropped: 0,
-                events_sent: 0,
+                events,
                 truth: Vec::new(),
                 pause_at: None,
                 epoch: 0,
@@ -302,11 +305,11 @@ pub fn start(
                 report
             });
             // Dropping the last sender ends the outbox once it has sent what is queued.
-            let ZenohPort { out_tx, truth, .. } = port;
+            let ZenohPort { out_tx, truth, events, .. } = port;
             drop(out_tx);
             let _ = outbox.join();
             drop((cmd_sub, fault_q, control_q, describe_q, alive, presence_sub));
-            Ok(ServiceOutput { rig, report: report?, physics_error, truth })
+            Ok(ServiceOutput { rig, report: report?, physics_error, truth, events: events.log })
         })
         .map_err(|e| NodeError::Zenoh(format!("spawning the rig loop: {e}")))?;
     Ok(ServiceHandle { stop, thread })
@@ -321,13 +324,18 @@ fn z<E: std::fmt::Display>(e: E) -> NodeError {
     NodeError::Zenoh(e.to_string())
 }
 
-fn new_rig(params: &RigParams, cfg: &RigConfig, opts: &ServiceOptions) -> Result<Rig, NodeError> {
+fn new_rig(
+    params: &RigParams,
+    cfg: &RigConfig,
+    opts: &ServiceOptions,
+    events: &mut dyn EventSink,
+) -> Result<Rig, NodeError> {
     let mut rig = Rig::new(params.clone(), cfg.clone())?;
     if let Some(t) = opts.run_end_s {
         rig.set_run_end(t);
     }
     for &(f, at) in &opts.faults {
-        rig.inject(f, at);
+        rig.inject(f, at, events);
     }
     Ok(rig)
 }

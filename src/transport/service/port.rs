@@ -22,7 +22,8 @@ pub(super) struct ZenohPort {
     pub(super) fast: zenoh::pubsub::Publisher<'static>,
     pub(super) buf: Vec<u8>,
     pub(super) dropped: u64,
-    pub(super) events_sent: usize,
+    /// The events said and not yet published, and every event published (for `events.json`).
+    pub(super) events: EventQueue,
     pub(super) truth: Vec<GroundTruth>,
     /// Pause once the rig reaches this tick (a soak episode's end).
     pub(super) pause_at: Option<u64>,
@@ -33,6 +34,26 @@ pub(super) struct ZenohPort {
     pub(super) absent_since: Option<(std::time::Instant, u64)>,
     pub(super) controller_absences: u64,
     pub(super) controller_absent_s: f64,
+}
+
+/// The port's events: said into `pending` (by the rig, the loop and the port), published in
+/// order between ticks and kept in `log`.
+#[derive(Debug, Default)]
+pub(super) struct EventQueue {
+    pending: Vec<RigEvent>,
+    pub(super) log: Vec<RigEvent>,
+}
+
+impl EventSink for EventQueue {
+    fn emit(&mut self, event: RigEvent) {
+        self.pending.push(event);
+    }
+}
+
+impl EventSink for ZenohPort {
+    fn emit(&mut self, event: RigEvent) {
+        self.events.emit(event);
+    }
 }
 
 impl ZenohPort {
@@ -47,15 +68,6 @@ impl ZenohPort {
 
     pub(super) fn header(&self, tick: u64, time_s: f64) -> Option<pb::Header> {
         header(&self.opts.rig_id, tick, time_s, self.epoch)
-    }
-
-    fn event(&mut self, rig: &Rig, kind: &str, detail: serde_json::Value) {
-        let m = pb::RigEvent {
-            header: self.header(rig.ticks(), rig.time_s()),
-            kind: kind.into(),
-            detail_json: detail.to_string(),
-        };
-        self.send(Out::Event(m.to_wire()));
     }
 
     /// The driving controller's token went or came back: said in an event (and the log).
@@ -76,25 +88,22 @@ impl ZenohPort {
                     if waits { "the rig waits for it" } else { "the watchdog policy decides" }
                 );
                 let policy = if waits { "wait" } else { "watchdog" };
-                self.event(
-                    rig,
-                    "controller_lost",
-                    serde_json::json!({ "controller_id": id, "tick": tick, "epoch": self.epoch, "policy": policy }),
-                );
+                let epoch = self.epoch;
+                self.emit(RigEvent::ControllerLost { controller_id: id, tick, epoch, policy: policy.into() });
             }
             inbox::PRESENT => {
                 if let Some((since, lost_tick)) = self.absent_since.take() {
                     let absent_s = since.elapsed().as_secs_f64();
                     self.controller_absent_s += absent_s;
                     tracing::info!("controller `{id}` is back after {absent_s:.3} s");
-                    self.event(
-                        rig,
-                        "controller_back",
-                        serde_json::json!({
-                            "controller_id": id, "tick": tick, "epoch": self.epoch,
-                            "lost_at_tick": lost_tick, "absent_s": absent_s,
-                        }),
-                    );
+                    let epoch = self.epoch;
+                    self.emit(RigEvent::ControllerBack {
+                        controller_id: id,
+                        tick,
+                        epoch,
+                        lost_at_tick: lost_tick,
+                        absent_s,
+                    });
                 }
             }
             _ => {}
@@ -139,32 +148,28 @@ impl ZenohPort {
             }
         }
         for id in new_ids {
-            let m = pb::RigEvent {
-                header: self.header(tick, rig.time_s()),
-                kind: "foreign_controller".into(),
-                detail_json: serde_json::json!({
-                    "controller_id": id,
-                    "driving_controller_id": self.opts.controller_id,
-                    "tick": tick,
-                    "epoch": self.epoch,
-                })
-                .to_string(),
-            };
             tracing::warn!(
                 "commands from controller `{id}` refused: the rig drives from `{}`",
                 self.opts.controller_id
             );
+            let driving_controller_id = self.opts.controller_id.clone();
+            let epoch = self.epoch;
+            self.emit(RigEvent::ForeignController { controller_id: id, driving_controller_id, tick, epoch });
+        }
+        self.publish_events(rig, tick);
+    }
+
+    /// Publishes the events said since the last call, in order, stamped with tick `tick`.
+    pub(super) fn publish_events(&mut self, rig: &Rig, tick: u64) {
+        if self.events.pending.is_empty() {
+            return;
+        }
+        let pending = std::mem::take(&mut self.events.pending);
+        for e in &pending {
+            let m = codec::event(self.header(tick, rig.time_s()), e);
             self.send(Out::Event(m.to_wire()));
         }
-        while self.events_sent < rig.events.len() {
-            let e = rig.events[self.events_sent].clone();
-            self.events_sent += 1;
-            let json = serde_json::to_value(&e).unwrap_or_default();
-            let kind = json.get("event").and_then(|k| k.as_str()).unwrap_or("unknown").to_string();
-            let m =
-                pb::RigEvent { header: self.header(tick, rig.time_s()), kind, detail_json: json.to_string() };
-            self.send(Out::Event(m.to_wire()));
-        }
+        self.events.log.extend(pending);
     }
 
     /// Refusals counted on both sides of the command queue: (rejected messages, foreign, stale,
@@ -235,7 +240,7 @@ impl ZenohPort {
             dropped_outputs: dropped,
             fault_requests: self.fault_requests,
             control_requests: self.control_requests,
-            watchdog_events: rig.events.iter().filter(|e| matches!(e, RigEvent::Watchdog { .. })).count()
+            watchdog_events: self.events.log.iter().filter(|e| matches!(e, RigEvent::Watchdog { .. })).count()
                 as u64,
             controller_absences: self.controller_absences,
             controller_absent_s: self.controller_absent_s
@@ -324,6 +329,8 @@ impl Port for ZenohPort {
         if self.stop.load(Ordering::Relaxed) {
             ctl.stop = true;
         }
+        // What was said before the requests goes out in its own epoch.
+        self.publish_events(rig, rig.ticks());
         // Requests take effect at the next tick's start.
         while let Ok(r) = self.req_rx.try_recv() {
             self.handle(rig, ctl, r).map_err(|e| LoopError::Port(e.to_string()))?;
@@ -339,13 +346,11 @@ impl Port for ZenohPort {
         if self.pause_at.is_some_and(|n| tick >= n) {
             ctl.paused = true;
             self.pause_at = None;
-            // Announced, so a soak runner waits on the event instead of polling.
-            let m = pb::RigEvent {
-                header: self.header(tick, rig.time_s()),
-                kind: "paused".into(),
-                detail_json: serde_json::json!({ "tick": tick, "epoch": self.epoch }).to_string(),
-            };
-            self.send(Out::Event(m.to_wire()));
+            // Announced, so a soak runner waits on the event instead of polling; published now,
+            // in this epoch, before any request between ticks can start another.
+            let epoch = self.epoch;
+            self.emit(RigEvent::Paused { tick, epoch });
+            self.publish_events(rig, tick);
         }
     }
 

@@ -16,14 +16,8 @@ impl ZenohPort {
         let from = std::mem::replace(&mut self.opts.controller_id, id.clone());
         self.expected = expected(&id, &self.command_key);
         tracing::info!("controller takeover: `{from}` → `{id}` at tick {}", rig.ticks());
-        let m = pb::RigEvent {
-            header: self.header(rig.ticks(), rig.time_s()),
-            kind: "controller_takeover".into(),
-            detail_json:
-                serde_json::json!({ "from": from, "to": id, "tick": rig.ticks(), "epoch": self.epoch })
-                    .to_string(),
-        };
-        self.send(Out::Event(m.to_wire()));
+        let (tick, epoch) = (rig.ticks(), self.epoch);
+        self.emit(RigEvent::ControllerTakeover { from, to: id, tick, epoch });
     }
 
     /// Replaces the rig with a fresh one built from `cfg`: a new epoch, nothing carried over.
@@ -33,8 +27,9 @@ impl ZenohPort {
         ctl: &mut LoopControl,
         cfg: &RigConfig,
     ) -> Result<(), NodeError> {
-        *rig = new_rig(&self.params, cfg, &self.opts)?;
-        self.events_sent = 0;
+        // The old rig's last events go out in its own epoch.
+        self.publish_events(rig, rig.ticks());
+        *rig = new_rig(&self.params, cfg, &self.opts, &mut self.events)?;
         ctl.new_epoch();
         self.epoch = ctl.epoch();
         self.shared.published.store(0, Ordering::Release);
@@ -80,7 +75,7 @@ impl ZenohPort {
         match r {
             Request::Fault(req, q) => {
                 self.fault_requests += 1;
-                let reply = fault_request(rig, req, &self.rejected_req);
+                let reply = fault_request(rig, req, &self.rejected_req, &mut self.events);
                 self.send(Out::Reply(q, reply.to_wire()));
             }
             Request::Control(req, q) => {
@@ -101,7 +96,7 @@ impl ZenohPort {
                             (Ok(cfg), Ok(faults)) => match self.reset(rig, ctl, &cfg) {
                                 Ok(()) => {
                                     for (f, at) in faults {
-                                        rig.inject(f, at);
+                                        rig.inject(f, at, &mut self.events);
                                     }
                                     ctl.paused = false;
                                     self.pause_at = (r.run_ticks > 0).then_some(r.run_ticks);
@@ -147,7 +142,12 @@ impl ZenohPort {
 }
 
 /// Acts on a fault request; the reply carries the acknowledgement and the fault table.
-pub(super) fn fault_request(rig: &mut Rig, req: pb::FaultRequest, rejected: &AtomicU64) -> pb::FaultReply {
+pub(super) fn fault_request(
+    rig: &mut Rig,
+    req: pb::FaultRequest,
+    rejected: &AtomicU64,
+    events: &mut dyn EventSink,
+) -> pb::FaultReply {
     use pb::fault_request::Action;
     let mut reply = pb::FaultReply::default();
     match req.action {
@@ -156,16 +156,16 @@ pub(super) fn fault_request(rig: &mut Rig, req: pb::FaultRequest, rejected: &Ato
                 Some(t) if !t.is_finite() || t < 0.0 => {
                     reply.error = format!("at_s = {t}: must be a finite time ≥ 0 [s]")
                 }
-                at => reply.acknowledged_id = rig.inject(fault, at),
+                at => reply.acknowledged_id = rig.inject(fault, at, events),
             },
             Err(e) => reply.error = e.to_string(),
         },
         Some(Action::Clear(id)) => {
-            if !rig.clear_fault(id) {
+            if !rig.clear_fault(id, events) {
                 reply.error = format!("no active or scheduled fault with id {id}");
             }
         }
-        Some(Action::ClearAll(_)) => rig.clear_all_faults(),
+        Some(Action::ClearAll(_)) => rig.clear_all_faults(events),
         Some(Action::List(_)) | None => {}
     }
     if !reply.error.is_empty() {
