@@ -52,7 +52,7 @@ use super::plant::Rig;
 use super::settings::{InvalidAction, LoopMode};
 use crate::sim::ode::IntegrationError;
 use answers::{Slot, RING};
-use overload::PerSecond;
+use overload::{Limit, PerSecond};
 use stats::histogram;
 
 pub use in_process::{run_loop, InProcess, InProcessRun};
@@ -340,9 +340,9 @@ pub fn run<C: Clock, P: Port>(
                         && tick_start >= r.armed_at_ns + secs_ns(policy.startup_window_s)
                     {
                         let over = r.late_window.record(tick_start);
-                        let (streak, max, per_s) =
-                            (r.late_streak, policy.max_consecutive_late, policy.max_late_per_s);
-                        r.judge(rig.time_s(), port, "late commands", streak, max, over, per_s);
+                        let limit =
+                            Limit { in_a_row: policy.max_consecutive_late, per_s: policy.max_late_per_s };
+                        r.judge(rig.time_s(), port, "late commands", r.late_streak, over, limit);
                     }
                 }
             }
@@ -423,9 +423,11 @@ pub fn run<C: Clock, P: Port>(
                     start_at = now;
                     if now >= r.armed_at_ns + secs_ns(policy.startup_window_s) {
                         let over = r.overruns_window.record(now);
-                        let (streak, max, per_s) =
-                            (r.overrun_streak, policy.max_consecutive_overruns, policy.max_overruns_per_s);
-                        r.judge(rig.time_s(), port, "overruns", streak, max, over, per_s);
+                        let limit = Limit {
+                            in_a_row: policy.max_consecutive_overruns,
+                            per_s: policy.max_overruns_per_s,
+                        };
+                        r.judge(rig.time_s(), port, "overruns", r.overrun_streak, over, limit);
                     }
                 } else {
                     r.overrun_streak = 0;

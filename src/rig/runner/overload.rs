@@ -27,19 +27,27 @@ impl PerSecond {
     }
 }
 
+/// One of the policy's two limits on late answers or overruns: how many in a row, how many
+/// within one second.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Limit {
+    pub(super) in_a_row: u32,
+    pub(super) per_s: u32,
+}
+
 impl Runner {
-    /// Judges one more late answer or overrun (`what`) against the policy: `streak` of them in a
-    /// row against `max_streak`, and whether more than `max_per_s` fell within the last second.
+    /// Judges one more late answer or overrun (`what`) against its `limit`: `streak` of them in a
+    /// row, and whether more than the limit fell within the last second (`over_per_s`).
     pub(super) fn judge(
         &mut self,
         time_s: f64,
         events: &mut dyn EventSink,
         what: &str,
         streak: u64,
-        max_streak: u32,
         over_per_s: bool,
-        max_per_s: u32,
+        limit: Limit,
     ) {
+        let Limit { in_a_row: max_streak, per_s: max_per_s } = limit;
         if !self.status.valid {
             return;
         }
