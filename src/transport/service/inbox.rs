@@ -1,7 +1,19 @@
 //! What comes in from the network, on zenoh's threads: the request queryables and the command
 //! callback, each decoding and checking before anything reaches the loop.
 
-use super::*;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{SyncSender, TrySendError};
+use std::sync::Arc;
+
+use zenoh::query::Query;
+use zenoh::Wait;
+
+use super::shared::{z, Request, Shared, GONE, PRESENT};
+use crate::rig::clock::{Clock, RealClock};
+use crate::rig::runner::Answer;
+use crate::transport::codec::Wire;
+use crate::transport::node::NodeError;
+use crate::transport::{codec, pb};
 
 /// What a request queryable makes of a query: the request for the loop, or the refusal to reply.
 /// (A refusal is rare, and boxed: a query is large.)
@@ -57,17 +69,6 @@ pub(super) fn forward(tx: &SyncSender<Request>, r: Request, key: &str, rejected:
 /// thousand costs a bounded set).
 const MAX_TRACKED_CONTROLLERS: usize = 256;
 
-/// The controllers whose liveliness token is up.
-#[derive(Debug, Default)]
-pub(crate) struct Presence {
-    pub(crate) up: std::collections::BTreeSet<String>,
-}
-
-/// The driving controller's presence, as [`Shared::driving_presence`] holds it.
-pub(super) const NEVER_SEEN: u8 = 0;
-pub(super) const PRESENT: u8 = 1;
-pub(super) const GONE: u8 = 2;
-
 /// A controller's liveliness token came (`up`) or went, on zenoh's thread: tracked, and when it is
 /// the driving controller's, its state changes and the loop is told.
 pub(super) fn on_presence(shared: &Shared, key: &str, up: bool) {
@@ -83,44 +84,6 @@ pub(super) fn on_presence(shared: &Shared, key: &str, up: bool) {
     if id == *shared.driving_id.read().unwrap_or_else(|e| e.into_inner()) {
         shared.driving_presence.store(if up { PRESENT } else { GONE }, Ordering::Release);
         shared.presence_changed.store(true, Ordering::Release);
-    }
-}
-
-/// Senders told apart in the foreign-command counts; commands from further ids are counted
-/// together under [`OTHER_IDS`].
-pub const MAX_FOREIGN_IDS: usize = 16;
-/// The count of foreign commands from ids beyond the first [`MAX_FOREIGN_IDS`].
-pub const OTHER_IDS: &str = "(other ids)";
-/// Longest sender id kept as it came [chars]; a longer one is kept cut, with `…`.
-const MAX_ID_CHARS: usize = 64;
-
-/// Commands from controllers other than the one the rig drives from, by sender id.
-#[derive(Debug, Default)]
-pub(crate) struct ForeignLedger {
-    pub(crate) by_id: std::collections::BTreeMap<String, u64>,
-    /// Ids seen for the first time, for the loop to announce.
-    pub(crate) unannounced: Vec<String>,
-}
-
-impl ForeignLedger {
-    /// Counts one command from `id`; true if `id` is new and waits to be announced.
-    fn count(&mut self, id: &str) -> bool {
-        let id = if id.chars().count() > MAX_ID_CHARS {
-            id.chars().take(MAX_ID_CHARS).chain(std::iter::once('…')).collect()
-        } else {
-            id.to_string()
-        };
-        if let Some(n) = self.by_id.get_mut(&id) {
-            *n += 1;
-            false
-        } else if self.by_id.len() < MAX_FOREIGN_IDS {
-            self.unannounced.push(id.clone());
-            self.by_id.insert(id, 1);
-            true
-        } else {
-            *self.by_id.entry(OTHER_IDS.to_string()).or_default() += 1;
-            false
-        }
     }
 }
 

@@ -8,7 +8,18 @@
 //! What the loop does meanwhile is its policy: in lockstep and paced it waits for the answers
 //! (and arms again once the controller is back), in real time the watchdog decides.
 
-use super::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::SyncSender;
+use std::sync::Arc;
+use std::time::Duration;
+
+use zenoh::Wait;
+
+use super::shared::{header, Out, Shared};
+use crate::rig::RigEvent;
+use crate::transport::codec;
+use crate::transport::codec::Wire;
+use crate::transport::node::NodeError;
 
 /// How often the link is looked at.
 const EVERY: Duration = Duration::from_millis(100);

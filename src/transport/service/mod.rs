@@ -17,25 +17,19 @@
 //!   before each tick; the description is answered from bytes built once.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TryRecvError, TrySendError};
+use std::sync::mpsc::{self};
 use std::sync::Arc;
-use std::time::Duration;
 
 use super::codec::Wire;
-use serde::Serialize;
 use zenoh::qos::{CongestionControl, Priority};
-use zenoh::query::Query;
 use zenoh::Wait;
 
 use super::node::{NodeError, RESEND};
-use super::{codec, keys::RigKeys, pb};
+use super::{keys::RigKeys, pb};
 use crate::model::params::RigParams;
-use crate::rig::clock::{Clock, RealClock, SLACK_NS};
-use crate::rig::controller::Observation;
-use crate::rig::faults::{self, FaultState};
-use crate::rig::runner::{self, Answer, LoopControl, LoopError, LoopStatus, Port, RunOptions, Window};
-use crate::rig::sensors::Channel;
-use crate::rig::{EventSink, GroundTruth, LoopMode, Rig, RigConfig, RigEvent};
+use crate::rig::clock::RealClock;
+use crate::rig::runner::{self, Answer, LoopError, RunOptions};
+use crate::rig::{GroundTruth, LoopMode, Rig, RigConfig, RigEvent};
 
 pub use crate::rig::runner::Percentiles;
 
@@ -46,16 +40,18 @@ mod outbox;
 mod port;
 mod report;
 mod requests;
+mod shared;
 
 pub use crate::rig::state_digest;
 pub use options::{apply_rt, OnControllerLost, RtOptions, ServiceOptions};
 pub use report::{Orbit, ServiceReport};
 pub use requests::{describe, MAX_SET_SPEED_RPM};
 
-use inbox::{on_command, on_presence, request_queryable, ForeignLedger, Presence};
-pub use inbox::{MAX_FOREIGN_IDS, OTHER_IDS};
+use inbox::{on_command, on_presence, request_queryable};
 use outbox::outbox;
 use port::ZenohPort;
+use shared::{expected, new_rig, z, ForeignLedger, Out, Presence, Request, Shared};
+pub use shared::{MAX_FOREIGN_IDS, OTHER_IDS};
 
 /// What a finished service hands back.
 pub struct ServiceOutput {
@@ -88,51 +84,6 @@ impl ServiceHandle {
     }
 }
 
-/// Counts and the loop's progress, shared between the command callback and the loop.
-struct Shared {
-    /// The newest sample the loop has published: commands may only answer it or older ones.
-    published: AtomicU64,
-    /// The current epoch (see `Header.epoch`): answers from another epoch are stale.
-    epoch: AtomicU64,
-    rejected: AtomicU64,
-    foreign: AtomicU64,
-    /// The controller id the rig drives from (changed only by a takeover request).
-    driving_id: std::sync::RwLock<String>,
-    /// Set when a sender is waiting in `foreign_ids` to be announced: the loop looks at the flag,
-    /// and takes the ledger's lock only then (and never waits for it).
-    foreign_pending: AtomicBool,
-    /// The foreign commands by sender, and the senders not yet announced.
-    foreign_ids: std::sync::Mutex<ForeignLedger>,
-    stale: AtomicU64,
-    unpublished: AtomicU64,
-    /// Answers that found the loop's queue full.
-    dropped: AtomicU64,
-    /// The controllers whose liveliness token is up.
-    controllers: std::sync::Mutex<Presence>,
-    /// The driving controller: never seen, present or gone (`inbox::{NEVER_SEEN, PRESENT, GONE}`).
-    driving_presence: std::sync::atomic::AtomicU8,
-    /// Set when the driving controller's presence changed, for the loop to announce.
-    presence_changed: AtomicBool,
-    /// Messages in the outbox's queue, and answers in the loop's.
-    outbox_depth: AtomicU64,
-    answer_depth: AtomicU64,
-}
-
-/// A request the loop must act on, with the query to answer.
-enum Request {
-    Fault(pb::FaultRequest, Query),
-    Control(pb::RigControl, Query),
-}
-
-/// What the outbox publishes.
-enum Out {
-    Truth(Vec<u8>),
-    Thermocouple(Vec<u8>),
-    Status(Vec<u8>),
-    Event(Vec<u8>),
-    Reply(Query, Vec<u8>),
-}
-
 /// Starts the rig built from `params` and `cfg` on `session`. Returns once every subscriber,
 /// queryable and token is declared; the loop runs on its own thread.
 pub fn start(
@@ -163,7 +114,7 @@ pub fn start(
         unpublished: AtomicU64::new(0),
         dropped: AtomicU64::new(0),
         controllers: std::sync::Mutex::new(Presence::default()),
-        driving_presence: std::sync::atomic::AtomicU8::new(inbox::NEVER_SEEN),
+        driving_presence: std::sync::atomic::AtomicU8::new(shared::NEVER_SEEN),
         presence_changed: AtomicBool::new(false),
         outbox_depth: AtomicU64::new(0),
         answer_depth: AtomicU64::new(0),
@@ -313,47 +264,4 @@ pub fn start(
         })
         .map_err(|e| NodeError::Zenoh(format!("spawning the rig loop: {e}")))?;
     Ok(ServiceHandle { stop, thread })
-}
-
-/// Whom the loop waits for, as a failed arming names it.
-fn expected(controller_id: &str, command_key: &str) -> String {
-    format!("controller `{controller_id}` (commands on {command_key})")
-}
-
-fn z<E: std::fmt::Display>(e: E) -> NodeError {
-    NodeError::Zenoh(e.to_string())
-}
-
-fn new_rig(
-    params: &RigParams,
-    cfg: &RigConfig,
-    opts: &ServiceOptions,
-    events: &mut dyn EventSink,
-) -> Result<Rig, NodeError> {
-    let mut rig = Rig::new(params.clone(), cfg.clone())?;
-    if let Some(t) = opts.run_end_s {
-        rig.set_run_end(t);
-    }
-    for &(f, at) in &opts.faults {
-        rig.inject(f, at, events);
-    }
-    Ok(rig)
-}
-
-/// A message header as the rig stamps it.
-fn header(rig_id: &str, tick: u64, time_s: f64, epoch: u64) -> Option<pb::Header> {
-    Some(pb::Header {
-        rig_id: rig_id.to_string(),
-        tick,
-        sim_time_s: time_s,
-        wall_time_unix_ns: wall_ns(),
-        epoch,
-    })
-}
-
-fn wall_ns() -> i64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos() as i64)
-        .unwrap_or(0)
 }

@@ -1,7 +1,12 @@
 //! How a service runs: the loop's mode, pace and limits, and the real-time host settings of
 //! its thread.
 
-use super::*;
+use std::time::Duration;
+
+use serde::Serialize;
+
+use crate::rig::clock::SLACK_NS;
+use crate::rig::{faults, LoopMode};
 
 /// Real-time host settings for the loop thread. Each degrades to a warning where the machine
 /// does not permit it.

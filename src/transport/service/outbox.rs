@@ -1,6 +1,13 @@
 //! The outbox thread: it publishes the slower outputs and sends the replies.
 
-use super::*;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::Receiver;
+
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::Wait;
+
+use super::shared::Out;
+use crate::transport::keys::RigKeys;
 
 pub(super) fn outbox(session: zenoh::Session, keys: RigKeys, rx: Receiver<Out>, depth: &AtomicU64) {
     let publisher = |key: String, priority| {

@@ -1,7 +1,24 @@
 //! The loop's side of the network ([`ZenohPort`]): samples out, answers in, the pacing of
 //! requests between ticks, status and events.
 
-use super::*;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TryRecvError};
+use std::sync::Arc;
+use std::time::Duration;
+
+use zenoh::Wait;
+
+use super::options::{OnControllerLost, ServiceOptions};
+use super::report::{Orbit, ServiceReport};
+use super::shared;
+use super::shared::{header, wall_ns, Out, Request, Shared};
+use crate::model::params::RigParams;
+use crate::rig::clock::{Clock, RealClock};
+use crate::rig::controller::Observation;
+use crate::rig::runner::{Answer, LoopControl, LoopError, LoopStatus, Percentiles, Port, Window};
+use crate::rig::{runner, EventSink, GroundTruth, LoopMode, Rig, RigConfig, RigEvent};
+use crate::transport::codec::Wire;
+use crate::transport::{codec, pb};
 
 /// The loop's side of the network (on the loop thread only): it moves samples out and answers
 /// in, serves requests between ticks and publishes the slower outputs.
@@ -78,7 +95,7 @@ impl ZenohPort {
         let id = self.opts.controller_id.clone();
         let tick = rig.ticks();
         match self.shared.driving_presence.load(Ordering::Acquire) {
-            inbox::GONE if self.absent_since.is_none() => {
+            shared::GONE if self.absent_since.is_none() => {
                 self.absent_since = Some((std::time::Instant::now(), tick));
                 self.controller_absences += 1;
                 let waits = matches!(self.opts.mode, LoopMode::Lockstep | LoopMode::Paced)
@@ -91,7 +108,7 @@ impl ZenohPort {
                 let epoch = self.epoch;
                 self.emit(RigEvent::ControllerLost { controller_id: id, tick, epoch, policy: policy.into() });
             }
-            inbox::PRESENT => {
+            shared::PRESENT => {
                 if let Some((since, lost_tick)) = self.absent_since.take() {
                     let absent_s = since.elapsed().as_secs_f64();
                     self.controller_absent_s += absent_s;
@@ -273,7 +290,7 @@ impl Port for ZenohPort {
 
     fn controller_absent(&mut self) -> bool {
         self.opts.on_controller_lost == OnControllerLost::Wait
-            && self.shared.driving_presence.load(Ordering::Acquire) == inbox::GONE
+            && self.shared.driving_presence.load(Ordering::Acquire) == shared::GONE
     }
 
     fn send_sample(&mut self, obs: &Observation, epoch: u64, _repeat: bool) {

@@ -1,6 +1,8 @@
 //! What a service saw over its whole run: its final report.
 
-use super::*;
+use serde::Serialize;
+
+use crate::rig::runner::Percentiles;
 
 /// An orbit radius at each catcher plane [µm].
 #[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]

@@ -1,7 +1,19 @@
 //! Fault and control requests as the loop serves them between ticks, and the rig's
 //! self-description.
 
-use super::*;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use super::port::ZenohPort;
+use super::shared;
+use super::shared::{expected, new_rig, Out, Request};
+use crate::model::params::RigParams;
+use crate::rig::faults::FaultState;
+use crate::rig::runner::LoopControl;
+use crate::rig::sensors::Channel;
+use crate::rig::{faults, EventSink, Rig, RigConfig, RigEvent};
+use crate::transport::codec::Wire;
+use crate::transport::node::NodeError;
+use crate::transport::pb;
 
 impl ZenohPort {
     /// Drives from `id` from now on, and says so.
@@ -11,7 +23,7 @@ impl ZenohPort {
         let up = self.shared.controllers.lock().is_ok_and(|p| p.up.contains(&id));
         self.shared
             .driving_presence
-            .store(if up { inbox::PRESENT } else { inbox::NEVER_SEEN }, Ordering::Release);
+            .store(if up { shared::PRESENT } else { shared::NEVER_SEEN }, Ordering::Release);
         self.absent_since = None;
         let from = std::mem::replace(&mut self.opts.controller_id, id.clone());
         self.expected = expected(&id, &self.command_key);
