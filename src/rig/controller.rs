@@ -48,6 +48,31 @@ pub struct Command {
     pub control_current_a: [f64; amb_axis::COUNT],
 }
 
+/// Why a command is refused: the one rule, applied where a command enters (the network's decoder,
+/// the rig's tick).
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum CommandError {
+    #[error("axis {axis}: control current {value} is not finite")]
+    NonFinite { axis: usize, value: f64 },
+    #[error("axis {axis}: control current {value} A exceeds ±{limit} A")]
+    OutOfRange { axis: usize, value: f64, limit: f64 },
+}
+
+impl Command {
+    /// Every control current finite and within ±`limit_a` ([`crate::rig::RigConfig::command_limit_a`]).
+    pub fn check(&self, limit_a: f64) -> Result<(), CommandError> {
+        for (axis, &value) in self.control_current_a.iter().enumerate() {
+            if !value.is_finite() {
+                return Err(CommandError::NonFinite { axis, value });
+            }
+            if value.abs() > limit_a {
+                return Err(CommandError::OutOfRange { axis, value, limit: limit_a });
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A controller under test, in-process.
 pub trait Controller {
     fn step(&mut self, obs: &Observation) -> Command;

@@ -131,6 +131,11 @@ impl RigConfigError {
 }
 
 impl RigConfig {
+    /// The largest control current a command may ask for [A]: the larger coil limit.
+    pub fn command_limit_a(&self) -> f64 {
+        self.amb.radial.max_coil_current_a.max(self.amb.axial.max_coil_current_a)
+    }
+
     pub fn validate(&self) -> Result<(), RigConfigError> {
         if !(self.tick_rate_hz.is_finite() && (1000.0..=50_000.0).contains(&self.tick_rate_hz)) {
             return Err(RigConfigError::range("tick_rate_hz", self.tick_rate_hz, "in [1000, 50000] Hz"));

@@ -6,7 +6,7 @@ use prost::Message;
 
 use super::pb;
 use crate::model::flywheel::amb_axis;
-use crate::rig::controller::{Command, Observation};
+use crate::rig::controller::{Command, CommandError, Observation};
 use crate::rig::RigEvent;
 
 /// Why an incoming message was refused.
@@ -177,26 +177,16 @@ pub fn decode_command_from(bytes: &[u8], limit_a: f64) -> Result<DecodedCommand,
     const WHAT: &str = "Command";
     let m: pb::Command = decode(bytes)?;
     shape(WHAT, "control_current_a", m.control_current_a.len(), amb_axis::COUNT)?;
-    for (index, &value) in m.control_current_a.iter().enumerate() {
-        if !value.is_finite() {
-            return Err(CodecError::NonFinite { what: WHAT, field: "control_current_a", index, value });
+    let command = Command { control_current_a: std::array::from_fn(|k| m.control_current_a[k]) };
+    command.check(limit_a).map_err(|e| match e {
+        CommandError::NonFinite { axis, value } => {
+            CodecError::NonFinite { what: WHAT, field: "control_current_a", index: axis, value }
         }
-        if value.abs() > limit_a {
-            return Err(CodecError::OutOfRange {
-                what: WHAT,
-                field: "control_current_a",
-                index,
-                value,
-                limit: limit_a,
-            });
+        CommandError::OutOfRange { axis, value, limit } => {
+            CodecError::OutOfRange { what: WHAT, field: "control_current_a", index: axis, value, limit }
         }
-    }
-    Ok(DecodedCommand {
-        command: Command { control_current_a: std::array::from_fn(|k| m.control_current_a[k]) },
-        tick: m.answers_tick,
-        epoch: m.epoch,
-        controller_id: m.controller_id,
-    })
+    })?;
+    Ok(DecodedCommand { command, tick: m.answers_tick, epoch: m.epoch, controller_id: m.controller_id })
 }
 
 fn shape(what: &'static str, field: &'static str, got: usize, expected: usize) -> Result<(), CodecError> {

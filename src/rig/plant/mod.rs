@@ -242,20 +242,6 @@ impl Rig {
         &self.obs
     }
 
-    /// Checks a command: every control current finite and within the controller's limit.
-    fn check(&self, c: &Command) -> Result<(), String> {
-        let lim = self.cfg.amb.radial.max_coil_current_a.max(self.cfg.amb.axial.max_coil_current_a);
-        for (k, v) in c.control_current_a.iter().enumerate() {
-            if !v.is_finite() {
-                return Err(format!("axis {k}: control current {v} is not finite"));
-            }
-            if v.abs() > lim {
-                return Err(format!("axis {k}: control current {v} A exceeds ±{lim} A"));
-            }
-        }
-        Ok(())
-    }
-
     /// One tick: `command` is the answer due now (None: none came), the silence counted in ticks
     /// since the last one; what happens is said into `events`.
     pub fn tick(
@@ -268,8 +254,9 @@ impl Rig {
     }
 
     /// One tick: `command` is the answer due now (None: none came); `silent_s` is how long the
-    /// controller has been silent as the caller's loop counts it (wall time in real time), which
-    /// the watchdog judges when no command came.
+    /// loop has delivered no answer, as it counts it (wall time in real time), which the watchdog
+    /// judges when no command came. Whether a delivered command reaches the plant (a controller
+    /// loss) is the rig's alone to judge.
     pub fn tick_timed(
         &mut self,
         command: Option<&Command>,
@@ -288,23 +275,29 @@ impl Rig {
         }
         self.due = due;
 
-        // The command, or the watchdog.
-        match command {
-            Some(c) if !self.controller_lost => match self.check(c) {
+        // The command, or the watchdog. A lost controller (the fault) reaches nothing, whatever
+        // the loop delivers: its silence counts from the last command that reached the plant.
+        let reaching = command.filter(|_| !self.controller_lost);
+        match reaching {
+            Some(c) => match c.check(self.cfg.command_limit_a()) {
                 Ok(()) => {
                     self.command = *c;
                     self.last_command_tick = self.tick;
                     self.watchdog_fired = false;
                 }
-                Err(reason) => {
+                Err(e) => {
                     self.rejected_commands += 1;
                     if self.rejected_commands <= 10 {
-                        events.emit(RigEvent::CommandRejected { time_s: t0, reason });
+                        events.emit(RigEvent::CommandRejected { time_s: t0, reason: e.to_string() });
                     }
                 }
             },
-            _ => {
-                let silent = silent_s;
+            None => {
+                let silent = if command.is_some() {
+                    (self.tick - self.last_command_tick) as f64 * self.dt_s
+                } else {
+                    silent_s
+                };
                 if silent >= self.cfg.watchdog_timeout_s && !self.watchdog_fired {
                     self.watchdog_fired = true;
                     events.emit(RigEvent::Watchdog {

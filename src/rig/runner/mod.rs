@@ -314,12 +314,9 @@ pub fn run<C: Clock, P: Port>(
             match r.slots[i] {
                 Slot::Held { tick, command, arrived_ns } if tick == k => {
                     r.slots[i] = Slot::Used { tick: k };
-                    // A lost controller (the fault) reaches nothing: its silence goes on.
-                    if !rig.controller_lost() {
-                        applied = Some(command);
-                        r.last_applied_arrival_ns = arrived_ns.max(r.armed_at_ns);
-                        r.last_applied_tick = n;
-                    }
+                    applied = Some(command);
+                    r.last_applied_arrival_ns = arrived_ns.max(r.armed_at_ns);
+                    r.last_applied_tick = n;
                     r.status.last_answered_tick = k;
                     if was_there {
                         r.status.commands_on_time += 1;

@@ -99,7 +99,7 @@ pub fn start(
     }
     let mut events = port::EventQueue::default();
     let rig = new_rig(&params, &cfg, &opts, &mut events)?;
-    let limit = cfg.amb.radial.max_coil_current_a.max(cfg.amb.axial.max_coil_current_a);
+    let limit = cfg.command_limit_a();
     let clock = RealClock::new();
 
     let shared = Arc::new(Shared {
