@@ -20,7 +20,7 @@
 //! - [`record`]: MCAP recording and CSV conversion. [`view`]: the Foxglove bridge and display
 //!   topics. [`soak`]: fault-detector campaigns on one rig or a fleet (one worker thread per rig,
 //!   handing out episodes), and scoring.
-//! - [`report`]: writing results: JSON, CSV time series, PNG plots, Markdown tables.
+//! - [`output`]: the files a run writes: JSON, CSV time series, PNG plots, Markdown tables.
 //! - [`app`]: the command-line jobs.
 //!
 //! `model` and `sim` own no thread and keep no mutable global state (a film table is built on
@@ -39,8 +39,8 @@
 pub mod app;
 pub mod config;
 pub mod model;
+pub mod output;
 pub mod record;
-pub mod report;
 pub mod rig;
 pub mod sim;
 pub mod soak;

@@ -24,7 +24,7 @@ pub mod whirl_map;
 
 use crate::config;
 use crate::model::params::RigParams;
-use crate::report::{self, BearingRow};
+use crate::output::{self, BearingRow};
 use crate::sim::drop::{DropResult, DropSim, Sample};
 use crate::sim::pis::PerformanceIndices;
 
@@ -82,16 +82,16 @@ pub fn drop_job(src: &RigSource, case: &str, out: &Path, duration_s: Option<f64>
     let params = src.load()?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let (result, samples, wall) = run_case(&params, &src.set, case, duration_s, true)?;
-    let doc = report::PisDocument {
+    let doc = output::PisDocument {
         case,
         pis: &result.pis,
         simulated_time_s: result.simulated_time_s,
         wall_time_s: wall,
         extras: &result.extras,
     };
-    report::write_json(&out.join("pis.json"), &doc)?;
-    report::write_csv(&out.join("timeseries.csv"), &samples)?;
-    report::plot_drop(out, &samples, params.catcher.radial_clearance_m * 1e6, case)?;
+    output::write_json(&out.join("pis.json"), &doc)?;
+    output::write_csv(&out.join("timeseries.csv"), &samples)?;
+    output::plot_drop(out, &samples, params.catcher.radial_clearance_m * 1e6, case)?;
     let s = result.stats;
     tracing::info!(
         case,
@@ -191,8 +191,8 @@ pub fn sweep_job(
         );
         table.push((name, res.pis));
     }
-    report::write_json(&out.join("summary.json"), &serde_json::json!({ "cases": json }))?;
-    let md = report::pi_table_markdown(&table);
+    output::write_json(&out.join("summary.json"), &serde_json::json!({ "cases": json }))?;
+    let md = output::pi_table_markdown(&table);
     std::fs::write(out.join("summary.md"), &md)?;
     out!("{md}");
     Ok(())
@@ -281,7 +281,7 @@ pub fn bearing_job(
         let top = speeds.iter().cloned().fold(0.0, f64::max).max(1000.0);
         let grid: Vec<f64> = (0..=40).map(|i| top * i as f64 / 40.0).collect();
         let curves = bearing_rows(&params, &preloads, &grid)?;
-        report::plot_bearing_stiffness(path, &curves, &preloads)?;
+        output::plot_bearing_stiffness(path, &curves, &preloads)?;
     }
     Ok(())
 }
@@ -397,7 +397,7 @@ pub fn sfd_job(
             }
             curves.push((format!("{nc}x{na}"), pts));
         }
-        report::plot_sfd_orbit(path, &curves)?;
+        output::plot_sfd_orbit(path, &curves)?;
     }
     Ok(())
 }
@@ -467,8 +467,8 @@ pub fn rig_job(
     })
     .context("rig run")?;
     let wall = start.elapsed().as_secs_f64();
-    report::write_csv(&out.join("ground_truth.csv"), &truth)?;
-    report::write_json(&out.join("events.json"), &rig.events)?;
+    output::write_csv(&out.join("ground_truth.csv"), &truth)?;
+    output::write_json(&out.join("events.json"), &rig.events)?;
     let orbit = rig.levitated_max_orbit_m();
     let summary = RigSummary {
         levitated_max_orbit_um: [("top", orbit[0] * 1e6), ("bottom", orbit[1] * 1e6)].into_iter().collect(),
@@ -483,7 +483,7 @@ pub fn rig_job(
         simulated_time_s: rig.time_s(),
         wall_time_s: wall,
     };
-    report::write_json(&out.join("rig.json"), &summary)?;
+    output::write_json(&out.join("rig.json"), &summary)?;
     write_drop_outputs(&rig, &truth, out, wall, "rig drop")?;
     out!("{}", serde_json::to_string_pretty(&summary)?);
     Ok(())
@@ -502,15 +502,15 @@ pub fn write_drop_outputs(
         return Ok(());
     };
     let (pis, extras) = tracker.finish();
-    let doc = report::PisDocument {
+    let doc = output::PisDocument {
         case: "rig",
         pis: &pis,
         simulated_time_s: rig.time_s() - tf,
         wall_time_s,
         extras: &extras,
     };
-    report::write_json(&out.join("pis.json"), &doc)?;
+    output::write_json(&out.join("pis.json"), &doc)?;
     let samples: Vec<Sample> = truth.iter().filter(|g| g.sample.t_s >= tf).map(|g| g.sample).collect();
-    report::plot_drop(out, &samples, rig.model.p.catcher.radial_clearance_m * 1e6, title)?;
+    output::plot_drop(out, &samples, rig.model.p.catcher.radial_clearance_m * 1e6, title)?;
     Ok(())
 }

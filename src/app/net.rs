@@ -354,8 +354,8 @@ pub fn demo_job(src: &RigSource, z: &ZenohArgs, d: DemoArgs<'_>, rt: &RtArgs, vi
     drop(_controller);
 
     let rig = &output.rig;
-    crate::report::write_json(&out.join("rig.json"), &output.report)?;
-    crate::report::write_json(&out.join("events.json"), &rig.events)?;
+    crate::output::write_json(&out.join("rig.json"), &output.report)?;
+    crate::output::write_json(&out.join("events.json"), &rig.events)?;
     if let Some(e) = &output.physics_error {
         bail!("the rig stopped: {e} (rig.json and events.json are in {})", out.display());
     }

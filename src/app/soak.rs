@@ -139,8 +139,8 @@ pub fn soak_job(src: &RigSource, z: &ZenohArgs, a: SoakArgs<'_>) -> Result<SoakR
 
 /// Writes `soak.json`, `episodes.json`, `soak.md` and `latency.png`.
 fn write_reports(out: &Path, schedule: &[soak::campaign::Episode], report: &SoakReport) -> Result<()> {
-    crate::report::write_json(&out.join("soak.json"), report)?;
-    crate::report::write_json(&out.join("episodes.json"), &(schedule, &report.records))?;
+    crate::output::write_json(&out.join("soak.json"), report)?;
+    crate::output::write_json(&out.join("episodes.json"), &(schedule, &report.records))?;
     std::fs::write(out.join("soak.md"), markdown(report))
         .with_context(|| format!("writing {}", out.join("soak.md").display()))?;
     latency_plot(report, &out.join("latency.png"))
@@ -220,7 +220,7 @@ pub fn markdown(r: &SoakReport) -> String {
 fn latency_plot(r: &SoakReport, path: &PathBuf) -> Result<()> {
     let Some(score) = r.detectors.get(&r.detector) else { return Ok(()) };
     let classes: Vec<&String> = r.classes.keys().collect();
-    crate::report::register_fonts();
+    crate::output::register_fonts();
     let max = score.latencies.values().flatten().fold(1e-3f64, |a, &b| a.max(b)) * 1e3 * 1.1;
     let root = BitMapBackend::new(path, (900, 500)).into_drawing_area();
     root.fill(&WHITE)?;

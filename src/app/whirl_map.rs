@@ -13,7 +13,7 @@ use serde::Serialize;
 
 use super::RigSource;
 use crate::config;
-use crate::report;
+use crate::output;
 use crate::sim::drop::DropSim;
 
 /// A closed range `start:stop:count` of evenly spaced values (both ends included).
@@ -208,7 +208,7 @@ pub fn whirl_map_job(src: &RigSource, a: &WhirlMapArgs) -> Result<WhirlMap> {
         table4_on_map: on,
         table4_off_map: off,
     };
-    report::write_json(&a.out.join("whirl-map.json"), &map)?;
+    output::write_json(&a.out.join("whirl-map.json"), &map)?;
     plot(&a.out.join("whirl-map.png"), &map)?;
     let worst = map.cells.iter().max_by(|x, y| x.peak_normal_force_n.total_cmp(&y.peak_normal_force_n));
     if let Some(w) = worst {
@@ -262,11 +262,11 @@ fn plot(path: &Path, map: &WhirlMap) -> Result<()> {
         map.cells.iter().map(|c| c.peak_normal_force_n).collect::<Vec<_>>(),
         map.cells.iter().map(|c| c.peak_backward_whirl_rev_per_min).collect::<Vec<_>>(),
     ];
-    let panels: Vec<report::HeatMap> = titles
+    let panels: Vec<output::HeatMap> = titles
         .iter()
         .zip(values)
         .enumerate()
-        .map(|(k, (title, values))| report::HeatMap {
+        .map(|(k, (title, values))| output::HeatMap {
             title,
             x_label: "damper oil viscosity at 40 °C (cP)",
             y_label: &y_label,
@@ -278,7 +278,7 @@ fn plot(path: &Path, map: &WhirlMap) -> Result<()> {
             markers: &markers,
         })
         .collect();
-    Ok(report::plot_heat_maps(path, &panels)?)
+    Ok(output::plot_heat_maps(path, &panels)?)
 }
 
 #[cfg(test)]

@@ -215,16 +215,16 @@ pub fn summarize(samples: &[HealthSample]) -> HealthSummary {
 
 /// `health.csv` and `health.png` (RSS, TET p99, queue depths, dropped outputs against wall time)
 /// in `dir`.
-pub fn write(dir: &Path, samples: &[HealthSample]) -> std::result::Result<(), crate::report::ReportError> {
-    use crate::report::ReportError;
-    use crate::report::{plot_panels, Panel};
+pub fn write(dir: &Path, samples: &[HealthSample]) -> std::result::Result<(), crate::output::OutputError> {
+    use crate::output::OutputError;
+    use crate::output::{plot_panels, Panel};
     let path = dir.join("health.csv");
-    let csv_err = |source| ReportError::Csv { path: path.display().to_string(), source };
+    let csv_err = |source| OutputError::Csv { path: path.display().to_string(), source };
     let mut w = csv::Writer::from_path(&path).map_err(csv_err)?;
     for s in samples {
         w.serialize(s).map_err(csv_err)?;
     }
-    w.flush().map_err(|source| ReportError::Io { path: path.display().to_string(), source })?;
+    w.flush().map_err(|source| OutputError::Io { path: path.display().to_string(), source })?;
     let min = |f: fn(&HealthSample) -> f64| samples.iter().map(|s| (s.t_s / 60.0, f(s))).collect::<Vec<_>>();
     let panels = [
         Panel { y_desc: "RSS (MB)", series: vec![("resident memory", min(|s| s.rss_mb))] },
