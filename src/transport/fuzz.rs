@@ -12,6 +12,8 @@
 //! controller, a parseable fault, a reset): such a draw is counted as withheld and drawn again.
 //! What is sent can therefore change no bit of a lockstep run, and the rig's counts must equal
 //! the sum of the verdicts exactly (`tests/zenoh_service.rs`, `benches/fuzz.rs`).
+//!
+//! Built with the `fuzz` feature only: the tests and benches turn it on, the binaries leave it out.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

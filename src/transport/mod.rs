@@ -4,6 +4,7 @@
 //! [`service`] the rig's.
 
 pub mod codec;
+#[cfg(feature = "fuzz")]
 pub mod fuzz;
 pub mod keys;
 pub mod node;
