@@ -3,7 +3,10 @@
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
-use flywheel_hil::app::net::{ControllerArgs, RtArgs, ViewArgs, ZenohArgs};
+use flywheel_hil::app::controller::ControllerArgs;
+use flywheel_hil::app::foxglove::ViewArgs;
+use flywheel_hil::app::net::ZenohArgs;
+use flywheel_hil::app::serve::RtArgs;
 use flywheel_hil::app::{self, RigSource};
 use flywheel_hil::rig::LoopMode;
 
@@ -178,7 +181,7 @@ enum Command {
         /// back and arm again (`wait`), or run on through the command timeout and the watchdog
         /// (`watchdog`).
         #[arg(long, value_enum, default_value = "wait")]
-        on_controller_lost: app::net::OnControllerLost,
+        on_controller_lost: app::serve::OnControllerLost,
         /// Shorthand for a power-loss failure of all magnetic bearings at this time [s].
         #[arg(long)]
         fail_at: Option<f64>,
@@ -318,12 +321,14 @@ fn run() -> anyhow::Result<()> {
         .init();
     let cli = Cli::parse();
     match cli.command {
-        Command::Drop { case, out, duration, cfg } => app::drop_job(&cfg.source(), &case, &out, duration),
+        Command::Drop { case, out, duration, cfg } => {
+            app::drop::drop_job(&cfg.source(), &case, &out, duration)
+        }
         Command::Bearing { preload, speed, json, plot, cfg } => {
-            app::bearing_job(&cfg.source(), &preload, &speed, json, plot.as_deref())
+            app::bearing::bearing_job(&cfg.source(), &preload, &speed, json, plot.as_deref())
         }
         Command::Sfd { viscosity_cp, eccentricity, whirl_hz, mesh, offset_x_mm, json, plot, cfg } => {
-            app::sfd_job(
+            app::sfd::sfd_job(
                 &cfg.source(),
                 viscosity_cp,
                 eccentricity,
@@ -335,11 +340,11 @@ fn run() -> anyhow::Result<()> {
             )
         }
         Command::Rig { duration, fail_at, faults, rate_hz, seed, out, cfg } => {
-            app::rig_job(&cfg.source(), duration, fail_at, &faults, rate_hz, seed, &out)
+            app::rig::rig_job(&cfg.source(), duration, fail_at, &faults, rate_hz, seed, &out)
         }
         Command::Demo { mode, speed, duration, fail_at, out, view, zenoh, rt, cfg } => {
-            let d = app::net::DemoArgs { mode, speed, duration_s: duration, fail_at_s: fail_at, out: &out };
-            app::net::demo_job(&cfg.source(), &zenoh, d, &rt, &view)
+            let d = app::demo::DemoArgs { mode, speed, duration_s: duration, fail_at_s: fail_at, out: &out };
+            app::demo::demo_job(&cfg.source(), &zenoh, d, &rt, &view)
         }
         Command::Serve {
             rig_id,
@@ -358,7 +363,7 @@ fn run() -> anyhow::Result<()> {
             rt,
             cfg,
         } => {
-            let a = app::net::ServeArgs {
+            let a = app::serve::ServeArgs {
                 rig_id: &rig_id,
                 mode,
                 controller_id: &controller_id,
@@ -373,7 +378,7 @@ fn run() -> anyhow::Result<()> {
                 rt: &rt,
                 view: &view,
             };
-            app::net::serve_job(&cfg.source(), &zenoh, a)
+            app::serve::serve_job(&cfg.source(), &zenoh, a)
         }
         Command::Controller { args } => args.run(),
         Command::Fleet { rigs, listen, prefix, logs, duration, cfg } => {
@@ -427,7 +432,7 @@ fn run() -> anyhow::Result<()> {
             Ok(())
         }
         Command::Sweep { cases, out, jobs, duration, cfg } => {
-            app::sweep_job(&cfg.source(), &cases, &out, jobs, duration)
+            app::drop::sweep_job(&cfg.source(), &cases, &out, jobs, duration)
         }
         Command::WhirlMap { mu, viscosity_cp, case, static_excess, out, jobs, duration, cfg } => {
             use app::whirl_map::{whirl_map_job, Axis, WhirlMapArgs};

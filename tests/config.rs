@@ -35,12 +35,12 @@ fn bundled_config_is_valid_and_has_every_table4_case() {
     assert_eq!((printed.viscosity_cp_at_40c, printed.side_load_n), (95.7, 444.82));
     assert_eq!(p.cases["II-3-as-printed"].preload_n, 355.86);
     // The sweep runs the 20 (the reading of Case II the results imply), the variants when named.
-    let all = flywheel_hil::app::select_cases(&p, "all").unwrap();
+    let all = flywheel_hil::app::drop::select_cases(&p, "all").unwrap();
     assert_eq!(all.len(), 20);
     assert!(all.iter().all(|n| !n.ends_with("as-printed")), "{all:?}");
-    assert_eq!(flywheel_hil::app::select_cases(&p, "II").unwrap(), ["II-1", "II-2", "II-3"]);
+    assert_eq!(flywheel_hil::app::drop::select_cases(&p, "II").unwrap(), ["II-1", "II-2", "II-3"]);
     assert_eq!(
-        flywheel_hil::app::select_cases(&p, "II-2-as-printed,I-3").unwrap(),
+        flywheel_hil::app::drop::select_cases(&p, "II-2-as-printed,I-3").unwrap(),
         ["II-2-as-printed", "I-3"]
     );
     assert_eq!(p.cases["III-7"].viscosity_cp_at_40c, 194.9);

@@ -6,11 +6,12 @@
 //! reference runs a decade of tolerance apart differ by up to 6% on the final whirl rate of the
 //! chaotic cases (III-5). So 1.5% is the honest bound here. ≈ 5 s in release.
 
-use flywheel_hil::{app, config};
+use flywheel_hil::app::drop::case_pis;
+use flywheel_hil::config;
 
 fn pis(sets: &[&str]) -> serde_json::Value {
     let p = config::load(None, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap();
-    serde_json::to_value(app::case_pis(&p, "I-3", None).unwrap()).unwrap()
+    serde_json::to_value(case_pis(&p, "I-3", None).unwrap()).unwrap()
 }
 
 const REFERENCE: [&str; 8] = [

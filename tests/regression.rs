@@ -9,11 +9,12 @@
 //!   tolerance that agreement supports. The PIs it does not reproduce (2, 5, 8, 14) are
 //!   listed with their values in the README; they are not asserted here.
 
-use flywheel_hil::{app, config};
+use flywheel_hil::app::drop::case_pis;
+use flywheel_hil::config;
 
 fn i3() -> serde_json::Value {
     let p = config::load(None, &[]).unwrap();
-    serde_json::to_value(app::case_pis(&p, "I-3", None).unwrap()).unwrap()
+    serde_json::to_value(case_pis(&p, "I-3", None).unwrap()).unwrap()
 }
 
 #[test]

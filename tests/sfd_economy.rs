@@ -7,13 +7,14 @@
 //! −1.25% (drag heat), tabulated −1.21% (peak normal force, a maximum over impacts). The final whirl rate, a mean over the run's last 30 ms of an
 //! erratic orbit, moves more: −2.8% economised, −1.2% tabulated; it is held to 5%.
 
-use flywheel_hil::{app, config};
+use flywheel_hil::app::drop::case_pis;
+use flywheel_hil::config;
 
 #[test]
 fn fe_damper_economies_change_i3_pis_by_less_than_one_percent() {
     let p = config::load(None, &[]).unwrap();
     assert_eq!(p.sfd.model, flywheel_hil::model::params::DamperModelKind::FiniteElement);
-    let econ = serde_json::to_value(app::case_pis(&p, "I-3", None).unwrap()).unwrap();
+    let econ = serde_json::to_value(case_pis(&p, "I-3", None).unwrap()).unwrap();
     let reference = config::load(
         None,
         &[
@@ -24,9 +25,9 @@ fn fe_damper_economies_change_i3_pis_by_less_than_one_percent() {
         ],
     )
     .unwrap();
-    let fresh = serde_json::to_value(app::case_pis(&reference, "I-3", None).unwrap()).unwrap();
+    let fresh = serde_json::to_value(case_pis(&reference, "I-3", None).unwrap()).unwrap();
     let tabulated = config::load(None, &["sfd.model=\"finite_element_table\"".into()]).unwrap();
-    let table = serde_json::to_value(app::case_pis(&tabulated, "I-3", None).unwrap()).unwrap();
+    let table = serde_json::to_value(case_pis(&tabulated, "I-3", None).unwrap()).unwrap();
     for (k, f) in fresh.as_object().unwrap() {
         let (f, e, t) = (f.as_f64().unwrap(), econ[k].as_f64().unwrap(), table[k].as_f64().unwrap());
         let pc = |v: f64| 100.0 * (v - f) / f.abs();

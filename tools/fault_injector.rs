@@ -9,7 +9,8 @@
 //! ```
 
 use clap::Parser;
-use flywheel_hil::app::net::{fault_job, FaultAction, ZenohArgs};
+use flywheel_hil::app::faults::{fault_job, FaultAction};
+use flywheel_hil::app::net::ZenohArgs;
 
 #[derive(Parser)]
 #[command(name = "fault-injector", about = "Inject, clear and list the rig's faults over zenoh")]

@@ -10,7 +10,8 @@
 //! arrives per topic.
 
 use clap::Parser;
-use flywheel_hil::app::net::{bridge_job, check_job, ViewArgs, ZenohArgs};
+use flywheel_hil::app::foxglove::{bridge_job, check_job, ViewArgs};
+use flywheel_hil::app::net::ZenohArgs;
 
 #[derive(Parser)]
 #[command(name = "foxglove-bridge", about = "Serve a rig on zenoh to Foxglove (WebSocket)")]

@@ -9,7 +9,8 @@
 use std::path::PathBuf;
 
 use clap::Parser;
-use flywheel_hil::app::net::{record_job, ZenohArgs};
+use flywheel_hil::app::net::ZenohArgs;
+use flywheel_hil::app::recorder::record_job;
 use flywheel_hil::record::Split;
 
 #[derive(Parser)]

@@ -7,7 +7,7 @@
 //! `reference-controller --rig-id rig-1 --connect tcp/127.0.0.1:7447`
 
 use clap::Parser;
-use flywheel_hil::app::net::ControllerArgs;
+use flywheel_hil::app::controller::ControllerArgs;
 
 #[derive(Parser)]
 #[command(name = "reference-controller", about = "The reference AMB controller over zenoh")]

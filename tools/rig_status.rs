@@ -4,7 +4,8 @@
 //! `rig-status --connect tcp/127.0.0.1:7447 --rig-id rig-1`
 
 use clap::Parser;
-use flywheel_hil::app::net::{status_job, ZenohArgs};
+use flywheel_hil::app::net::ZenohArgs;
+use flywheel_hil::app::status::status_job;
 
 #[derive(Parser)]
 #[command(name = "rig-status", about = "Live status of a rig on zenoh")]

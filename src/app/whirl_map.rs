@@ -11,7 +11,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::RigSource;
+use super::{positive, RigSource};
 use crate::config;
 use crate::output;
 use crate::sim::drop::DropSim;
@@ -131,10 +131,7 @@ pub fn whirl_map_job(src: &RigSource, a: &WhirlMapArgs) -> Result<WhirlMap> {
         bail!("--static-excess {}: must be a number >= 0", a.static_excess);
     }
     if let Some(d) = a.duration_s {
-        if !(d.is_finite() && d > 0.0) {
-            bail!("--duration {d}: must be a positive number of seconds");
-        }
-        base.scenario.duration_s = d;
+        base.scenario.duration_s = positive("--duration", d)?;
     }
     let (mus, viscs) = (a.mu.values(), a.viscosity_cp.values());
     let grid: Vec<(f64, f64)> = mus.iter().flat_map(|&m| viscs.iter().map(move |&v| (m, v))).collect();
