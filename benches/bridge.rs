@@ -193,12 +193,12 @@ fn main() {
     let report = rig.join().unwrap().report;
     println!(
         "rig: achieved {:.0} Hz, overruns {} of {} ticks (the rig's {}), TET CPU p50 {:.1} µs p99 {:.1} µs",
-        report.achieved_rate_hz,
-        report.overruns,
-        report.ticks,
-        report.overruns_rig,
-        report.tet_cpu.p50_us,
-        report.tet_cpu.p99_us
+        report.run.achieved_rate_hz,
+        report.run.status.overruns,
+        report.run.status.ticks,
+        report.run.status.overruns_rig,
+        report.run.tet_cpu.p50_us,
+        report.run.tet_cpu.p99_us
     );
     for c in [&mut ctl, &mut bridge, &mut null] {
         let _ = c.kill();

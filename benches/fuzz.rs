@@ -131,8 +131,12 @@ fn main() {
     let rows = [
         ("rejected_messages", r.rejected_messages, f.sent.rejected_messages()),
         ("foreign_commands", r.foreign_commands, f.sent.get(Target::Command, Verdict::Foreign)),
-        ("stale_commands", r.stale_commands, f.sent.get(Target::Command, Verdict::Stale)),
-        ("unpublished_commands", r.unpublished_commands, f.sent.get(Target::Command, Verdict::Unpublished)),
+        ("stale_commands", r.run.status.stale_commands, f.sent.get(Target::Command, Verdict::Stale)),
+        (
+            "unpublished_commands",
+            r.run.status.unpublished_commands,
+            f.sent.get(Target::Command, Verdict::Unpublished),
+        ),
         ("fault_requests", r.fault_requests, f.sent.requests(Target::Fault)),
         ("control_requests", r.control_requests, f.sent.requests(Target::Control) + 2),
     ];
@@ -142,7 +146,7 @@ fn main() {
     println!("panics: 0 (the rig's loop and callbacks ran to the end; a panic would have ended the run)");
     println!(
         "run: {} ticks, first contact {:?} s (undisturbed {:?}); state digest {} the undisturbed run's",
-        r.ticks,
+        r.run.status.ticks,
         r.first_contact_s,
         undisturbed.report.first_contact_s,
         if out.rig.state_digest() == undisturbed.rig.state_digest() { "EQUAL to" } else { "DIFFERENT from" }

@@ -240,56 +240,56 @@ fn main() {
     let r = rig_run(rate, secs, LoopMode::Paced, paced_d, &[]);
     println!(
         "paced, d = {paced_d}: real-time factor {:.3} ({} ticks in {:.1} s wall); late commands {}; first contact {:?}",
-        r.realtime_factor, r.ticks, r.wall_time_s, r.late_commands, r.first_contact_s
+        r.run.realtime_factor, r.run.status.ticks, r.wall_time_s, r.run.status.late_commands, r.first_contact_s
     );
     println!(
         "  waiting for the controller: {:.1} s in all, {:.1}% of the wall; per tick {}; share of a tick p50 {:.1}%, p99 {:.1}%",
-        r.controller_wait_s,
-        100.0 * r.controller_wait_s / r.wall_time_s.max(1e-9),
-        t(&r.controller_wait),
-        r.controller_share_p50_pct,
-        r.controller_share_p99_pct
+        r.run.status.controller_wait_s,
+        100.0 * r.run.status.controller_wait_s / r.wall_time_s.max(1e-9),
+        t(&r.run.controller_wait),
+        r.run.controller_share_p50_pct,
+        r.run.controller_share_p99_pct
     );
-    println!("  TET wall: {}; thread CPU: {}", t(&r.tet_wall), t(&r.tet_cpu));
-    println!("  command round trip: {}", t(&r.round_trip));
+    println!("  TET wall: {}; thread CPU: {}", t(&r.run.tet_wall), t(&r.run.tet_cpu));
+    println!("  command round trip: {}", t(&r.run.round_trip));
 
     // Real time at each delay, with the policy's verdict but running on to the end.
     for &d in &delays {
         let r = rig_run(rate, secs, LoopMode::Realtime, d, &["rig.overload.on_invalid=\"continue\"".into()]);
-        let due = r.commands_due.max(1) as f64;
-        let on_time = (r.commands_on_time + r.commands_waited) as f64 / due;
+        let due = r.run.status.commands_due.max(1) as f64;
+        let on_time = (r.run.status.commands_on_time + r.run.status.commands_waited) as f64 / due;
         println!(
             "realtime, d = {d}: on time {:.4}% ({} at the tick's start, {} within the {:.0} µs wait, {} late of {}); valid under the policy: {}{}",
             100.0 * on_time,
-            r.commands_on_time,
-            r.commands_waited,
+            r.run.status.commands_on_time,
+            r.run.status.commands_waited,
             r.tick_rate_hz.recip() * 0.25e6,
-            r.late_commands,
-            r.commands_due,
-            r.valid,
-            r.invalid_reason.as_deref().map(|w| format!(" ({w})")).unwrap_or_default(),
+            r.run.status.late_commands,
+            r.run.status.commands_due,
+            r.run.status.valid,
+            r.run.status.invalid_reason.as_deref().map(|w| format!(" ({w})")).unwrap_or_default(),
         );
         println!(
             "  late streaks by length: {}; longest {}; late arrivals {}",
-            streaks(&r.late_streaks),
-            r.max_late_streak,
-            r.late_arrivals
+            streaks(&r.run.late_streaks),
+            r.run.status.max_late_streak,
+            r.run.status.late_arrivals
         );
-        let ticks = r.ticks.max(1) as f64;
+        let ticks = r.run.status.ticks.max(1) as f64;
         println!(
             "  {} ticks, achieved {:.0} Hz; overruns {:.2}% (the rig's {:.3}%), longest streak {}, worst lag {:.0} µs",
-            r.ticks,
-            r.achieved_rate_hz,
-            100.0 * r.overruns as f64 / ticks,
-            100.0 * r.overruns_rig as f64 / ticks,
-            r.max_overrun_streak,
-            r.max_lag_us
+            r.run.status.ticks,
+            r.run.achieved_rate_hz,
+            100.0 * r.run.status.overruns as f64 / ticks,
+            100.0 * r.run.status.overruns_rig as f64 / ticks,
+            r.run.status.max_overrun_streak,
+            r.run.status.max_lag_us
         );
-        println!("  TET wall: {}; round trip: {}", t(&r.tet_wall), t(&r.round_trip));
+        println!("  TET wall: {}; round trip: {}", t(&r.run.tet_wall), t(&r.run.round_trip));
         println!(
             "  round trip vs bare: p50 ×{:.2}, p99 ×{:.2}; watchdog events {}; first contact {:?}",
-            r.round_trip.p50_us / (h.value_at_quantile(0.5) as f64 / 1e3),
-            r.round_trip.p99_us / (h.value_at_quantile(0.99) as f64 / 1e3),
+            r.run.round_trip.p50_us / (h.value_at_quantile(0.5) as f64 / 1e3),
+            r.run.round_trip.p99_us / (h.value_at_quantile(0.99) as f64 / 1e3),
             r.watchdog_events,
             r.first_contact_s
         );

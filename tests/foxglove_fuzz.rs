@@ -154,7 +154,7 @@ fn hostile_service_calls_and_frames_neither_crash_the_bridge_nor_change_the_rig(
     drop(b);
     h.stop();
     let rig = h.join().unwrap().report;
-    assert_eq!(rig.armings, 0);
+    assert_eq!(rig.run.status.armings, 0);
     assert_eq!(
         rig.fault_requests + rig.control_requests,
         r.requests_forwarded + 4,

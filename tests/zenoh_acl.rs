@@ -164,6 +164,10 @@ fn only_the_controller_user_drives_the_rig() {
     let controller = rig.join("controller");
     let _ctl = node::serve_controller(&controller, "acl-drive", "reference", reference_controller()).unwrap();
     let r = rig.handle.join().unwrap().report;
-    assert_eq!((r.ticks, r.armings, r.late_commands), (200, 1, 0), "the controller drove every tick");
+    assert_eq!(
+        (r.run.status.ticks, r.run.status.armings, r.run.status.late_commands),
+        (200, 1, 0),
+        "the controller drove every tick"
+    );
     assert_eq!((r.foreign_commands, r.rejected_messages), (0, 0), "the operator's put reached the rig");
 }

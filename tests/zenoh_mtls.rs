@@ -240,7 +240,7 @@ fn participants_without_the_labs_certificate_see_nothing() {
     std::thread::sleep(Duration::from_secs(1));
     h.stop();
     let r = h.join().unwrap().report;
-    assert_eq!(r.armings, 0, "nobody armed the rig");
+    assert_eq!(r.run.status.armings, 0, "nobody armed the rig");
     assert_eq!((r.fault_requests, r.control_requests), (0, 0));
 }
 
@@ -277,8 +277,8 @@ fn an_operator_reads_but_its_commands_faults_and_controls_never_reach_the_rig() 
     drop(ctl);
     h.stop();
     let r = h.join().unwrap().report;
-    assert_eq!(r.armings, 0, "the operator's commands armed the rig");
-    assert_eq!(r.last_answered_tick, 0);
+    assert_eq!(r.run.status.armings, 0, "the operator's commands armed the rig");
+    assert_eq!(r.run.status.last_answered_tick, 0);
     assert_eq!(
         (r.foreign_commands, r.rejected_messages),
         (0, 0),
@@ -311,10 +311,14 @@ fn a_controller_certificate_arms_and_drives_the_rig() {
     assert!(out.physics_error.is_none(), "{:?}", out.physics_error);
     let r = out.report;
     eprintln!("{}", serde_json::to_string(&r).unwrap());
-    assert_eq!(r.ticks, 300);
-    assert_eq!(r.armings, 1);
-    assert_eq!(r.late_commands, 0, "every tick ran on its controller's answer");
-    assert_eq!(r.last_answered_tick + r.command_delay_ticks as u64, 300, "answered up to the last due tick");
+    assert_eq!(r.run.status.ticks, 300);
+    assert_eq!(r.run.status.armings, 1);
+    assert_eq!(r.run.status.late_commands, 0, "every tick ran on its controller's answer");
+    assert_eq!(
+        r.run.status.last_answered_tick + r.run.status.command_delay_ticks as u64,
+        300,
+        "answered up to the last due tick"
+    );
     assert_eq!((r.foreign_commands, r.rejected_messages), (0, 0));
 }
 

@@ -90,11 +90,11 @@ fn reference_controller_levitates_the_rig_through_zenoh_in_lockstep() {
     let out = lockstep_run(3000);
     let r = &out.report;
     eprintln!("{}", serde_json::to_string(r).unwrap());
-    assert_eq!(r.ticks, 3000);
+    assert_eq!(r.run.status.ticks, 3000);
     assert_eq!(r.missed_commands, 0, "every tick answered");
-    let d = r.command_delay_ticks as u64;
-    assert_eq!(r.last_answered_tick, 3000 - d, "the answer to sample k drives tick k + d");
-    assert!(r.round_trip.count > 3000 - d, "a round trip per answer");
+    let d = r.run.status.command_delay_ticks as u64;
+    assert_eq!(r.run.status.last_answered_tick, 3000 - d, "the answer to sample k drives tick k + d");
+    assert!(r.run.round_trip.count > 3000 - d, "a round trip per answer");
     assert!(r.first_contact_s.is_none(), "levitated through the network");
     let o = r.levitated_max_orbit_um;
     // ≈ 40 µm: the flywheel's unbalance through its hub; the catcher clearance is 254 µm.
@@ -131,14 +131,24 @@ fn real_time_mode_arms_paces_ticks_and_accounts_for_every_due_command() {
     let out = h.join().unwrap();
     let r = &out.report;
     eprintln!("{}", serde_json::to_string(r).unwrap());
-    assert_eq!((r.mode.as_str(), r.ticks, r.armings), ("realtime", 2000, 1));
+    assert_eq!((r.run.status.mode.as_str(), r.run.status.ticks, r.run.status.armings), ("realtime", 2000, 1));
     assert!(r.wall_time_s >= 2000.0 / 10_000.0 * 0.999, "paced: {} s for 0.2 s simulated", r.wall_time_s);
-    let d = r.command_delay_ticks as u64;
-    assert_eq!(r.commands_due, 2000 - (d - 1), "a command due at every tick from tick d on");
-    assert_eq!(r.commands_on_time + r.commands_waited + r.late_commands, r.commands_due);
-    assert!(r.round_trip.count >= r.commands_on_time + r.commands_waited, "each applied answer was timed");
-    assert_eq!(r.overruns, r.overruns_rig + r.overruns_machine, "every overrun attributed");
-    assert_eq!(r.tet_wall.count, 2000);
+    let d = r.run.status.command_delay_ticks as u64;
+    assert_eq!(r.run.status.commands_due, 2000 - (d - 1), "a command due at every tick from tick d on");
+    assert_eq!(
+        r.run.status.commands_on_time + r.run.status.commands_waited + r.run.status.late_commands,
+        r.run.status.commands_due
+    );
+    assert!(
+        r.run.round_trip.count >= r.run.status.commands_on_time + r.run.status.commands_waited,
+        "each applied answer was timed"
+    );
+    assert_eq!(
+        r.run.status.overruns,
+        r.run.status.overruns_rig + r.run.status.overruns_machine,
+        "every overrun attributed"
+    );
+    assert_eq!(r.run.tet_wall.count, 2000);
     assert!(matches!(out.events.first(), Some(flywheel_hil::rig::RigEvent::Armed { tick: 0, .. })));
 }
 
@@ -308,11 +318,11 @@ fn hostile_commands_change_no_bit_of_a_lockstep_run_and_are_counted_by_reason_an
     let out = h.join().unwrap();
     let r = &out.report;
     eprintln!("expected {want:?}; report {}", serde_json::to_string(r).unwrap());
-    assert_eq!(r.ticks, TICKS);
+    assert_eq!(r.run.status.ticks, TICKS);
     assert_eq!(out.rig.state_digest(), undisturbed, "the flood changed the trajectory");
     assert_eq!(r.rejected_messages, count(Refusal::Malformed), "malformed, each counted once");
-    assert_eq!(r.stale_commands, count(Refusal::Stale), "stale epochs");
-    assert_eq!(r.unpublished_commands, count(Refusal::Unpublished), "ticks never published");
+    assert_eq!(r.run.status.stale_commands, count(Refusal::Stale), "stale epochs");
+    assert_eq!(r.run.status.unpublished_commands, count(Refusal::Unpublished), "ticks never published");
     assert_eq!(r.foreign_commands, count(Refusal::Foreign), "other controllers'");
     assert_eq!(r.rejected_commands, 0, "none reached the rig");
     assert_eq!(r.missed_commands, 0, "the real controller was never crowded out");
@@ -385,7 +395,7 @@ fn a_takeover_request_hands_the_magnets_to_another_controller_and_the_run_goes_o
     drop(first);
     let out = h.join().unwrap();
     let r = &out.report;
-    assert_eq!(r.ticks, TICKS);
+    assert_eq!(r.run.status.ticks, TICKS);
     assert!(r.first_contact_s.is_none(), "levitated through the takeover");
     assert_eq!(out.rig.state_digest(), undisturbed, "the takeover changed the trajectory");
     assert!(r.foreign_commands_by_id["backup"] > 0, "{:?}", r.foreign_commands_by_id);
@@ -575,10 +585,17 @@ fn a_physics_error_is_published_and_reported_before_the_service_ends() {
     eprintln!("{e}");
     assert!(e.contains("step size collapsed"), "{e}");
     let r = &out.report;
-    assert!(!r.valid);
-    assert!(r.invalid_reason.as_deref().is_some_and(|s| s.contains("physics error at tick")), "{r:?}");
+    assert!(!r.run.status.valid);
+    assert!(
+        r.run.status.invalid_reason.as_deref().is_some_and(|s| s.contains("physics error at tick")),
+        "{r:?}"
+    );
     // The bearings fail at tick 50; the error comes with the drop, long before the 5000 asked.
-    assert!(r.ticks > 50 && r.ticks < 5000, "it ran until the touchdown: {} ticks", r.ticks);
+    assert!(
+        r.run.status.ticks > 50 && r.run.status.ticks < 5000,
+        "it ran until the touchdown: {} ticks",
+        r.run.status.ticks
+    );
     // The event came out before the end.
     let start = Instant::now();
     let mut seen = false;
@@ -657,14 +674,14 @@ fn generated_hostile_traffic_at_every_input_changes_no_bit_and_is_counted_exactl
     assert_eq!(f.sent.total(), 10_000);
     assert_eq!(f.replies_as_judged, 7500, "every query answered as judged: {f:?}");
     assert_eq!((f.replies_otherwise, f.unanswered), (0, 0));
-    assert_eq!(r.ticks, 3000);
+    assert_eq!(r.run.status.ticks, 3000);
     assert_eq!(out.rig.state_digest(), undisturbed.rig.state_digest(), "the flood changed the run");
     assert!(r.first_contact_s.is_some(), "the rotor dropped after the failure");
     assert_eq!(r.first_contact_s, undisturbed.report.first_contact_s, "on time");
     assert_eq!(r.rejected_messages, f.sent.rejected_messages(), "malformed and refused");
     assert_eq!(r.foreign_commands, f.sent.get(Target::Command, Verdict::Foreign));
-    assert_eq!(r.stale_commands, f.sent.get(Target::Command, Verdict::Stale));
-    assert_eq!(r.unpublished_commands, f.sent.get(Target::Command, Verdict::Unpublished));
+    assert_eq!(r.run.status.stale_commands, f.sent.get(Target::Command, Verdict::Stale));
+    assert_eq!(r.run.status.unpublished_commands, f.sent.get(Target::Command, Verdict::Unpublished));
     // The pause and the resume are control requests too.
     assert_eq!(r.fault_requests, f.sent.requests(Target::Fault));
     assert_eq!(r.control_requests, f.sent.requests(Target::Control) + 2);
@@ -735,13 +752,13 @@ fn a_router_restart_mid_run_is_waited_out_reported_and_changes_no_bit_of_a_locks
     let out = h.join().unwrap();
     let r = &out.report;
     eprintln!("report {}", serde_json::to_string(r).unwrap());
-    assert_eq!(r.ticks, TICKS, "the run went on to its end");
+    assert_eq!(r.run.status.ticks, TICKS, "the run went on to its end");
     assert_eq!(out.rig.state_digest(), undisturbed, "the outage changed the trajectory");
-    assert_eq!((r.missed_commands, r.late_commands), (0, 0), "no tick ran without its answer");
+    assert_eq!((r.missed_commands, r.run.status.late_commands), (0, 0), "no tick ran without its answer");
     assert!(r.first_contact_s.is_none(), "levitated throughout");
     assert!(r.link_outages >= 1 && r.link_outage_s >= 0.9, "the outage is counted: {r:?}");
     assert!(r.controller_absences >= 1 && r.controller_absent_s >= 0.9, "the controller's absence: {r:?}");
-    assert!(r.armings >= 2, "armed again after the outage: {}", r.armings);
+    assert!(r.run.status.armings >= 2, "armed again after the outage: {}", r.run.status.armings);
     // Said in events: the loss as it happened, the return with how long it took.
     let deadline = Instant::now() + Duration::from_secs(10);
     let (mut lost, mut restored, mut back) = (None, None, None);

@@ -104,13 +104,13 @@ pub fn demo_job(src: &RigSource, z: &ZenohArgs, d: DemoArgs<'_>, rt: &RtArgs, vi
     out!(
         "demo: {} ticks at {:.0} Hz in {:.2} s wall; TET p50 {:.1} µs p99 {:.1} µs; command round trip p50 {:.0} µs p99 {:.0} µs\n\
          recording: {} ({} messages)\nindices: {}\nrig statistics: {}\nplots: {}",
-        r.ticks,
+        r.run.status.ticks,
         r.tick_rate_hz,
         r.wall_time_s,
-        r.tet_wall.p50_us,
-        r.tet_wall.p99_us,
-        r.round_trip.p50_us,
-        r.round_trip.p99_us,
+        r.run.tet_wall.p50_us,
+        r.run.tet_wall.p99_us,
+        r.run.round_trip.p50_us,
+        r.run.round_trip.p99_us,
         recording.display(),
         stats.messages.values().sum::<u64>(),
         out.join("pis.json").display(),
@@ -136,13 +136,17 @@ pub fn verdict(r: &service::ServiceReport, fail_at_s: f64) -> Verdict {
     let o = r.levitated_max_orbit_um;
     let timing = format!(
         "mode {} (d = {}), real-time factor {:.2}, late commands {} of {}",
-        r.mode, r.command_delay_ticks, r.realtime_factor, r.late_commands, r.commands_due
+        r.run.status.mode,
+        r.run.status.command_delay_ticks,
+        r.run.realtime_factor,
+        r.run.status.late_commands,
+        r.run.status.commands_due
     );
     let contact = r.first_contact_s;
-    let failure = if !r.valid {
+    let failure = if !r.run.status.valid {
         Some(format!(
             "The run was invalid ({}), so what it shows is not the failure's drop; `--mode paced` never misses a command.",
-            r.invalid_reason.as_deref().unwrap_or("overload")
+            r.run.status.invalid_reason.as_deref().unwrap_or("overload")
         ))
     } else if let Some(t) = contact.filter(|&t| t < fail_at_s) {
         Some(format!(
@@ -168,16 +172,20 @@ pub fn verdict(r: &service::ServiceReport, fail_at_s: f64) -> Verdict {
 #[cfg(test)]
 mod tests {
     use super::verdict;
+    use crate::rig::runner::{LoopStatus, RunReport};
     use crate::transport::service::{Orbit, ServiceReport};
 
     fn report(valid: bool, contact: Option<f64>) -> ServiceReport {
-        ServiceReport {
+        let status = LoopStatus {
             mode: "paced".into(),
             command_delay_ticks: 3,
             valid,
             invalid_reason: (!valid).then(|| "5 late commands in a row (limit 5)".into()),
-            realtime_factor: 0.8,
             commands_due: 9998,
+            ..Default::default()
+        };
+        ServiceReport {
+            run: RunReport { status, realtime_factor: 0.8, ..Default::default() },
             first_contact_s: contact,
             levitated_max_orbit_um: Orbit { top: 9.5, bottom: 9.7 },
             ..Default::default()

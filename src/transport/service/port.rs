@@ -15,8 +15,8 @@ use super::shared::{header, wall_ns, Out, Request, Shared};
 use crate::model::params::RigParams;
 use crate::rig::clock::{Clock, RealClock};
 use crate::rig::controller::Observation;
-use crate::rig::runner::{Answer, LoopControl, LoopError, LoopStatus, Percentiles, Port, Window};
-use crate::rig::{runner, EventSink, GroundTruth, LoopMode, Rig, RigConfig, RigEvent};
+use crate::rig::runner::{Answer, LoopControl, LoopError, LoopStatus, Percentiles, Port, RunReport, Window};
+use crate::rig::{EventSink, GroundTruth, LoopMode, Rig, RigConfig, RigEvent};
 use crate::transport::codec::Wire;
 use crate::transport::{codec, pb};
 
@@ -204,44 +204,15 @@ impl ZenohPort {
     }
 
     /// The final report: the loop's counts and timings, the port's, and the rig's outcome.
-    pub(super) fn report(&self, rig: &Rig, rr: runner::RunReport, warnings: Vec<String>) -> ServiceReport {
-        let st = &rr.status;
-        let [rejected, foreign, stale, unpublished, dropped] = self.counts(st);
+    pub(super) fn report(&self, rig: &Rig, mut run: RunReport, warnings: Vec<String>) -> ServiceReport {
+        let [rejected, foreign, stale, unpublished, dropped] = self.counts(&run.status);
+        (run.status.stale_commands, run.status.unpublished_commands) = (stale, unpublished);
         let [top, bottom] = rig.levitated_max_orbit_m().map(|m| m * 1e6);
+        let tet = run.tet_wall;
         ServiceReport {
-            mode: st.mode.clone(),
             tick_rate_hz: self.cfg.tick_rate_hz,
-            command_delay_ticks: st.command_delay_ticks,
-            valid: st.valid,
-            invalid_reason: st.invalid_reason.clone(),
-            ticks: st.ticks,
-            wall_time_s: st.wall_s,
-            achieved_rate_hz: rr.achieved_rate_hz,
-            realtime_factor: rr.realtime_factor,
-            overruns: st.overruns,
-            overruns_rig: st.overruns_rig,
-            overruns_machine: st.overruns_machine,
-            max_overrun_streak: st.max_overrun_streak,
-            max_lag_us: st.max_lag_us,
-            tet_wall: rr.tet_wall,
-            tet_cpu: rr.tet_cpu,
-            tet_cpu_physics: rr.tet_cpu_physics,
-            tet_cpu_io: rr.tet_cpu_io,
-            round_trip: rr.round_trip,
-            controller_wait: rr.controller_wait,
-            controller_wait_s: st.controller_wait_s,
-            controller_share_p50_pct: rr.controller_share_p50_pct,
-            controller_share_p99_pct: rr.controller_share_p99_pct,
-            commands_due: st.commands_due,
-            commands_on_time: st.commands_on_time,
-            commands_waited: st.commands_waited,
-            late_commands: st.late_commands,
-            max_late_streak: st.max_late_streak,
-            late_streaks: rr.late_streaks.clone(),
-            late_arrivals: st.late_arrivals,
-            missed_commands: st.late_commands,
-            last_answered_tick: st.last_answered_tick,
-            armings: st.armings,
+            wall_time_s: run.status.wall_s,
+            missed_commands: run.status.late_commands,
             rejected_messages: rejected,
             rejected_commands: rig.rejected_commands(),
             foreign_commands: foreign,
@@ -251,9 +222,6 @@ impl ZenohPort {
                 .lock()
                 .map(|l| l.by_id.clone())
                 .unwrap_or_default(),
-            duplicate_commands: st.duplicate_commands,
-            stale_commands: stale,
-            unpublished_commands: unpublished,
             dropped_outputs: dropped,
             fault_requests: self.fault_requests,
             control_requests: self.control_requests,
@@ -267,10 +235,11 @@ impl ZenohPort {
             first_contact_s: rig.first_contact_s(),
             bearing_failed_at_s: rig.bearing_failed_at_s(),
             levitated_max_orbit_um: Orbit { top, bottom },
-            tet_p50_us: rr.tet_wall.p50_us,
-            tet_p99_us: rr.tet_wall.p99_us,
-            tet_max_us: rr.tet_wall.max_us,
+            tet_p50_us: tet.p50_us,
+            tet_p99_us: tet.p99_us,
+            tet_max_us: tet.max_us,
             warnings,
+            run,
         }
     }
 }
