@@ -2,9 +2,8 @@
 //! clip-negative rule), each pass taking the pressure from the held responses, the low-rank layer
 //! or a direct solve, and re-factorising from the first changed row when the set moves too far.
 
-use super::factor::{row_times, Workspace};
-use super::low_rank::LowRankTarget;
 use super::mesh::MeshData;
+use super::workspace::{row_times, LowRankTarget, Workspace};
 use super::CavitationRule;
 
 #[derive(Default)]

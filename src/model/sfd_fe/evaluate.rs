@@ -3,9 +3,9 @@
 //! over the nodes.
 
 use super::cavitation::LoopStats;
-use super::factor::Workspace;
 use super::mesh::{MeshData, PAIRS};
 use super::responses::NodeSums;
+use super::workspace::Workspace;
 use super::{CavitationRule, FeSfd, FeSfdOptions, SfdForce, SfdGeometry, MAX_FILM_ECCENTRICITY_RATIO};
 use crate::model::planar_norm;
 

@@ -1,59 +1,8 @@
-//! The workspace of one factor (assembled matrix, factor, cavitated sets, vectors, all
-//! preallocated), the assembly of K̂ at an eccentricity, and the banded Cholesky factor of the
-//! masked matrix: built from a first changed row on or a slice of columns at a time, with its
-//! triangular solves.
+//! The assembly of K̂ at an eccentricity, and the banded Cholesky factor of the masked matrix:
+//! built from a first changed row on or a slice of columns at a time, with its triangular solves.
 
-use super::low_rank::LowRank;
 use super::mesh::MeshData;
-use super::responses::HeldSums;
-
-pub(super) struct Workspace {
-    /// Lower band of K̂_ff (row-major, width b+1, diagonal last), then Σ_D K̂_{i,D} per free node,
-    /// then one dump slot for Dirichlet–Dirichlet pairs. Never modified by cavitation.
-    pub(super) asm: Vec<f64>,
-    /// Cholesky factor of K̂_ff with cavitated rows/cols replaced by identity: row k holds
-    /// columns k − b..=k + b at `k·(2b + 1) + col + b − k`, the factor in the lower part
-    /// (through the diagonal) and scratch above it; `dinv` holds the reciprocal diagonal.
-    l: Vec<f64>,
-    dinv: Vec<f64>,
-    /// Three column buffers of b + 1 for the factorisation (the last entry of each stays 0, so
-    /// a column shifted by one row still reads b values).
-    colbuf: Vec<f64>,
-    /// The current cavitated set.
-    pub(super) cav: Vec<bool>,
-    /// The set the factor was built for; on the cached path `cav` may differ from it in the
-    /// nodes of `lr.delta`, which the low-rank correction takes care of.
-    pub(super) fcav: Vec<bool>,
-    pub(super) lr: LowRank,
-    pub(super) rhs: Vec<f64>,
-    pub(super) x: Vec<f64>,
-    /// (masked K̂)⁻¹ applied to the three right-hand-side shapes, gc, gs and the open-end
-    /// coupling, each masked by the cavitated set, in that order (3 · nf). With the factor and
-    /// set fixed the pressure is linear in (va, vb, P_a), so a solve is a combination of these.
-    pub(super) resp: Vec<f64>,
-    /// Whether `resp` (and `chk`, `free_mask`, `sums`) belong to the current factor and set.
-    pub(super) resp_valid: bool,
-    /// Per node, three coefficients (SoA: shape-major) on (gc, gs, coupling) of the quantity
-    /// whose sign decides the set: the pressure at a free node, the reaction over `max_diag` at
-    /// a cavitated one (see [`Workspace::held_set_force`]).
-    pub(super) chk: Vec<f64>,
-    /// 1 at free nodes, 0 at cavitated ones.
-    pub(super) free_mask: Vec<f64>,
-    pub(super) sums: HeldSums,
-    /// Rows from which the factor is stale (None: up to date).
-    pub(super) pending_from: Option<usize>,
-    pub(super) has_matrix: bool,
-    pub(super) ref_x_m: f64,
-    pub(super) ref_y_m: f64,
-    pub(super) ref_e_m: f64,
-    pub(super) max_diag: f64,
-}
-
-/// (K̂_ff v)ᵢ with the unmodified matrix.
-pub(super) fn row_times(md: &MeshData, asm: &[f64], v: &[f64], i: usize) -> f64 {
-    let (lo, hi) = (md.row_ptr[i], md.row_ptr[i + 1]);
-    md.col[lo..hi].iter().zip(&md.band_pos[lo..hi]).map(|(&j, &pos)| asm[pos] * v[j]).sum()
-}
+use super::workspace::Workspace;
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     // Four partial sums break the add-latency chain of the band inner products.
@@ -130,33 +79,6 @@ fn rank1_rows(l: &mut [f64], cav: &[bool], b: usize, col: &[f64], j: usize, from
 }
 
 impl Workspace {
-    pub(super) fn new(md: &MeshData) -> Self {
-        let nf = md.nf;
-        let w = md.w();
-        Self {
-            asm: vec![0.0; nf * w + nf + 1],
-            l: vec![0.0; nf * (2 * md.b + 1)],
-            colbuf: vec![0.0; 3 * (md.b + 1)],
-            dinv: vec![0.0; nf],
-            cav: vec![false; nf],
-            fcav: vec![false; nf],
-            lr: LowRank::new(nf),
-            rhs: vec![0.0; nf],
-            x: vec![0.0; nf],
-            resp: vec![0.0; 3 * nf],
-            resp_valid: false,
-            chk: vec![0.0; 3 * nf],
-            free_mask: vec![0.0; nf],
-            sums: HeldSums::default(),
-            pending_from: None,
-            has_matrix: false,
-            ref_x_m: 0.0,
-            ref_y_m: 0.0,
-            ref_e_m: 0.0,
-            max_diag: 0.0,
-        }
-    }
-
     /// K̂ = Σₑ (Hₑ³/12) Sₑ with H = h/c = 1 + ε cos θ'_c at the element centroid.
     pub(super) fn assemble(&mut self, md: &MeshData, eps_film: f64) {
         self.asm.fill(0.0);

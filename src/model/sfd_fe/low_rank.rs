@@ -2,77 +2,9 @@
 //! factor and a small capacitance system instead of a re-factorisation, with the columns it needs
 //! held for as long as the factor is.
 
-use super::factor::{row_times, Workspace};
 use super::mesh::MeshData;
+use super::workspace::{row_times, LowRank, LowRankTarget, Workspace, LR_COLUMNS, LR_MAX_DELTA, NO_SLOT};
 use nalgebra::{Const, DimMin, SMatrix, SVector, ToTypenum};
-
-/// Most nodes by which the current cavitated set may differ from the factor's before the rows are
-/// re-factorised (the capacitance system is at most this size).
-const LR_MAX_DELTA: usize = 32;
-/// Columns held for one factor: nodes that have differed from its set since it was built.
-const LR_COLUMNS: usize = 64;
-const NO_SLOT: u16 = u16::MAX;
-
-/// A cavitated set that differs from the factor's in a few nodes, solved with the factor and a
-/// small capacitance system instead of re-factorising (the Sherman–Morrison–Woodbury idea in its
-/// bordered form). For the factor's set C₀ (free set F₀) and matrix M₀, and a set that differs in
-/// D = D₊ ∪ D₋ (D₊: free in C₀, cavitated now; D₋: cavitated in C₀, free now):
-///
-/// * a node of D₊ is held at zero by a multiplier λ at its row: column z = M₀⁻¹ eᵢ;
-/// * a node of D₋ borders the system with its row of K̂ over F₀, a = K̂[F₀, j]: column w = M₀⁻¹ a;
-///
-/// so that x_F₀ = y + Σ₊ λ z − Σ₋ xⱼ w with y = M₀⁻¹ b_F₀, and the |D| unknowns (λ, xⱼ) solve
-/// the conditions x_D₊ = 0 and the D₋ rows of K̂ x = b. Each column costs one banded solve and is
-/// kept for as long as the factor is, so a set that toggles a few boundary nodes back and forth
-/// (the usual case inside a step sequence) costs no solve at all after the first time; the
-/// responses for a new set are then 3 |D| n multiply-adds. More than `LR_MAX_DELTA` differing
-/// nodes, or more than `LR_COLUMNS` columns held, re-factorise from the first differing row.
-pub(super) struct LowRank {
-    /// Nodes where `cav` and `fcav` differ, ascending.
-    pub(super) delta: Vec<usize>,
-    /// Column slot of each node (NO_SLOT: none yet).
-    slot_of: Vec<u16>,
-    /// LR_COLUMNS columns of nf, zero at the factor's cavitated rows.
-    cols: Vec<f64>,
-    n_cols: usize,
-    /// The factor's own responses (`resp` for the set `fcav`).
-    pub(super) base_resp: Vec<f64>,
-    pub(super) base_resp_valid: bool,
-    /// The capacitance matrix (row-major, LR_MAX_DELTA wide) and three right-hand sides.
-    s: Vec<f64>,
-    u: [[f64; LR_MAX_DELTA]; 3],
-}
-
-impl LowRank {
-    pub(super) fn new(nf: usize) -> Self {
-        Self {
-            delta: Vec::with_capacity(LR_MAX_DELTA),
-            slot_of: vec![NO_SLOT; nf],
-            cols: vec![0.0; LR_COLUMNS * nf],
-            n_cols: 0,
-            base_resp: vec![0.0; 3 * nf],
-            base_resp_valid: false,
-            s: vec![0.0; LR_MAX_DELTA * LR_MAX_DELTA],
-            u: [[0.0; LR_MAX_DELTA]; 3],
-        }
-    }
-
-    /// Forget the columns and responses (a new factor).
-    pub(super) fn reset(&mut self) {
-        self.delta.clear();
-        self.slot_of.fill(NO_SLOT);
-        self.n_cols = 0;
-        self.base_resp_valid = false;
-    }
-}
-
-/// What the low-rank layer computes: the three responses, or one pressure for right-hand-side
-/// coefficients (a, b, c) on (gc, gs, coupling), into `x`.
-#[derive(Clone, Copy)]
-pub(super) enum LowRankTarget {
-    Responses,
-    Pressure([f64; 3]),
-}
 
 /// Solves the k × k system `s` (row-major, LR_MAX_DELTA wide) for the first `nrhs` right-hand
 /// sides in `u`, in place, padded to N × N with the identity. False if singular.

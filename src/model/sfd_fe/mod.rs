@@ -47,7 +47,7 @@
 //!   but on a radial approach to ε = 0.85 it reaches ~47 %; [`RefactorCriterion::MinFilmRelative`]
 //!   at 1 % keeps both within ~2.5 % with fewer updates than the paper's rule on the whirl.
 //!
-//! [`LowRank`]: low_rank::LowRank
+//! [`LowRank`]: workspace::LowRank
 
 mod cavitation;
 mod evaluate;
@@ -57,6 +57,7 @@ mod mesh;
 mod prepare;
 mod responses;
 mod short_bearing;
+mod workspace;
 
 pub use mesh::{eccentricity_ratio, Mesh, SfdGeometry};
 pub use prepare::{PrepareStop, PrepareWorker};
@@ -64,13 +65,13 @@ pub use short_bearing::{short_bearing_full_film, short_bearing_pi_film};
 
 use crate::model::planar_norm;
 use evaluate::{fill_nodal_pressures, Kinematics};
-use factor::Workspace;
 use mesh::MeshData;
 use prepare::{lock, JobSlot, Prepared, Worker};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::sync::{Arc, Condvar, Mutex};
 use thiserror::Error;
+use workspace::Workspace;
 
 /// Film eccentricity ratio used in the film thickness is clamped to this value so the film stays
 /// positive-definite even if the caller lets the journal reach the housing; the caller is expected
@@ -383,7 +384,7 @@ impl FeSfd {
     /// With [`FeSfd::prepare_worker`] running, its thread builds the factor whole and the budget
     /// only has to be non-zero; the factor is the same either way, and so is every force.
     ///
-    /// [`LowRank`]: low_rank::LowRank
+    /// [`LowRank`]: workspace::LowRank
     pub fn prepare(&mut self, budget_rows: usize) {
         if budget_rows == 0
             || self.opts.cavitation_rule != CavitationRule::Complementarity

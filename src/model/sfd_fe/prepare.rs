@@ -2,8 +2,8 @@
 //! a few rows per call on the caller's thread or whole by a preparing worker that the caller runs
 //! on a thread of its own, and the adoption of the prepared factor at the matrix update.
 
-use super::factor::Workspace;
 use super::mesh::MeshData;
+use super::workspace::Workspace;
 use super::{FeSfd, RefactorCriterion, MAX_FILM_ECCENTRICITY_RATIO};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 

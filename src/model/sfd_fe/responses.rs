@@ -2,26 +2,8 @@
 //! the open-end coupling) under the current set, and the sums over the nodes with which a call
 //! that keeps the set gets its force and power without touching the nodes.
 
-use super::factor::{row_times, Workspace};
-use super::low_rank::LowRankTarget;
 use super::mesh::MeshData;
-
-/// Sums over the nodes for one factor and cavitated set, with which a call that keeps the set
-/// gets its force, power and velocity Jacobian without touching the nodes: with the set held the
-/// pressure x = Σₖ coefₖ respₖ is linear in the right-hand side's coefficients (a, b, c).
-#[derive(Debug, Clone, Copy, Default)]
-pub(super) struct HeldSums {
-    /// Σ_free respₖ,ᵢ gcᵢ (row 0) and Σ_free respₖ,ᵢ gsᵢ (row 1), k = shapes gc, gs, coupling.
-    pub(super) free_resp_g: [[f64; 3]; 2],
-    /// Σ_cav (K̂ respₖ)ᵢ.
-    cav_k_resp: [f64; 3],
-    /// Σ_cav of the open-end coupling Σ_D K̂_{i,D}.
-    cav_coupling: f64,
-    /// Σ_free (gc, gs) and Σ over all free-or-cavitated nodes (gc, gs).
-    free_g: [f64; 2],
-    all_g: [f64; 2],
-    cav_area: f64,
-}
+use super::workspace::{row_times, HeldSums, LowRankTarget, Workspace};
 
 /// What a call gets from the held set: the sums of [`Workspace::evaluate`]'s node loop.
 pub(super) struct NodeSums {
