@@ -1,18 +1,15 @@
 //! Squeeze-film damper forces on the catcher bearing's outer race (the damper journal).
 //!
-//! `short_bearing`: Ocvirk's short-bearing pressure `p = 6μ ḣ (z² − L²/4) / h³` (ends at the
-//! reference pressure) integrated over the half of the film that is being squeezed (ḣ < 0) —
-//! the dynamic π-film cavitation model, valid for any journal motion, not only circular orbits.
-//! With h = c(1 − ε cos ψ) the film integrals ∫ cos²ψ/(1−ε cos ψ)³ etc. become trigonometric
-//! polynomials after the Sommerfeld substitution cos γ = (cos ψ − ε)/(1 − ε cos ψ), which keeps
-//! them exact and free of cancellation at ε → 0. The finite-element film of the paper's Eqs. 7–12
-//! is a separate model ([`FeFilms`]) behind the same call.
+//! `short_bearing`: Ocvirk's closed-form short-bearing film over the half of the film that is
+//! being squeezed (the dynamic π-film, [`crate::model::sfd_fe::ocvirk_force`]). The
+//! finite-element film of the paper's Eqs. 7–12 is a separate model ([`FeFilms`]) behind the same
+//! call.
 //!
 //! The o-ring in parallel, the switch-off above the cut-off eccentricity and the hard contact with
 //! the housing are applied by the caller ([`crate::model::flywheel`]).
 
 use crate::model::planar_norm;
-use std::f64::consts::TAU;
+use crate::model::sfd_fe::{ocvirk_force, FilmExtent};
 
 /// Film force on the journal and the power it dissipates.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -39,50 +36,23 @@ impl ShortBearingSfd {
     /// Film force for journal position (x, y) and velocity (vx, vy) relative to the damper centre.
     /// Requires eccentricity ratio < 1 (the caller switches the film off before that).
     pub fn force(&self, x_m: f64, y_m: f64, vx_m_s: f64, vy_m_s: f64, viscosity_pa_s: f64) -> FilmForce {
-        let c = self.clearance_m;
-        let e = (x_m * x_m + y_m * y_m).sqrt();
-        let (rx, ry) = if e > 1e-14 * c { (x_m / e, y_m / e) } else { (1.0, 0.0) };
-        let eps = (e / c).min(0.999_999);
-        let v_r = rx * vx_m_s + ry * vy_m_s;
-        let v_t = rx * vy_m_s - ry * vx_m_s;
-        let a = v_r / c; // ε̇
-        let b = v_t / c; // ε φ̇
-        if a == 0.0 && b == 0.0 {
+        let Some(f) = ocvirk_force(
+            self.radius_m,
+            self.length_m,
+            self.clearance_m,
+            [x_m, y_m],
+            [vx_m_s, vy_m_s],
+            viscosity_pa_s,
+            FilmExtent::Pi,
+        ) else {
             return FilmForce::default();
-        }
-        // ḣ = −c (a cos ψ + b sin ψ): the film is squeezed where a cos ψ + b sin ψ > 0, the half
-        // ψ ∈ [ψ0 − π/2, ψ0 + π/2] with (cos ψ0, sin ψ0) = (a, b)/|(a, b)|.
-        let ab = (a * a + b * b).sqrt();
-        let (c0, s0) = (a / ab, b / ab);
-        let beta2 = 1.0 - eps * eps;
-        let beta = beta2.sqrt();
-        // Sommerfeld angle γ of ψ: cos γ = (cos ψ − ε)/(1 − ε cos ψ), sin γ = β sin ψ/(1 − ε cos ψ).
-        let sommerfeld = |cos_psi: f64, sin_psi: f64| {
-            let d = 1.0 - eps * cos_psi;
-            ((cos_psi - eps) / d, beta * sin_psi / d)
         };
-        // Ends of the squeezed half: ψ1 = ψ0 − π/2 and ψ2 = ψ0 + π/2.
-        let (cg1, sg1) = sommerfeld(s0, -c0);
-        let (cg2, sg2) = sommerfeld(-s0, c0);
-        // γ increases with ψ and ψ2 − ψ1 = π, so γ2 − γ1 ∈ (0, 2π).
-        let mut dg = (sg2 * cg1 - cg2 * sg1).atan2(cg2 * cg1 + sg2 * sg1);
-        if dg < 0.0 {
-            dg += TAU;
-        }
-        let icc = (0.5 * dg + 0.5 * (sg2 * cg2 - sg1 * cg1) + 2.0 * eps * (sg2 - sg1) + eps * eps * dg)
-            / (beta2 * beta2 * beta);
-        let isc = (0.5 * (sg2 * sg2 - sg1 * sg1) - eps * (cg2 - cg1)) / (beta2 * beta2);
-        let iss = (0.5 * dg - 0.5 * (sg2 * cg2 - sg1 * cg1)) / (beta2 * beta);
-        let k = viscosity_pa_s * self.radius_m * self.length_m.powi(3) / (c * c);
-        let radial = -k * (a * icc + b * isc);
-        let tangential = -k * (a * isc + b * iss);
-        let fx = radial * rx - tangential * ry;
-        let fy = radial * ry + tangential * rx;
+        let (fx, fy) = f.xy();
         FilmForce {
             fx_n: fx,
             fy_n: fy,
-            radial_n: radial,
-            tangential_n: tangential,
+            radial_n: f.radial_n,
+            tangential_n: f.tangential_n,
             power_w: -(fx * vx_m_s + fy * vy_m_s),
         }
     }
@@ -203,7 +173,7 @@ pub enum FilmModel {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::f64::consts::PI;
+    use std::f64::consts::{PI, TAU};
 
     fn sfd() -> ShortBearingSfd {
         ShortBearingSfd { radius_m: 0.05, length_m: 0.025, clearance_m: 0.127e-3 }

@@ -61,7 +61,9 @@ mod workspace;
 
 pub use mesh::{eccentricity_ratio, Mesh, SfdGeometry};
 pub use prepare::{PrepareStop, PrepareWorker};
-pub use short_bearing::{short_bearing_full_film, short_bearing_pi_film};
+pub use short_bearing::{
+    ocvirk_force, short_bearing_full_film, short_bearing_pi_film, FilmExtent, OcvirkForce,
+};
 
 use crate::model::planar_norm;
 use evaluate::{fill_nodal_pressures, Kinematics};
