@@ -26,10 +26,10 @@ fn main() {
 
     // One rhs evaluation at a state in the middle of a drop (radial and axial contact active).
     let p = config::with_case(&base, "I-3", &[]).unwrap();
-    let mut sim = DropSim::new(p.clone()).unwrap();
+    let mut sim = DropSim::new(p.drop_params()).unwrap();
     sim.advance_to(0.2).unwrap();
     let (t, y, modes) = (sim.integrator.t, sim.integrator.y, sim.integrator.modes);
-    let mut model = FlywheelModel::new(p).unwrap();
+    let mut model = FlywheelModel::new(p.model_params()).unwrap();
     let mut dy = [0.0; N];
     let n_eval = 2_000_000;
     let start = Instant::now();
@@ -62,7 +62,7 @@ fn main() {
         let mut walls = Vec::new();
         let mut last = None;
         for _ in 0..reps {
-            let mut sim = DropSim::new(p.clone()).unwrap();
+            let mut sim = DropSim::new(p.drop_params()).unwrap();
             let start = Instant::now();
             let r = if samples {
                 sim.run(p.scenario.output_interval_s, |s| {

@@ -72,7 +72,7 @@ fn main() {
         let mut walls = Vec::new();
         let mut last = None;
         for _ in 0..5 {
-            let mut sim = DropSim::new(p.clone()).unwrap();
+            let mut sim = DropSim::new(p.drop_params()).unwrap();
             let start = Instant::now();
             let r = sim.run(p.scenario.output_interval_s, |s| {
                 black_box(s);

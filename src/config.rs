@@ -1,5 +1,6 @@
-//! Loading the rig configuration: the bundled default (`config/rig.toml`), an optional file that
-//! replaces it, `--set key=value` overrides, and a Table 4 case applied on top.
+//! Loading the rig configuration ([`RigParams`] and the `[rig]` table): the bundled default
+//! (`config/rig.toml`), an optional file that replaces it, `--set key=value` overrides, and a
+//! Table 4 case applied on top.
 //!
 //! Every failure names what is wrong: the file and line for syntax, the dotted key for unknown
 //! keys, bad override values and out-of-range values.
@@ -8,7 +9,8 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use crate::model::params::{RangeError, RigParams};
+use crate::model::params::RangeError;
+use crate::rig_params::RigParams;
 
 /// The default rig, compiled in so the binary runs without any file.
 pub const DEFAULT_CONFIG_TOML: &str = include_str!("../config/rig.toml");

@@ -2,15 +2,18 @@
 //! bearings, with the catcher-bearing rotor-drop physics of G. Sun's drop study.
 //!
 //! # Layout
-//! - [`model`]: the physics. Parameters ([`model::params`]), contact and friction laws
+//! - [`model`]: the physics. Parameters of the parts ([`model::params`]), contact and friction laws
 //!   ([`model::contact`]), the squeeze-film damper ([`model::damper`], [`model::sfd_fe`],
 //!   [`model::sfd_table`]), bearing stiffness ([`model::bearing`], [`model::ball_bearing`]), the
 //!   thermal network ([`model::thermal`]), Palmgren losses ([`model::losses`]), the magnetic
 //!   bearings ([`model::amb`]) and the assembled 28-dof hybrid system with its events
 //!   ([`model::flywheel`]).
-//! - [`sim`]: the Runge–Kutta integrators with event location ([`sim::ode`]), the drop scenario
-//!   ([`sim::drop`]) and the performance indices ([`sim::pis`]).
-//! - [`config`]: the bundled default rig, config files, `--set` overrides and Table 4 cases.
+//! - [`sim`]: the Runge–Kutta integrators with event location and their settings ([`sim::ode`]),
+//!   the scenario and the Table 4 cases ([`sim::scenario`]), the drop ([`sim::drop`]) and the
+//!   performance indices ([`sim::pis`]).
+//! - [`rig_params`]: the configuration root, the whole config file but its `[rig]` table, and
+//!   what the model and a drop read of it. [`config`]: loading it: the bundled default rig,
+//!   config files, `--set` overrides and Table 4 cases.
 //! - [`rig`]: the virtual rig: magnetic bearings driven by a controller port, sensors with seeded
 //!   noise, faults, the watchdog, and one loop for every mode on an injected clock
 //!   ([`rig::runner`], [`rig::clock`]). The rig owns what runs beside the physics: the film's
@@ -42,6 +45,7 @@ pub mod model;
 pub mod record;
 pub mod report;
 pub mod rig;
+pub mod rig_params;
 pub mod sim;
 pub mod soak;
 pub mod transport;

@@ -4,7 +4,7 @@
 
 use flywheel_hil::config::{self, DEFAULT_CONFIG_TOML};
 
-fn load_variant(find: &str, replace: &str) -> Result<flywheel_hil::model::params::RigParams, String> {
+fn load_variant(find: &str, replace: &str) -> Result<flywheel_hil::rig_params::RigParams, String> {
     assert!(DEFAULT_CONFIG_TOML.contains(find), "test fixture out of date: `{find}` not in config/rig.toml");
     let text = DEFAULT_CONFIG_TOML.replacen(find, replace, 1);
     let dir = tempfile::tempdir().unwrap();

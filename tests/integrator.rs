@@ -75,7 +75,7 @@ fn the_method_in_use_is_the_configured_one() {
         ("imex_ark4", Method::ImexArk4),
     ] {
         let p = config::load(None, &[format!("integrator.method={name}")]).unwrap();
-        let mut sim = DropSim::new(config::with_case(&p, "I-3", &[]).unwrap()).unwrap();
+        let mut sim = DropSim::new(config::with_case(&p, "I-3", &[]).unwrap().drop_params()).unwrap();
         assert_eq!(sim.integrator.method(), m);
         sim.advance_to(0.01).unwrap();
         // Only the implicit method evaluates block Jacobians; the drop has touched down by 10 ms.
@@ -105,7 +105,7 @@ fn state_only_event_values_equal_the_evaluated_ones() {
     use flywheel_hil::sim::drop::DropSim;
     use flywheel_hil::sim::ode::HybridSystem;
     let p = config::load(None, &[]).unwrap();
-    let mut sim = DropSim::new(config::with_case(&p, "I-3", &[]).unwrap()).unwrap();
+    let mut sim = DropSim::new(config::with_case(&p, "I-3", &[]).unwrap().drop_params()).unwrap();
     let mut compared = [0u32; NE];
     let mut dy = [0.0; N];
     let mut g = [0.0; NE];

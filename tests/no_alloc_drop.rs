@@ -27,7 +27,7 @@ fn steps_without_allocating(method: &str, extra: &[String]) {
     sets.extend_from_slice(extra);
     let p = config::load(None, &sets).unwrap();
     let p = config::with_case(&p, "I-3", &[]).unwrap();
-    let mut sim = DropSim::new(p).unwrap();
+    let mut sim = DropSim::new(p.drop_params()).unwrap();
     // Through release, first contacts and rolling: 60 ticks of 100 µs, as the rig would call.
     sim.advance_to(0.001).unwrap();
     let before = common::allocations();

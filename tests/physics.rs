@@ -3,8 +3,8 @@
 use flywheel_hil::config;
 use flywheel_hil::model::contact::{static_penetration_m, Friction};
 use flywheel_hil::model::flywheel::{acc, ix, FlywheelModel, Modes, N, NQ};
-use flywheel_hil::model::params::RigParams;
-use flywheel_hil::sim::drop::{initial_state, tolerances, DropSim};
+use flywheel_hil::rig_params::RigParams;
+use flywheel_hil::sim::drop::{initial_state, DropSim};
 use flywheel_hil::sim::system::SystemIntegrator;
 use nalgebra::{DMatrix, SymmetricEigen};
 
@@ -20,7 +20,7 @@ fn rig(overrides: &[&str]) -> RigParams {
 fn drop_case(case: &str, edit: impl FnOnce(&mut RigParams)) -> flywheel_hil::sim::drop::DropResult {
     let mut p = config::with_case(&config::load(None, &[]).unwrap(), case, &[]).unwrap();
     edit(&mut p);
-    DropSim::new(p).unwrap().run_pis().unwrap()
+    DropSim::new(p.drop_params()).unwrap().run_pis().unwrap()
 }
 
 fn free_rig(extra: &[&str]) -> RigParams {
@@ -100,17 +100,17 @@ fn torque_free_spinning_body_conserves_angular_momentum_and_energy() {
         "catcher.axial_clearance_m=0.01",
     ]);
     let p = free_rig(&o);
-    let mut y0 = initial_state(&p);
+    let mut y0 = initial_state(&p.drop_params());
     // Tilt the rotor and nudge the bodies: a nutating, precessing, translating assembly.
     y0[NQ + ix::TXR] = 0.2;
     y0[NQ + ix::TYR] = -0.1;
     y0[NQ + ix::MOTOR + 3] = 0.5;
     y0[NQ + ix::FLYWHEEL] = 0.01;
     y0[NQ + ix::FLYWHEEL + 4] = -0.2;
-    let mut model = FlywheelModel::new(p.clone()).unwrap();
+    let mut model = FlywheelModel::new(p.model_params()).unwrap();
     let e0 = model.energy(&y0).total_j();
     let h0 = angular_momentum(&p, &y0);
-    let mut it = SystemIntegrator::new(&mut model, 0.0, y0, Modes::free(), tolerances(&p), 1e-6);
+    let mut it = SystemIntegrator::new(&mut model, 0.0, y0, Modes::free(), p.integrator, 1e-6);
     it.advance_to(&mut model, 0.05, |_, _| {}).unwrap();
     let y = it.y;
     assert!(it.stats.events == 0, "nothing may touch in this test");
@@ -185,8 +185,8 @@ fn free_vibration_frequencies_match_eigen_analysis() {
         for (i, &q) in map.iter().enumerate() {
             y0[q] = shape[i] * scale;
         }
-        let mut model = FlywheelModel::new(p.clone()).unwrap();
-        let mut it = SystemIntegrator::new(&mut model, 0.0, y0, Modes::free(), tolerances(&p), 1e-7);
+        let mut model = FlywheelModel::new(p.model_params()).unwrap();
+        let mut it = SystemIntegrator::new(&mut model, 0.0, y0, Modes::free(), p.integrator, 1e-7);
         // In a pure mode every coordinate follows q(t) = q0 cos ωt.
         for frac in [0.3, 1.0, 2.7, 5.1] {
             let t = frac * std::f64::consts::TAU / w;
@@ -220,7 +220,7 @@ fn static_hertz_contact_settles_at_eq2_penetration() {
         "integrator.rtol=1e-8",
     ]);
     assert_eq!(p.rotor.top_catcher_offset_m, p.rotor.bottom_catcher_offset_m);
-    let mut sim = DropSim::new(p.clone()).unwrap();
+    let mut sim = DropSim::new(p.drop_params()).unwrap();
     sim.advance_to(0.25).unwrap();
     let _ = sim.sample();
     let d = *sim.model.diagnostics();
@@ -240,7 +240,7 @@ fn static_hertz_contact_settles_at_eq2_penetration() {
 #[test]
 fn energy_balance_over_a_whole_drop() {
     let p = rig(&[]);
-    let mut sim = DropSim::new(p.clone()).unwrap();
+    let mut sim = DropSim::new(p.drop_params()).unwrap();
     let e0 = sim.model.energy(&sim.integrator.y);
     sim.advance_to(p.scenario.duration_s).unwrap();
     let y = sim.integrator.y;
@@ -284,7 +284,7 @@ fn slipping_rotor_spins_up_free_race_until_it_rolls() {
         "losses.f1_z=0",
         "catcher.race_spin_inertia=\"bare_ring\"",
     ]);
-    let mut sim = DropSim::new(p.clone()).unwrap();
+    let mut sim = DropSim::new(p.drop_params()).unwrap();
     let (r_r, r_b, i_b) =
         (p.rotor.journal_radius_m, p.catcher.bore_radius_m, p.catcher.race_polar_moi_kg_m2());
     let mu = p.contact.mu_dynamic;
@@ -328,7 +328,7 @@ fn slipping_rotor_spins_up_free_race_until_it_rolls() {
 fn same_inputs_give_bit_identical_runs() {
     let run = || {
         let p = rig(&["scenario.duration_s=0.05"]);
-        let mut sim = DropSim::new(p).unwrap();
+        let mut sim = DropSim::new(p.drop_params()).unwrap();
         let mut samples = Vec::new();
         let r = sim.run(4e-5, |s| samples.push(*s)).unwrap();
         (sim.integrator.y, samples, r.pis)
@@ -345,7 +345,7 @@ fn same_inputs_give_bit_identical_runs() {
 fn thermal_networks_conserve_the_drop_heat() {
     // Heat generated (rub, drag, film) = heat stored in the nodes + heat convected, over a drop.
     let p = rig(&[]);
-    let mut sim = DropSim::new(p.clone()).unwrap();
+    let mut sim = DropSim::new(p.drop_params()).unwrap();
     sim.advance_to(p.scenario.duration_s).unwrap();
     let y = sim.integrator.y;
     let generated = y[acc::RUB[0]]

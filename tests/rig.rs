@@ -8,7 +8,7 @@ use flywheel_hil::rig::faults::parse_fault;
 use flywheel_hil::rig::{run_loop, LoopMode, Rig, RigEvent, WatchdogPolicy};
 use flywheel_hil::sim::drop::DropSim;
 
-fn load(extra: &[&str]) -> (flywheel_hil::model::params::RigParams, flywheel_hil::rig::RigConfig) {
+fn load(extra: &[&str]) -> (flywheel_hil::rig_params::RigParams, flywheel_hil::rig::RigConfig) {
     let o: Vec<String> = extra.iter().map(|s| s.to_string()).collect();
     let (p, cfg) = config::load_rig(None, &o).unwrap();
     (config::with_case(&p, "I-3", &o).unwrap(), cfg)
@@ -94,8 +94,8 @@ fn bearing_failure_drops_the_rotor_like_the_offline_simulator() {
     let (mut p, _) = load(&[]);
     // The rig's film (its table by default) and integration method.
     p.sfd.model = s.rig.model.p.sfd.model;
-    p.integrator.method = s.rig.model.p.integrator.method;
-    let mut off = DropSim::from_state(p, t0, y0, modes, window).unwrap();
+    p.integrator.method = s.rig.integrator.method();
+    let mut off = DropSim::from_state(p.drop_params(), t0, y0, modes, window).unwrap();
     off.advance_to(t0 + window).unwrap();
     let (off_pis, off_extra) = off.tracker.finish();
     let z_off = off.integrator.y[flywheel_hil::model::flywheel::ix::ZR];

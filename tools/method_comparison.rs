@@ -8,7 +8,7 @@
 use anyhow::Result;
 use clap::Parser;
 use flywheel_hil::config;
-use flywheel_hil::model::params::RigParams;
+use flywheel_hil::rig_params::RigParams;
 use flywheel_hil::sim::drop::DropSim;
 use std::time::Instant;
 
@@ -37,7 +37,7 @@ struct Run {
 }
 
 fn run(p: &RigParams) -> Result<Run> {
-    let mut sim = DropSim::new(p.clone())?;
+    let mut sim = DropSim::new(p.drop_params())?;
     let start = Instant::now();
     let r = sim.run_pis()?;
     Ok(Run {

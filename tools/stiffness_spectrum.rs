@@ -59,11 +59,11 @@ fn main() -> Result<()> {
         ("thermal + quadratures", (2 * NQ..N).collect()),
     ];
     for &t in &a.at {
-        let mut sim = DropSim::new(p.clone()).context("building the drop")?;
+        let mut sim = DropSim::new(p.drop_params()).context("building the drop")?;
         sim.advance_to(t).with_context(|| format!("integrating to {t} s"))?;
         let (t, y, modes) = (sim.integrator.t, sim.integrator.y, sim.integrator.modes);
         println!("t = {t:.3} s, contacts {:?}, axial {}", modes.radial_contact, modes.axial_contact);
-        let mut model = FlywheelModel::new(p.clone())?;
+        let mut model = FlywheelModel::new(p.model_params())?;
         for (name, idx) in &blocks {
             let ev = jacobian(&mut model, t, &y, &modes, idx).complex_eigenvalues();
             let mut v: Vec<_> =

@@ -23,8 +23,8 @@ pub mod soak;
 pub mod whirl_map;
 
 use crate::config;
-use crate::model::params::RigParams;
 use crate::report::{self, BearingRow};
+use crate::rig_params::RigParams;
 use crate::sim::drop::{DropResult, DropSim, Sample};
 use crate::sim::pis::PerformanceIndices;
 
@@ -69,7 +69,8 @@ pub fn run_case(
         p.scenario.duration_s = d;
     }
     let interval = p.scenario.output_interval_s;
-    let mut sim = DropSim::new(p).with_context(|| format!("building the rig for case {case}"))?;
+    let mut sim =
+        DropSim::new(p.drop_params()).with_context(|| format!("building the rig for case {case}"))?;
     let mut samples = Vec::new();
     let start = Instant::now();
     let result = if keep_samples { sim.run(interval, |s| samples.push(*s)) } else { sim.run_pis() }

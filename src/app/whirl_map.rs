@@ -161,7 +161,7 @@ pub fn whirl_map_job(src: &RigSource, a: &WhirlMapArgs) -> Result<WhirlMap> {
             .map(|p| {
                 let (mu, ms, cp) = (p.contact.mu_dynamic, p.contact.mu_static, p.sfd.viscosity_pa_s * 1e3);
                 let start = std::time::Instant::now();
-                let r = DropSim::new(p)
+                let r = DropSim::new(p.drop_params())
                     .with_context(|| format!("building the rig for μd = {mu}, {cp} cP"))?
                     .run_pis()
                     .with_context(|| format!("drop at μd = {mu}, {cp} cP"))?;

@@ -1,9 +1,10 @@
-//! Rig parameters: the plain data every physics model reads.
+//! The physics parameters: the plain data every physics model reads.
 //!
-//! One struct per physical part, SI units with the unit in every field name. The values and their
-//! sources live in `config/rig.toml` (paper table, handbook, or a stated assumption next to each
-//! value); this module only defines the shape and the range checks. Loading, merging and
-//! `--set` overrides live in [`crate::config`].
+//! One struct per physical part, SI units with the unit in every field name, and
+//! [`ModelParams`], all that the assembled flywheel model reads. The values and their sources
+//! live in `config/rig.toml` (paper table, handbook, or a stated assumption next to each value);
+//! this module only defines the shape and the range checks. The file's root, its loading and the
+//! `--set` overrides live in `crate::config`.
 
 use serde::{Deserialize, Serialize};
 
@@ -339,122 +340,6 @@ pub struct LossParams {
     pub regularisation_speed_rad_s: f64,
 }
 
-/// Drop scenario (Section 3).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ScenarioParams {
-    /// Spin speed at release [rev/min] (Table 3).
-    pub initial_speed_rev_per_min: f64,
-    /// Speed of the rotor assembly's radial motion at release [m/s] (unstated in the paper).
-    pub initial_radial_velocity_m_s: f64,
-    /// Direction of that velocity from the X axis [deg].
-    pub initial_velocity_direction_deg: f64,
-    /// Simulated duration [s] (Section 3: 0.5 s).
-    pub duration_s: f64,
-    /// Output interval [s] (Section 3: 4e-5 s).
-    pub output_interval_s: f64,
-    /// X-axis side load from the magnetic bearings on the rotor, F_sl [N] (Table 4).
-    pub side_load_n: f64,
-    /// Gravitational acceleration [m/s²] (standard gravity).
-    pub gravity_m_s2: f64,
-    /// Window at the end of the run over which the final whirl rate (PI 4) is averaged [s].
-    pub whirl_window_s: f64,
-    /// Temperature of every catcher-bearing part at release [°C] (Section 3: 27 °C).
-    pub initial_temperature_c: f64,
-    /// Ambient temperature [°C] (Section 3: 27 °C).
-    pub ambient_temperature_c: f64,
-}
-
-/// The one-step method.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Method {
-    /// Explicit Dormand–Prince 5(4) with Hairer's 4th-order dense output.
-    DormandPrince5,
-    /// Linearly implicit ROS34PW2 on the system's stiff block (`HybridSystem::stiff_block` in `crate::sim::ode`),
-    /// explicit elsewhere; cubic Hermite dense output.
-    RosenbrockW,
-    /// Kennedy & Carpenter's additive ARK4(3)6L[2]SA: the system's linear blocks
-    /// (`HybridSystem::linear_blocks`, a held film damping) by its L-stable ESDIRK, the rest
-    /// by its explicit table (stable along the imaginary axis to ±4.0); six evaluations a step,
-    /// cubic Hermite dense output.
-    ImexArk4,
-    /// Explicit Kutta–Merson 4(3): five stages, order 4, with Merson's error estimate; cubic
-    /// Hermite dense output. Its stability region reaches ±3.46i on the imaginary axis, where
-    /// Dormand–Prince's reaches only ≈ ±1 (±1.95 at 1.3% damping): for lightly damped fast
-    /// modes it allows 1.8× the step for 5/6 of the evaluations per step. The default, as in the
-    /// bundled config.
-    #[default]
-    KuttaMerson4,
-}
-
-/// Adaptive Runge–Kutta error control.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct IntegratorParams {
-    pub rtol: f64,
-    pub atol_position_m: f64,
-    pub atol_angle_rad: f64,
-    pub atol_velocity_m_s: f64,
-    pub atol_rate_rad_s: f64,
-    pub atol_energy_j: f64,
-    pub atol_temperature_c: f64,
-    /// Smallest step before the integrator gives up [s].
-    pub min_step_s: f64,
-    /// Largest step [s].
-    pub max_step_s: f64,
-    /// Most events allowed at one instant before the run is declared Zeno.
-    pub max_events_per_instant: u32,
-    /// `kutta_merson4` (the offline default) or `dormand_prince5` (explicit), `rosenbrock_w` (the
-    /// catcher bearings' races and the rotor linearly implicit), or `imex_ark4` (the held film's
-    /// damping implicit, the rest explicit: the rig's method).
-    pub method: Method,
-    /// Rosenbrock-W: accepted steps a race-block Jacobian is held for.
-    pub jacobian_max_age: u32,
-    /// > 0: fixed steps of this size [s], each accepted (events still located); 0: adaptive.
-    pub fixed_step_s: f64,
-}
-
-/// One Table 4 case: the values it overrides.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CaseParams {
-    pub mu_static: f64,
-    pub mu_dynamic: f64,
-    pub preload_n: f64,
-    pub viscosity_cp_at_40c: f64,
-    pub side_load_n: f64,
-    /// Whether `sweep --cases all` (and the case's group) runs it; a variant that is not (a
-    /// reading of Table 4 kept beside the one the sweep runs) runs only when named.
-    #[serde(default = "in_sweep_default")]
-    pub in_sweep: bool,
-}
-
-fn in_sweep_default() -> bool {
-    true
-}
-
-/// Everything the drop simulation needs.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RigParams {
-    pub rotor: RotorParams,
-    pub motor: BodyParams,
-    pub flywheel: BodyParams,
-    pub catcher: CatcherParams,
-    pub bearing: BearingParams,
-    pub contact: ContactParams,
-    pub sfd: SfdParams,
-    pub losses: LossParams,
-    pub scenario: ScenarioParams,
-    pub integrator: IntegratorParams,
-    /// The thermal network of each catcher bearing (the geometry it shares is filled in from
-    /// `bearing.geometry` and `sfd`, see [`RigParams::thermal_params`]).
-    pub thermal: crate::model::thermal::ThermalParams,
-    /// Table 4, keyed by case name ("I-1" … "IV-5").
-    pub cases: std::collections::BTreeMap<String, CaseParams>,
-}
-
 impl HubParams {
     fn validate(&self, prefix: &str) -> Result<(), RangeError> {
         let c = Check::new(prefix);
@@ -476,7 +361,8 @@ impl HubParams {
 }
 
 impl BodyParams {
-    fn validate(&self, prefix: &str) -> Result<(), RangeError> {
+    /// Range checks; the error names the dotted key under `prefix`.
+    pub fn validate(&self, prefix: &str) -> Result<(), RangeError> {
         let c = Check::new(prefix);
         c.positive("mass_kg", self.mass_kg)?;
         c.positive("transverse_moi_kg_m2", self.transverse_moi_kg_m2)?;
@@ -494,10 +380,10 @@ impl BodyParams {
     }
 }
 
-impl RigParams {
-    /// Range checks on every value; the error names the dotted key.
+impl RotorParams {
+    /// Range checks; the error names the dotted `rotor.` key.
     pub fn validate(&self) -> Result<(), RangeError> {
-        let r = &self.rotor;
+        let r = self;
         let c = Check::new("rotor");
         c.positive("mass_kg", r.mass_kg)?;
         c.positive("transverse_moi_kg_m2", r.transverse_moi_kg_m2)?;
@@ -509,10 +395,14 @@ impl RigParams {
         c.positive("top_mb_offset_m", r.top_mb_offset_m)?;
         c.positive("bottom_mb_offset_m", r.bottom_mb_offset_m)?;
         c.positive("mb_radial_gap_m", r.mb_radial_gap_m)?;
-        self.motor.validate("motor")?;
-        self.flywheel.validate("flywheel")?;
+        Ok(())
+    }
+}
 
-        let cb = &self.catcher;
+impl CatcherParams {
+    /// Range checks, and the bore against the rotor journal; the error names the dotted key.
+    pub fn validate(&self, rotor: &RotorParams) -> Result<(), RangeError> {
+        let (cb, r) = (self, rotor);
         let c = Check::new("catcher");
         c.positive("radial_clearance_m", cb.radial_clearance_m)?;
         c.positive("axial_clearance_m", cb.axial_clearance_m)?;
@@ -532,8 +422,14 @@ impl RigParams {
         c.non_negative("bearing_axial_damping_n_s_per_m", cb.bearing_axial_damping_n_s_per_m)?;
         c.positive("axial_support_stiffness_n_per_m", cb.axial_support_stiffness_n_per_m)?;
         c.non_negative("axial_support_damping_n_s_per_m", cb.axial_support_damping_n_s_per_m)?;
+        Ok(())
+    }
+}
 
-        let b = &self.bearing;
+impl BearingParams {
+    /// Range checks; the error names the dotted `bearing.` key.
+    pub fn validate(&self) -> Result<(), RangeError> {
+        let b = self;
         let c = Check::new("bearing");
         c.non_negative("preload_n", b.preload_n)?;
         c.positive("radial_stiffness_n_per_m", b.radial_stiffness_n_per_m)?;
@@ -552,8 +448,14 @@ impl RigParams {
             }
             _ => RangeError { key: "bearing.geometry".into(), value: f64::NAN, reason: "invalid geometry" },
         })?;
+        Ok(())
+    }
+}
 
-        let k = &self.contact;
+impl ContactParams {
+    /// Range checks; the error names the dotted `contact.` key.
+    pub fn validate(&self) -> Result<(), RangeError> {
+        let k = self;
         let c = Check::new("contact");
         c.positive("radial_stiffness_n_per_m_pow", k.radial_stiffness_n_per_m_pow)?;
         c.positive("axial_stiffness_n_per_m_pow", k.axial_stiffness_n_per_m_pow)?;
@@ -576,8 +478,14 @@ impl RigParams {
         }
         c.positive("axial_friction_radius_m", k.axial_friction_radius_m)?;
         c.positive("stick_band_m_s", k.stick_band_m_s)?;
+        Ok(())
+    }
+}
 
-        let s = &self.sfd;
+impl SfdParams {
+    /// Range checks; the error names the dotted `sfd.` key.
+    pub fn validate(&self) -> Result<(), RangeError> {
+        let s = self;
         let c = Check::new("sfd");
         c.positive("journal_radius_m", s.journal_radius_m)?;
         c.positive("length_m", s.length_m)?;
@@ -648,118 +556,9 @@ impl RigParams {
             20.0,
             "must be in 1..=20",
         )?;
-
-        let l = &self.losses;
-        let c = Check::new("losses");
-        c.non_negative("f0", l.f0)?;
-        c.positive("lubricant_viscosity_cst", l.lubricant_viscosity_cst)?;
-        c.non_negative("f1_z", l.f1_z)?;
-        c.non_negative("f1_y", l.f1_y)?;
-        c.positive("static_load_rating_n", l.static_load_rating_n)?;
-        c.positive("regularisation_speed_rad_s", l.regularisation_speed_rad_s)?;
-
-        let sc = &self.scenario;
-        let c = Check::new("scenario");
-        c.within(
-            "initial_speed_rev_per_min",
-            sc.initial_speed_rev_per_min,
-            0.0,
-            100_000.0,
-            "must be in [0, 100000] rev/min",
-        )?;
-        c.within(
-            "initial_radial_velocity_m_s",
-            sc.initial_radial_velocity_m_s,
-            0.0,
-            10.0,
-            "must be in [0, 10] m/s",
-        )?;
-        c.finite("initial_velocity_direction_deg", sc.initial_velocity_direction_deg)?;
-        c.within("duration_s", sc.duration_s, 0.0, 3600.0, "must be in (0, 3600] s")?;
-        c.positive("duration_s", sc.duration_s)?;
-        c.within("output_interval_s", sc.output_interval_s, 1e-7, 1.0, "must be in [1e-7, 1] s")?;
-        c.finite("side_load_n", sc.side_load_n)?;
-        c.within("gravity_m_s2", sc.gravity_m_s2, 0.0, 100.0, "must be in [0, 100]")?;
-        c.positive("whirl_window_s", sc.whirl_window_s)?;
-        c.within(
-            "initial_temperature_c",
-            sc.initial_temperature_c,
-            -60.0,
-            200.0,
-            "must be in [-60, 200] °C",
-        )?;
-        c.within(
-            "ambient_temperature_c",
-            sc.ambient_temperature_c,
-            -60.0,
-            200.0,
-            "must be in [-60, 200] °C",
-        )?;
-        self.thermal_params().validate().map_err(|e| match e {
-            crate::model::thermal::ThermalError::InvalidParameter { field, value, reason } => {
-                RangeError { key: format!("thermal.{field}"), value, reason }
-            }
-            _ => RangeError { key: "thermal".into(), value: f64::NAN, reason: "invalid thermal parameters" },
-        })?;
-
-        let i = &self.integrator;
-        let c = Check::new("integrator");
-        c.within("rtol", i.rtol, 1e-13, 1e-2, "must be in [1e-13, 1e-2]")?;
-        c.positive("atol_position_m", i.atol_position_m)?;
-        c.positive("atol_angle_rad", i.atol_angle_rad)?;
-        c.positive("atol_velocity_m_s", i.atol_velocity_m_s)?;
-        c.positive("atol_rate_rad_s", i.atol_rate_rad_s)?;
-        c.positive("atol_energy_j", i.atol_energy_j)?;
-        c.positive("atol_temperature_c", i.atol_temperature_c)?;
-        c.positive("min_step_s", i.min_step_s)?;
-        c.positive("max_step_s", i.max_step_s)?;
-        if i.min_step_s >= i.max_step_s {
-            return Err(RangeError {
-                key: "integrator.min_step_s".into(),
-                value: i.min_step_s,
-                reason: "must be smaller than integrator.max_step_s",
-            });
-        }
-        c.within("max_events_per_instant", i.max_events_per_instant as f64, 1.0, 1e6, "must be >= 1")?;
-        c.within("jacobian_max_age", i.jacobian_max_age as f64, 1.0, 1e6, "must be >= 1")?;
-        c.within("fixed_step_s", i.fixed_step_s, 0.0, 1e-3, "must be 0 (adaptive) or a step in (0, 1e-3] s")?;
-        if i.fixed_step_s > 0.0 && i.fixed_step_s < i.min_step_s {
-            return Err(RangeError {
-                key: "integrator.fixed_step_s".into(),
-                value: i.fixed_step_s,
-                reason: "must not be below integrator.min_step_s",
-            });
-        }
-
-        for (name, case) in &self.cases {
-            let prefix = format!("cases.{name}");
-            let c = Check::new(&prefix);
-            c.within("mu_static", case.mu_static, 0.0, 2.0, "must be in [0, 2]")?;
-            c.within("mu_dynamic", case.mu_dynamic, 0.0, case.mu_static, "must be in [0, mu_static]")?;
-            c.non_negative("preload_n", case.preload_n)?;
-            c.within(
-                "viscosity_cp_at_40c",
-                case.viscosity_cp_at_40c,
-                0.0,
-                10_000.0,
-                "must be in [0, 10000] cP",
-            )?;
-            c.finite("side_load_n", case.side_load_n)?;
-        }
         Ok(())
     }
 
-    /// Applies a Table 4 case's values to the rig.
-    pub fn apply_case(&mut self, case: &CaseParams) {
-        self.contact.mu_static = case.mu_static;
-        self.contact.mu_dynamic = case.mu_dynamic;
-        self.bearing.preload_n = case.preload_n;
-        self.sfd.viscosity_pa_s = case.viscosity_cp_at_40c * 1e-3;
-        self.scenario.side_load_n = case.side_load_n;
-    }
-}
-
-impl SfdParams {
     /// The damper's film geometry for the finite-element model.
     pub fn geometry(&self) -> crate::model::sfd_fe::SfdGeometry {
         crate::model::sfd_fe::SfdGeometry {
@@ -771,24 +570,78 @@ impl SfdParams {
     }
 }
 
-impl RigParams {
-    /// The thermal network's parameters: `[thermal]` plus the geometry it shares.
-    pub fn thermal_params(&self) -> crate::model::thermal::ThermalParams {
-        let g = &self.bearing.geometry;
-        crate::model::thermal::ThermalParams {
-            bore_diameter_m: g.bore_diameter_m,
-            outside_diameter_m: g.outside_diameter_m,
-            width_per_row_m: g.width_m,
-            rows: 2,
-            balls_per_row: g.balls_per_row as u32,
-            ball_diameter_m: g.ball_diameter_m,
-            pitch_diameter_m: g.pitch_diameter_m,
-            journal_radius_m: self.sfd.journal_radius_m,
-            journal_length_m: self.sfd.length_m,
-            damper_clearance_m: self.sfd.clearance_m,
-            ball_density_kg_per_m3: g.ball_density_kg_per_m3,
-            race_poisson_ratio: g.race_poisson_ratio,
-            ..self.thermal.clone()
-        }
+impl LossParams {
+    /// Range checks; the error names the dotted `losses.` key.
+    pub fn validate(&self) -> Result<(), RangeError> {
+        let l = self;
+        let c = Check::new("losses");
+        c.non_negative("f0", l.f0)?;
+        c.positive("lubricant_viscosity_cst", l.lubricant_viscosity_cst)?;
+        c.non_negative("f1_z", l.f1_z)?;
+        c.non_negative("f1_y", l.f1_y)?;
+        c.positive("static_load_rating_n", l.static_load_rating_n)?;
+        c.positive("regularisation_speed_rad_s", l.regularisation_speed_rad_s)?;
+        Ok(())
     }
+}
+
+/// The thermal network's parameters: `thermal` (the `[thermal]` table) plus the geometry it
+/// shares with the bearing and the damper.
+pub fn thermal_params(
+    thermal: &crate::model::thermal::ThermalParams,
+    bearing: &BearingParams,
+    sfd: &SfdParams,
+) -> crate::model::thermal::ThermalParams {
+    let g = &bearing.geometry;
+    crate::model::thermal::ThermalParams {
+        bore_diameter_m: g.bore_diameter_m,
+        outside_diameter_m: g.outside_diameter_m,
+        width_per_row_m: g.width_m,
+        rows: 2,
+        balls_per_row: g.balls_per_row as u32,
+        ball_diameter_m: g.ball_diameter_m,
+        pitch_diameter_m: g.pitch_diameter_m,
+        journal_radius_m: sfd.journal_radius_m,
+        journal_length_m: sfd.length_m,
+        damper_clearance_m: sfd.clearance_m,
+        ball_density_kg_per_m3: g.ball_density_kg_per_m3,
+        race_poisson_ratio: g.race_poisson_ratio,
+        ..thermal.clone()
+    }
+}
+
+/// Range checks of the thermal network's parameters; the error names the dotted `thermal.` key.
+pub fn validate_thermal(thermal: &crate::model::thermal::ThermalParams) -> Result<(), RangeError> {
+    thermal.validate().map_err(|e| match e {
+        crate::model::thermal::ThermalError::InvalidParameter { field, value, reason } => {
+            RangeError { key: format!("thermal.{field}"), value, reason }
+        }
+        _ => RangeError { key: "thermal".into(), value: f64::NAN, reason: "invalid thermal parameters" },
+    })
+}
+
+/// Everything the flywheel model reads: its parts, and the surroundings of the drop that the
+/// scenario sets.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelParams {
+    pub rotor: RotorParams,
+    pub motor: BodyParams,
+    pub flywheel: BodyParams,
+    pub catcher: CatcherParams,
+    pub bearing: BearingParams,
+    pub contact: ContactParams,
+    pub sfd: SfdParams,
+    pub losses: LossParams,
+    /// The thermal network of each catcher bearing, with the geometry it shares filled in from
+    /// `bearing.geometry` and `sfd` ([`thermal_params`]).
+    pub thermal: crate::model::thermal::ThermalParams,
+    /// Gravitational acceleration [m/s²] (`scenario.gravity_m_s2`).
+    pub gravity_m_s2: f64,
+    /// X-axis side load from the magnetic bearings on the rotor, F_sl [N] (`scenario.side_load_n`).
+    pub side_load_n: f64,
+    /// Temperature of every catcher-bearing part at release [°C]: the thermally induced load
+    /// grows with the rise above it (`scenario.initial_temperature_c`).
+    pub initial_temperature_c: f64,
+    /// Ambient temperature [°C] (`scenario.ambient_temperature_c`).
+    pub ambient_temperature_c: f64,
 }

@@ -249,7 +249,7 @@ pub enum JournalLumping {
 /// Inputs of one catcher-bearing thermal network, SI units (unit in every name). The fields marked
 /// `serde(skip)` are the geometry the network shares with the bearing and the damper: in the rig
 /// config they come from `[bearing.geometry]` and `[sfd]` (one value, one place), filled in by
-/// `RigParams::thermal_params`.
+/// [`crate::model::params::thermal_params`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ThermalParams {

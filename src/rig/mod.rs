@@ -23,8 +23,9 @@ use serde::{Deserialize, Serialize};
 use crate::model::amb::{self, AmbParams, AmplifierMode, CoilState};
 use crate::model::damper::FilmModel;
 use crate::model::flywheel::{amb_axis, ix, AmbActuators, FlywheelModel, ModelError, Modes, NQ};
-use crate::model::params::{DamperModelKind, RigParams};
-use crate::sim::drop::{initial_state, sample_at, tolerances, Sample};
+use crate::model::params::DamperModelKind;
+use crate::rig_params::RigParams;
+use crate::sim::drop::{initial_state, sample_at, Sample};
 use crate::sim::ode::{IntegrationError, Integrator};
 use crate::sim::pis::PiTracker;
 use crate::sim::system::SystemIntegrator;
@@ -335,6 +336,8 @@ pub struct Rig {
     due: Vec<FaultEntry>,
     /// When the run will end [s]: the drop PIs' final-whirl window ends there.
     run_end_s: f64,
+    /// Length of the drop PIs' final-whirl window [s] (`scenario.whirl_window_s`).
+    whirl_window_s: f64,
 }
 
 impl Rig {
@@ -357,9 +360,11 @@ impl Rig {
         if cfg.steps_per_tick > 0 {
             p.integrator.fixed_step_s = 1.0 / (cfg.tick_rate_hz * f64::from(cfg.steps_per_tick));
         }
+        let p = p.drop_params();
         let mut y0 = initial_state(&p);
-        let tol = tolerances(&p);
-        let mut model = FlywheelModel::with_film_tables(p, &film::TABLES)?;
+        let tol = p.integrator;
+        let whirl_window_s = p.scenario.whirl_window_s;
+        let mut model = FlywheelModel::with_film_tables(p.model, &film::TABLES)?;
         let mut film_threads = film::FilmThreads::default();
         if let (FilmModel::FiniteElement(films), true) = (&mut model.film, cfg.film_prepare_thread) {
             // A tabulated film factorises nothing.
@@ -369,8 +374,8 @@ impl Rig {
         }
         let a = &cfg.amb;
         // Start with the weight carried: the axial control current that balances it.
-        let weight = (model.p.rotor.mass_kg + model.p.motor.mass_kg + model.p.flywheel.mass_kg)
-            * model.p.scenario.gravity_m_s2;
+        let weight =
+            (model.p.rotor.mass_kg + model.p.motor.mass_kg + model.p.flywheel.mass_kg) * model.p.gravity_m_s2;
         let ki_ax = amb::linearised(&a.axial).current_stiffness_n_per_a;
         let mut coils = [[CoilState::default(); 2]; amb_axis::COUNT];
         for (k, c) in coils.iter_mut().enumerate() {
@@ -437,6 +442,7 @@ impl Rig {
             obs: Observation::default(),
             due: Vec::with_capacity(8),
             run_end_s: f64::INFINITY,
+            whirl_window_s,
             cfg,
         };
         // Sample 0: what the controller is shown before the first tick (arming).
@@ -568,7 +574,8 @@ impl Rig {
                 }
                 if self.bearing_failed_at.is_none() {
                     self.bearing_failed_at = Some(t);
-                    self.drop_tracker = Some(PiTracker::new(&self.model, self.run_end_s));
+                    self.drop_tracker =
+                        Some(PiTracker::new(&self.model, self.run_end_s, self.whirl_window_s));
                 }
                 if self.cfg.motor.trip_on_bearing_failure && !self.motor_tripped {
                     self.motor_tripped = true;

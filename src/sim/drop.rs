@@ -9,9 +9,10 @@
 use serde::Serialize;
 
 use crate::model::flywheel::{ix, FlywheelModel, ModelError, Modes, N, NQ, NT, TEMP};
-use crate::model::params::{BodyParams, RigParams};
+use crate::model::params::{BodyParams, ModelParams};
 use crate::sim::ode::{HybridSystem, IntegrationError, Integrator, Stats, StepView, Tolerances};
 use crate::sim::pis::{Extras, PerformanceIndices, PiTracker};
+use crate::sim::scenario::ScenarioParams;
 use crate::sim::system::SystemIntegrator;
 
 /// One output sample: the main signals of the drop.
@@ -97,6 +98,14 @@ pub fn sample_at(model: &mut FlywheelModel, t: f64, y: &[f64; N], modes: &Modes)
     }
 }
 
+/// What a drop reads: the model's parameters, the scenario and the integrator's settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DropParams {
+    pub model: ModelParams,
+    pub scenario: ScenarioParams,
+    pub integrator: Tolerances,
+}
+
 /// A drop in progress.
 pub struct DropSim {
     pub model: FlywheelModel,
@@ -144,7 +153,7 @@ fn unbalance_response(b: &BodyParams, spin_rad_s: f64) -> [f64; 4] {
 }
 
 /// The state at release.
-pub fn initial_state(p: &RigParams) -> [f64; N] {
+pub fn initial_state(p: &DropParams) -> [f64; N] {
     let mut y = [0.0; N];
     let v = NQ;
     let sc = &p.scenario;
@@ -157,7 +166,7 @@ pub fn initial_state(p: &RigParams) -> [f64; N] {
     let (vx, vy) = (sc.initial_radial_velocity_m_s * dir.cos(), sc.initial_radial_velocity_m_s * dir.sin());
     y[v + ix::XR] = vx;
     y[v + ix::YR] = vy;
-    for (base, body) in [(ix::MOTOR, &p.motor), (ix::FLYWHEEL, &p.flywheel)] {
+    for (base, body) in [(ix::MOTOR, &p.model.motor), (ix::FLYWHEEL, &p.model.flywheel)] {
         let r = unbalance_response(body, spin);
         y[base] = r[0];
         y[base + 1] = r[1];
@@ -168,32 +177,19 @@ pub fn initial_state(p: &RigParams) -> [f64; N] {
     y
 }
 
-/// Integrator tolerances from the config.
-pub fn tolerances(p: &RigParams) -> Tolerances {
-    let i = &p.integrator;
-    Tolerances {
-        rtol: i.rtol,
-        min_step_s: i.min_step_s,
-        max_step_s: i.max_step_s,
-        max_events_per_instant: i.max_events_per_instant,
-        method: i.method,
-        jacobian_max_age: i.jacobian_max_age,
-        fixed_step_s: i.fixed_step_s,
-    }
-}
-
 impl DropSim {
     /// A drop released at t = 0 with the scenario's duration. Fails only if the bearing model
     /// cannot be built (a Newton–Raphson solve of the stiffness table did not converge).
-    pub fn new(p: RigParams) -> Result<Self, ModelError> {
+    pub fn new(p: DropParams) -> Result<Self, ModelError> {
         let y0 = initial_state(&p);
         let duration_s = p.scenario.duration_s;
-        let tol = tolerances(&p);
-        let mut model = FlywheelModel::new(p)?;
+        let whirl_window_s = p.scenario.whirl_window_s;
+        let tol = p.integrator;
+        let mut model = FlywheelModel::new(p.model)?;
         // Held sub-models (the FE film's linearisation) start from the release state.
         model.after_step(0.0, &y0, &Modes::free());
         let integrator = Integrator::new(&mut model, 0.0, y0, Modes::free(), tol, 1e-6);
-        let mut tracker = PiTracker::new(&model, duration_s);
+        let mut tracker = PiTracker::new(&model, duration_s, whirl_window_s);
         tracker.observe(0.0, &integrator.y, model.diagnostics());
         Ok(Self { model, integrator, tracker, duration_s })
     }
@@ -201,17 +197,18 @@ impl DropSim {
     /// A drop from a given state (e.g. the virtual rig's at the instant its bearings failed),
     /// running until `t0_s + duration_s`.
     pub fn from_state(
-        p: RigParams,
+        p: DropParams,
         t0_s: f64,
         y0: [f64; N],
         modes: Modes,
         duration_s: f64,
     ) -> Result<Self, ModelError> {
-        let tol = tolerances(&p);
-        let mut model = FlywheelModel::new(p)?;
+        let whirl_window_s = p.scenario.whirl_window_s;
+        let tol = p.integrator;
+        let mut model = FlywheelModel::new(p.model)?;
         model.after_step(t0_s, &y0, &modes);
         let integrator = Integrator::new(&mut model, t0_s, y0, modes, tol, 1e-6);
-        let mut tracker = PiTracker::new(&model, t0_s + duration_s);
+        let mut tracker = PiTracker::new(&model, t0_s + duration_s, whirl_window_s);
         tracker.observe(t0_s, &integrator.y, model.diagnostics());
         Ok(Self { model, integrator, tracker, duration_s: t0_s + duration_s })
     }

@@ -116,13 +116,13 @@ struct LastPoint {
 }
 
 impl PiTracker {
-    /// `duration_s` fixes where the final-whirl window starts.
-    pub fn new(model: &FlywheelModel, duration_s: f64) -> Self {
+    /// The final-whirl window is the last `whirl_window_s` before `duration_s`.
+    pub fn new(model: &FlywheelModel, duration_s: f64, whirl_window_s: f64) -> Self {
         Self {
             mb_gap_m: model.p.rotor.mb_radial_gap_m,
-            initial_temperature_c: model.p.scenario.initial_temperature_c,
+            initial_temperature_c: model.p.initial_temperature_c,
             mb_planes_m: model.mb_planes_m(),
-            whirl_start_s: duration_s - model.p.scenario.whirl_window_s,
+            whirl_start_s: duration_s - whirl_window_s,
             max_fn: [0.0; 2],
             max_fa: 0.0,
             max_mb_excursion_m: 0.0,

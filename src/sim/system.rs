@@ -6,7 +6,7 @@
 use crate::model::contact::Friction;
 use crate::model::damper::FilmModel;
 use crate::model::flywheel::*;
-use crate::sim::ode::{HybridSystem, LinearBlock, StiffCoordinate, MAX_LINEAR_BLOCKS};
+use crate::sim::ode::{HybridSystem, LinearBlock, StiffCoordinate, Tolerances, MAX_LINEAR_BLOCKS};
 
 /// The integrator of the assembled system.
 pub type SystemIntegrator = crate::sim::ode::Integrator<N, NE, Modes, NB>;
@@ -224,8 +224,7 @@ impl HybridSystem<N, NE> for FlywheelModel {
         n
     }
 
-    fn absolute_tolerance(&self, a: &mut [f64; N]) {
-        let t = &self.p.integrator;
+    fn absolute_tolerance(&self, t: &Tolerances, a: &mut [f64; N]) {
         for (i, v) in a.iter_mut().enumerate() {
             *v = if i < NQ {
                 let angle = matches!(i, ix::TXR | ix::TYR | ix::PHR | 9 | 10 | 14 | 15 | 20 | 25);

@@ -56,7 +56,7 @@ pub struct ReferenceParams {
 
 impl ReferenceParams {
     /// From the rig's published description values (the same a real monitor is configured with).
-    pub fn from_config(p: &crate::model::params::RigParams, cfg: &crate::rig::RigConfig) -> Self {
+    pub fn from_config(p: &crate::rig_params::RigParams, cfg: &crate::rig::RigConfig) -> Self {
         Self {
             bias_current_a: cfg.amb.radial.bias_current_a,
             probe_sensitivity_v_per_m: cfg.sensors.radial_probe.sensitivity_v_per_m,

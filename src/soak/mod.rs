@@ -21,9 +21,9 @@ use crate::transport::codec::Wire;
 use serde::Serialize;
 use zenoh::Wait;
 
-use crate::model::params::RigParams;
 use crate::rig::controller::ReferenceController;
 use crate::rig::{LoopMode, RigConfig};
+use crate::rig_params::RigParams;
 use crate::transport::keys::RigKeys;
 use crate::transport::service::{self, ServiceOptions};
 use crate::transport::{node, pb};

@@ -27,7 +27,7 @@ impl FlywheelModel {
         let mut ke = 0.5 * p.rotor.mass_kg * (sq(y[v]) + sq(y[v + 1]) + sq(y[v + 2]))
             + 0.5 * p.rotor.transverse_moi_kg_m2 * (sq(y[v + ix::TXR]) + sq(y[v + ix::TYR]))
             + 0.5 * p.rotor.system_polar_moi_kg_m2 * sq(y[v + ix::PHR]);
-        let g = p.scenario.gravity_m_s2;
+        let g = p.gravity_m_s2;
         let mut pe = -p.rotor.mass_kg * g * y[ix::ZR];
         let mut el = 0.0;
         for (base, body) in [(ix::MOTOR, &p.motor), (ix::FLYWHEEL, &p.flywheel)] {

@@ -43,10 +43,10 @@ use crate::model::ball_bearing::BearingError;
 use crate::model::bearing::BearingStiffness;
 use crate::model::damper::{FeFilms, FilmModel, ShortBearingSfd};
 use crate::model::params::DamperModelKind;
-use crate::model::params::RigParams;
+use crate::model::params::ModelParams;
 use crate::model::sfd_fe::{FeSfd, FeSfdOptions, Mesh, SfdError};
 use crate::model::sfd_table::{FilmTables, TableError};
-use crate::model::thermal::{ThermalError, ThermalNetwork, ThermalParams};
+use crate::model::thermal::{ThermalError, ThermalNetwork};
 
 /// Forces applied to the rotor from outside the catcher-bearing system, piecewise constant
 /// between rig ticks.
@@ -166,11 +166,10 @@ struct RadialGeom {
 
 /// The physics of the drop: parameters, sub-models and the cache of the last evaluation.
 pub struct FlywheelModel {
-    pub p: RigParams,
+    pub p: ModelParams,
     pub bearing: BearingStiffness,
     pub film: FilmModel,
     pub thermal: ThermalNetwork,
-    thermal_params: ThermalParams,
     /// Stiffness of one ball/race contact for the thermally induced load (Eq. 21) [N/m^1.5].
     induced_load_stiffness: f64,
     pub loads: ExternalLoads,
@@ -211,17 +210,16 @@ pub enum ModelError {
 impl FlywheelModel {
     /// Builds the model; fails if the bearing-stiffness table cannot be solved or the damper
     /// mesh cannot be built. A tabulated film (`finite_element_table`) builds its own table.
-    pub fn new(p: RigParams) -> Result<Self, ModelError> {
+    pub fn new(p: ModelParams) -> Result<Self, ModelError> {
         Self::with_film_tables(p, &FilmTables::new())
     }
 
     /// [`FlywheelModel::new`], taking a tabulated film's table from `tables` (built there on
     /// first request): what builds models one after another shares one table.
-    pub fn with_film_tables(p: RigParams, tables: &FilmTables) -> Result<Self, ModelError> {
+    pub fn with_film_tables(p: ModelParams, tables: &FilmTables) -> Result<Self, ModelError> {
         let bearing = BearingStiffness::from_params(&p.bearing)?;
         let bearing_speed_dependent = matches!(bearing, BearingStiffness::Table(_));
-        let thermal_params = p.thermal_params();
-        let thermal = ThermalNetwork::new(&thermal_params)?;
+        let thermal = ThermalNetwork::new(&p.thermal)?;
         // Eq. 21 needs one contact's stiffness: ε is the approach at each of the ball's two
         // contacts, so k = 2^1.5 K_n with K_n the series stiffness of both (thermal.rs).
         let (k_i, k_o) =
@@ -276,7 +274,7 @@ impl FlywheelModel {
         let induced_expansion_per_k = std::array::from_fn(|k| {
             let mut unit = [0.0; NT];
             unit[k] = 1.0;
-            relative_expansion_of_rises_m(&thermal_params, &unit, contact_angle_rad.cos())
+            relative_expansion_of_rises_m(&p.thermal, &unit, contact_angle_rad.cos())
         });
         let race_moi_kg_m2 = p.catcher.race_polar_moi_kg_m2();
         Ok(Self {
@@ -284,7 +282,6 @@ impl FlywheelModel {
             bearing,
             film,
             thermal,
-            thermal_params,
             induced_load_stiffness,
             loads: ExternalLoads::default(),
             amb: None,

@@ -48,7 +48,7 @@ impl FlywheelModel {
         let rp = &self.p.rotor;
         let cb = &self.p.catcher;
         let ct = &self.p.contact;
-        let g_acc = self.p.scenario.gravity_m_s2;
+        let g_acc = self.p.gravity_m_s2;
         let spin = y[v + ix::PHR];
         let (sin_phi, cos_phi) = crate::model::spin_sin_cos(y[ix::PHR]);
 
@@ -144,7 +144,7 @@ impl FlywheelModel {
         }
         external += self.loads.spin_torque_n_m * spin;
         // Side load F_sl: on the rotor's x axis through its mass centre (Appendix A).
-        let f_sl = self.p.scenario.side_load_n;
+        let f_sl = self.p.side_load_n;
         fr[0] += f_sl;
         external += f_sl * y[v + ix::XR];
 
@@ -403,7 +403,7 @@ impl FlywheelModel {
 
         // Thermal networks: rub heat (radial, and the axial face at the bottom), drag and film
         // dissipation in; free convection out.
-        let ambient = self.p.scenario.ambient_temperature_c;
+        let ambient = self.p.ambient_temperature_c;
         let mut convected = 0.0;
         for j in 0..2 {
             let temps = Self::temperatures(y, j);

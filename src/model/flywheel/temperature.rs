@@ -33,7 +33,7 @@ impl FlywheelModel {
         let dt = y[TEMP[j] + thermal::FILM] - self.p.sfd.viscosity_temperature_c;
         thermal::oil_viscosity_pa_s(
             self.p.sfd.viscosity_pa_s,
-            self.thermal_params.damper_oil_viscosity_beta_per_c,
+            self.p.thermal.damper_oil_viscosity_beta_per_c,
             dt,
         )
     }
@@ -43,7 +43,7 @@ impl FlywheelModel {
     /// dot product of the rises with `induced_expansion_per_k`, the expansion each node's unit
     /// rise gives (from [`relative_expansion_of_rises_m`], at construction).
     pub(super) fn induced_load_n(&self, temps: &[f64; NT]) -> f64 {
-        let t0 = self.p.scenario.initial_temperature_c;
+        let t0 = self.p.initial_temperature_c;
         let mut eps = 0.0;
         for k in 0..NT {
             eps += self.induced_expansion_per_k[k] * (temps[k] - t0);
@@ -62,7 +62,7 @@ mod tests {
     fn induced_load_from_coefficients_matches_the_expansion_formulas() {
         let p = crate::config::load(None, &[]).unwrap();
         let t0 = p.scenario.initial_temperature_c;
-        let m = FlywheelModel::new(p).unwrap();
+        let m = FlywheelModel::new(p.model_params()).unwrap();
         let cos = m.p.bearing.geometry.contact_angle_deg.to_radians().cos();
         let mut loaded = 0;
         for case in 0..40u32 {
@@ -71,7 +71,7 @@ mod tests {
                 x * (1.0 + k as f64) * 0.7
             });
             let temps: [f64; NT] = std::array::from_fn(|k| t0 + rise[k]);
-            let eps = relative_expansion_of_rises_m(&m.thermal_params, &rise, cos);
+            let eps = relative_expansion_of_rises_m(&m.p.thermal, &rise, cos);
             let want = thermal::thermally_induced_load_n(m.induced_load_stiffness, eps);
             let got = m.induced_load_n(&temps);
             assert!((got - want).abs() <= 1e-12 * want.abs() + 1e-9, "case {case}: {got} vs {want}");

@@ -42,7 +42,7 @@ where
 
 #[cfg(test)]
 mod tests {
-    use super::super::test_systems::{Bouncer, NoModes};
+    use super::super::test_systems::{tol, Bouncer, NoModes};
     use super::super::{Integrator, Method, Tolerances};
 
     #[test]
@@ -56,6 +56,7 @@ mod tests {
             method: Method::DormandPrince5,
             jacobian_max_age: 1,
             fixed_step_s: 0.0,
+            ..tol()
         };
         let mut it: Integrator<2, 1, NoModes> = Integrator::new(&mut s, 0.0, [1.0, 0.0], NoModes, tol, 0.2);
         // One step of 0.2 (error well inside tolerance); check the interpolant mid-step.

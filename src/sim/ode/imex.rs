@@ -161,7 +161,7 @@ mod tests {
         }
         fn event_values(&self, _m: &NoModes, _g: &mut [f64; 1]) {}
         fn handle_event(&mut self, _t: f64, _y: &[f64; 4], _m: &mut NoModes, _w: usize) {}
-        fn absolute_tolerance(&self, a: &mut [f64; 4]) {
+        fn absolute_tolerance(&self, _tol: &Tolerances, a: &mut [f64; 4]) {
             // Positions ≈ 1e-3, the rates on their slow manifold ≈ 1e-6: 1e-3 of each, as the
             // drop's tolerances are of its velocities.
             *a = [1e-9, 1e-9, 1e-9, 1e-9];

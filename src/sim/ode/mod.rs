@@ -40,12 +40,14 @@ mod events;
 mod explicit;
 mod imex;
 mod rosenbrock;
+mod settings;
 mod tableau;
 #[cfg(test)]
 mod test_systems;
 
 use dense::dense_eval;
 use rosenbrock::StiffBlockState;
+pub use settings::{Method, Tolerances};
 
 /// A hybrid ODE system with `N` states and `E` event functions.
 pub trait HybridSystem<const N: usize, const E: usize> {
@@ -69,8 +71,9 @@ pub trait HybridSystem<const N: usize, const E: usize> {
     /// Switches the mode for event `which`, at (t, y) just past its crossing.
     fn handle_event(&mut self, t: f64, y: &[f64; N], modes: &mut Self::Modes, which: usize);
 
-    /// Absolute tolerance of each state component.
-    fn absolute_tolerance(&self, atol: &mut [f64; N]);
+    /// Absolute tolerance of each state component, from the absolute tolerances by kind of
+    /// component in `tol`.
+    fn absolute_tolerance(&self, tol: &Tolerances, atol: &mut [f64; N]);
 
     /// Called at every accepted step end and event point. A system that refreshes a slowly
     /// varying sub-model there (a held linearisation) returns true; the integrator then
@@ -124,28 +127,6 @@ pub enum IntegrationError {
     ZenoEvents { time_s: f64, count: u32 },
     #[error("target time {target_s} s is behind the current time {time_s} s")]
     TargetInPast { time_s: f64, target_s: f64 },
-}
-
-/// The one-step method (a configuration value, so defined with the parameters).
-pub use crate::model::params::Method;
-
-/// Settings of the error control.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Tolerances {
-    pub rtol: f64,
-    pub min_step_s: f64,
-    pub max_step_s: f64,
-    pub max_events_per_instant: u32,
-    pub method: Method,
-    /// Rosenbrock-W only: accepted steps a block Jacobian is reused for before it is
-    /// re-evaluated (it is also re-evaluated after every event and after a rejected step).
-    pub jacobian_max_age: u32,
-    /// > 0: fixed steps of this size [s] (cut at events and at the target; `max_step_s` does
-    /// > not apply), every step accepted whatever its error estimate; only a non-finite trial
-    /// > step is retried smaller. 0: adaptive.
-    /// > The real-time rig's option: a tick then costs the same number of evaluations whatever
-    /// > the motion, and the method must be stable at this step for the system's fastest modes.
-    pub fixed_step_s: f64,
 }
 
 /// One coordinate of the stiff block: the state indices of a position and of its rate (the
@@ -273,7 +254,7 @@ where
         initial_step_s: f64,
     ) -> Self {
         let mut atol = [0.0; N];
-        sys.absolute_tolerance(&mut atol);
+        sys.absolute_tolerance(&tol, &mut atol);
         let h0 = if tol.fixed_step_s > 0.0 { tol.fixed_step_s } else { initial_step_s };
         let mut it = Self {
             t: t0,
@@ -668,7 +649,7 @@ mod tests {
             }
             fn event_values(&self, _m: &(), _g: &mut [f64; 1]) {}
             fn handle_event(&mut self, _t: f64, _y: &[f64; 1], _m: &mut (), _w: usize) {}
-            fn absolute_tolerance(&self, a: &mut [f64; 1]) {
+            fn absolute_tolerance(&self, _tol: &Tolerances, a: &mut [f64; 1]) {
                 a[0] = 1e-9;
             }
         }
@@ -680,6 +661,7 @@ mod tests {
             method: Method::DormandPrince5,
             jacobian_max_age: 1,
             fixed_step_s: 0.0,
+            ..tol()
         };
         let mut s = Blowup;
         let mut it: Integrator<1, 1, ()> = Integrator::new(&mut s, 0.0, [1.0], (), tol, 1e-3);

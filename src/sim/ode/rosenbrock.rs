@@ -204,7 +204,7 @@ where
 
 #[cfg(test)]
 mod tests {
-    use super::super::test_systems::{Falling, NoModes};
+    use super::super::test_systems::{tol, Falling, NoModes};
     use super::super::{HybridSystem, Integrator, Method, StiffCoordinate, Tolerances};
 
     /// A light, stiffly sprung and damped mass (x₂) on a heavy, softly sprung one (x₁), which a
@@ -229,7 +229,7 @@ mod tests {
         }
         fn event_values(&self, _m: &NoModes, _g: &mut [f64; 1]) {}
         fn handle_event(&mut self, _t: f64, _y: &[f64; 6], _m: &mut NoModes, _w: usize) {}
-        fn absolute_tolerance(&self, a: &mut [f64; 6]) {
+        fn absolute_tolerance(&self, _tol: &Tolerances, a: &mut [f64; 6]) {
             *a = [1e-9; 6];
         }
         fn stiff_block(&self, block: &mut [StiffCoordinate]) -> bool {
@@ -271,6 +271,7 @@ mod tests {
                 method,
                 jacobian_max_age: 1000,
                 fixed_step_s: 0.0,
+                ..tol()
             };
             let mut s = StiffChain;
             let mut it: Integrator<6, 1, NoModes, 2> = Integrator::new(&mut s, 0.0, y0, NoModes, tol, 1e-6);
@@ -313,8 +314,8 @@ mod tests {
             fn handle_event(&mut self, t: f64, y: &[f64; 2], m: &mut bool, w: usize) {
                 self.0.handle_event(t, y, m, w)
             }
-            fn absolute_tolerance(&self, a: &mut [f64; 2]) {
-                self.0.absolute_tolerance(a)
+            fn absolute_tolerance(&self, tol: &Tolerances, a: &mut [f64; 2]) {
+                self.0.absolute_tolerance(tol, a)
             }
             fn stiff_block(&self, block: &mut [StiffCoordinate]) -> bool {
                 block[0] = StiffCoordinate { position: 0, rate: 1 };
@@ -329,6 +330,7 @@ mod tests {
             method: Method::RosenbrockW,
             jacobian_max_age: 8,
             fixed_step_s: 0.0,
+            ..tol()
         };
         let mut s = FallingBlock(Falling { last: [0.0; 2], state_only: false });
         let mut it: Integrator<2, 1, bool, 1> = Integrator::new(&mut s, 0.0, [2.0, 0.0], false, tol, 0.1);

@@ -20,7 +20,7 @@ impl HybridSystem<2, 1> for Bouncer {
     fn handle_event(&mut self, _t: f64, _y: &[f64; 2], _m: &mut NoModes, _w: usize) {
         self.bounces += 1;
     }
-    fn absolute_tolerance(&self, a: &mut [f64; 2]) {
+    fn absolute_tolerance(&self, _tol: &Tolerances, a: &mut [f64; 2]) {
         *a = [1e-12; 2];
     }
 }
@@ -28,6 +28,13 @@ impl HybridSystem<2, 1> for Bouncer {
 pub(super) fn tol() -> Tolerances {
     Tolerances {
         rtol: 1e-10,
+        // The systems here set their components' absolute tolerances themselves.
+        atol_position_m: 1e-12,
+        atol_angle_rad: 1e-12,
+        atol_velocity_m_s: 1e-12,
+        atol_rate_rad_s: 1e-12,
+        atol_energy_j: 1e-12,
+        atol_temperature_c: 1e-12,
         min_step_s: 1e-12,
         max_step_s: 0.1,
         max_events_per_instant: 10,
@@ -74,7 +81,7 @@ impl HybridSystem<2, 1> for Falling {
     fn handle_event(&mut self, _t: f64, _y: &[f64; 2], m: &mut bool, _w: usize) {
         *m = true;
     }
-    fn absolute_tolerance(&self, a: &mut [f64; 2]) {
+    fn absolute_tolerance(&self, _tol: &Tolerances, a: &mut [f64; 2]) {
         *a = [1e-12; 2];
     }
 }

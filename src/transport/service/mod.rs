@@ -29,13 +29,13 @@ use zenoh::Wait;
 
 use super::node::{NodeError, RESEND};
 use super::{codec, keys::RigKeys, pb};
-use crate::model::params::RigParams;
 use crate::rig::clock::{Clock, RealClock, SLACK_NS};
 use crate::rig::controller::Observation;
 use crate::rig::faults::{self, FaultState};
 use crate::rig::runner::{self, Answer, LoopControl, LoopError, LoopStatus, Port, RunOptions, Window};
 use crate::rig::sensors::Channel;
 use crate::rig::{GroundTruth, LoopMode, Rig, RigConfig, RigEvent};
+use crate::rig_params::RigParams;
 
 pub use crate::rig::runner::Percentiles;
 
