@@ -221,7 +221,8 @@ impl FlywheelModel {
         let bearing_speed_dependent = matches!(bearing, BearingStiffness::Table(_));
         let thermal = ThermalNetwork::new(&p.thermal)?;
         // Eq. 21 needs one contact's stiffness: ε is the approach at each of the ball's two
-        // contacts, so k = 2^1.5 K_n with K_n the series stiffness of both (thermal.rs).
+        // contacts, so k = 2^1.5 K_n with K_n the series stiffness of both
+        // (`thermal::thermally_induced_load_n`).
         let (k_i, k_o) =
             crate::model::ball_bearing::BallBearing::new(&p.bearing.geometry)?.contact_stiffness_n_per_m1_5();
         let k_n = (k_i.powf(-2.0 / 3.0) + k_o.powf(-2.0 / 3.0)).powf(-1.5);
