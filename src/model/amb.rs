@@ -308,8 +308,8 @@ pub fn pair_force_n(p: &AmbAxisParams, i_plus_a: f64, i_minus_a: f64, x_m: f64) 
 }
 
 /// [`pair_force_n`] with the axis's constants worked out once: the rig evaluates five pairs in
-/// every right-hand-side evaluation, and the pole angle's cosine was ten `cos` calls of them
-/// (3.5% of a drop's ticks in a profile). The same operations in the same order as
+/// every right-hand-side evaluation, and the pole angle's cosine would be ten `cos` calls of
+/// them. The same operations in the same order as
 /// [`magnet_force_n`], so the same bits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PairLaw {

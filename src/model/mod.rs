@@ -48,8 +48,7 @@ static SIN_COS_TABLE: std::sync::LazyLock<[[f64; 2]; SIN_COS_STATIONS]> = std::s
 /// 1e-20). The reduction subtracts k·2π/256 in three parts (Cody–Waite) of which the first two
 /// have 20 significant bits, so that k times each is exact up to 2³³ stations (14 hours at
 /// 40,000 rev/min; beyond, the library's `sin_cos`). Within 1e-15 of `f64::sin_cos` (unit test)
-/// at a fraction of its cost: it runs in every right-hand side, where `sin_cos` was 2–4% of a
-/// drop's samples in `perf`.
+/// at a fraction of its cost: it runs in every right-hand side.
 #[inline]
 pub fn spin_sin_cos(x: f64) -> (f64, f64) {
     // 2π/256 = HI + MID + LO (from 60 digits of π).

@@ -100,7 +100,7 @@ pub struct PiTracker {
 }
 
 /// What [`PiTracker::finish`] reads from the last observed point: a few values, not the whole
-/// state and diagnostics (copying those at every observation was 0.7% of a drop).
+/// state and diagnostics, so that an observation copies little.
 #[derive(Debug, Clone, Copy, Default)]
 struct LastPoint {
     t_s: f64,

@@ -169,8 +169,7 @@ impl StiffnessTable {
 impl StiffnessTable {
     /// The radial and axial stiffness of [`StiffnessTable::lookup`] (the same bits) and their
     /// derivatives with respect to the (signed) speed [N/m per rad/s], from the same interval's
-    /// cubic: the two channels of four that every right-hand side needs (computing all four and
-    /// dividing by the width was 3.7% of a drop).
+    /// cubic: only the two channels of four that every right-hand side needs.
     #[inline]
     pub fn radial_axial_with_speed_derivative(&self, speed_rad_s: f64) -> ([f64; 2], [f64; 2]) {
         let s = speed_rad_s.abs();

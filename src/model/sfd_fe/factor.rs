@@ -102,10 +102,10 @@ impl Workspace {
     /// below is updated by both in one pass (a rank-2 update), so each row segment is loaded and
     /// stored once per two columns. Row k is stored over columns k − b..=k + b (see `l`), so an
     /// update may run past the diagonal into scratch: the lengths are rounded up to whole
-    /// groups of four, which keeps the loops short, regular and vectorised. Against the
-    /// left-looking inner-product form it replaced: 48.3 → 43.6 µs a re-factorisation with a
-    /// third of the film cavitated, 77 → 65 µs uncavitated (`cargo bench --bench sfd`;
-    /// the kernel alone, on a plain band, takes half the time).
+    /// groups of four, which keeps the loops short, regular and vectorised: fewer loads and
+    /// stores than a left-looking inner-product form (`cargo bench --bench sfd` times a
+    /// re-factorisation with a third of the film cavitated and uncavitated; the kernel alone, on
+    /// a plain band, takes half the time).
     fn factor_from(&mut self, md: &MeshData, k0: usize) -> bool {
         self.factor_begin(md, k0);
         self.factor_columns(md, k0, md.nf).is_some()

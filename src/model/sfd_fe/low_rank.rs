@@ -60,10 +60,8 @@ impl Workspace {
             }
         }
         // No weighing of the new columns against a re-factorisation: a re-factorisation drops
-        // every held column, and a set that toggles between two states then pays it on every
-        // toggle (a cost model that weighed one set change alone did: 91.6 µs a call in the sfd
-        // bench's toggle against 31.2 µs without it, and the rig's adaptive drop p99 271-278
-        // against 227 µs).
+        // every held column, and a set that toggles between two states would then pay it on
+        // every toggle, where the held columns make a toggle cost no solve at all.
         lr.n_cols + new_cols <= LR_COLUMNS
     }
 

@@ -97,7 +97,7 @@ impl Workspace {
     /// free pressure below −tol and no cavitated reaction below −tol · max_diag, the tolerances
     /// of [`Workspace::solve_cavitation`]. One pass of 3 multiply-adds a node replaces the
     /// combination, the set check with its sparse row products, and the force and power loops
-    /// (3.2 → 0.5 µs a call at 32 × 10, `cargo bench --bench sfd`). None: a factorisation is
+    /// (0.5 µs a call at 32 × 10, `cargo bench --bench sfd`). None: a factorisation is
     /// pending, the responses are stale, or the set would change — the caller takes the full
     /// path.
     pub(super) fn held_set_force(

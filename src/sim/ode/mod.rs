@@ -383,8 +383,8 @@ where
             if err > 1.0 {
                 self.stats.over_tolerance_steps += 1;
             }
-            // err^(−α) err_old^β as one exp2 of logarithms, the old one kept: two `powf` a step
-            // were 1.4% of a drop (glibc's pow carries a double-word logarithm).
+            // err^(−α) err_old^β as one exp2 of logarithms, the previous one kept: cheaper than
+            // two `powf` a step (glibc's pow carries a double-word logarithm).
             let log2_err = err.max(1e-10).log2();
             let fac = match self.block.as_mut() {
                 // Step-size proposal with Lund stabilisation (Hairer's DOPRI5 controller:
