@@ -5,8 +5,8 @@ use std::path::Path;
 use anyhow::{bail, Context, Result};
 
 use super::RigSource;
-use crate::model::params::RigParams;
 use crate::output::{self, BearingRow};
+use crate::rig_params::RigParams;
 
 /// Parses a comma list of numbers for option `name`.
 pub fn parse_list(name: &str, text: &str) -> Result<Vec<f64>> {

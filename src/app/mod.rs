@@ -36,7 +36,7 @@ pub mod status;
 pub mod whirl_map;
 
 use crate::config;
-use crate::model::params::RigParams;
+use crate::rig_params::RigParams;
 
 /// The exit of a command-line program: the whole error chain on one line, no backtrace (errors
 /// at this level are about the user's input), and a failure status.

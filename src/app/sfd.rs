@@ -5,8 +5,8 @@ use std::path::Path;
 use anyhow::{bail, Context, Result};
 
 use super::RigSource;
-use crate::model::params::RigParams;
 use crate::output;
+use crate::rig_params::RigParams;
 
 /// The film force for one journal position on a circular whirl orbit.
 #[derive(Debug, Clone, serde::Serialize)]

@@ -62,7 +62,8 @@ impl Rig {
                 }
                 if self.bearing_failed_at.is_none() {
                     self.bearing_failed_at = Some(t);
-                    self.drop_tracker = Some(PiTracker::new(&self.model, self.run_end_s));
+                    self.drop_tracker =
+                        Some(PiTracker::new(&self.model, self.run_end_s, self.whirl_window_s));
                 }
                 if self.cfg.motor.trip_on_bearing_failure && !self.motor_tripped {
                     self.motor_tripped = true;

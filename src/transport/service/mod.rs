@@ -26,10 +26,10 @@ use zenoh::Wait;
 
 use super::node::{NodeError, RESEND};
 use super::{keys::RigKeys, pb};
-use crate::model::params::RigParams;
 use crate::rig::clock::RealClock;
 use crate::rig::runner::{self, Answer, LoopError, RunOptions};
 use crate::rig::{GroundTruth, LoopMode, Rig, RigConfig, RigEvent};
+use crate::rig_params::RigParams;
 
 pub use crate::rig::runner::Percentiles;
 

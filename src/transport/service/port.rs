@@ -12,11 +12,11 @@ use super::options::{OnControllerLost, ServiceOptions};
 use super::report::{Orbit, ServiceReport};
 use super::shared;
 use super::shared::{header, wall_ns, Out, Request, Shared};
-use crate::model::params::RigParams;
 use crate::rig::clock::{Clock, RealClock};
 use crate::rig::controller::Observation;
 use crate::rig::runner::{Answer, LoopControl, LoopError, LoopStatus, Percentiles, Port, RunReport, Window};
 use crate::rig::{EventSink, GroundTruth, LoopMode, Rig, RigConfig, RigEvent};
+use crate::rig_params::RigParams;
 use crate::transport::codec::Wire;
 use crate::transport::{codec, pb};
 

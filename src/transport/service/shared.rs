@@ -7,8 +7,8 @@ use std::sync::{Mutex, RwLock};
 use zenoh::query::Query;
 
 use super::options::ServiceOptions;
-use crate::model::params::RigParams;
 use crate::rig::{EventSink, Rig, RigConfig};
+use crate::rig_params::RigParams;
 use crate::transport::node::NodeError;
 use crate::transport::pb;
 
