@@ -14,12 +14,18 @@
 //! - [`rig_params`]: the configuration root, the whole config file but its `[rig]` table, and
 //!   what the model and a drop read of it. [`config`]: loading it: the bundled default rig,
 //!   config files, `--set` overrides and Table 4 cases.
-//! - [`rig`]: the virtual rig: magnetic bearings driven by a controller port, sensors with seeded
-//!   noise, faults, the watchdog, and one loop for every mode on an injected clock
-//!   ([`rig::runner`], [`rig::clock`]). The rig owns what runs beside the physics: the film's
-//!   preparing threads and the process's film tables ([`rig::film`]).
-//! - [`transport`]: the wire contract (`proto/`), the key expressions, the codec, a controller's
-//!   zenoh session ([`transport::node`]) and the rig's ([`transport::service`]).
+//! - [`rig`]: the virtual rig, one room per concern: its settings and their checks
+//!   ([`rig::settings`]), the events it says and the sink they go to ([`rig::events`]), the
+//!   ground truth and state digest ([`rig::truth`]), the plant step with its actuators and fault
+//!   effects ([`rig::plant`]), sensors with seeded noise ([`rig::sensors`]), faults
+//!   ([`rig::faults`]), controllers ([`rig::controller`]), the clock ([`rig::clock`]), and the one
+//!   loop for every mode ([`rig::runner`]: the port, the statistics, the answer ring, the overload
+//!   judge, the in-process port). The rig owns what runs beside the physics: the film's preparing
+//!   threads and the process's film tables ([`rig::film`]).
+//! - [`transport`]: the wire contract (`proto/`), the key expressions, the codec (the one place
+//!   a message is built from a rig type and back, events included), a controller's zenoh session
+//!   ([`transport::node`]) and the rig's ([`transport::service`]: its loop port, the callbacks'
+//!   inbox, the outbox, the link monitor, requests, what its threads share, its report).
 //! - [`record`]: MCAP recording and CSV conversion. [`view`]: the Foxglove bridge and display
 //!   topics. [`soak`]: fault-detector campaigns on one rig or a fleet (one worker thread per rig,
 //!   handing out episodes), and scoring.
