@@ -191,6 +191,10 @@ enum Command {
         /// Write the final state's bits (hex, one line) here, for reproducibility checks.
         #[arg(long)]
         state_out: Option<PathBuf>,
+        /// Write the run's `rig.json` (the report) and `events.json` into this folder, and print
+        /// the demo's verdict line when a bearing failed.
+        #[arg(long)]
+        out: Option<PathBuf>,
         #[command(flatten)]
         view: ViewArgs,
         #[command(flatten)]
@@ -358,6 +362,7 @@ fn run() -> anyhow::Result<()> {
             fail_at,
             faults,
             state_out,
+            out,
             view,
             zenoh,
             rt,
@@ -375,6 +380,7 @@ fn run() -> anyhow::Result<()> {
                 fail_at_s: fail_at,
                 faults: &faults,
                 state_out: state_out.as_deref(),
+                out: out.as_deref(),
                 rt: &rt,
                 view: &view,
             };

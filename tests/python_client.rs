@@ -217,10 +217,13 @@ fn python_controller_levitates_the_rig_fails_it_and_reports_the_drop() {
     let read_log = |name: &str| std::fs::read_to_string(logs.path().join(name)).unwrap_or_default();
     let ep = format!("tcp/127.0.0.1:{}", free_port());
     // Lockstep: the rig waits for each answer, so the Python loop's speed changes nothing.
-    let _rig = Killed(
+    let out_dir = tempfile::tempdir().unwrap();
+    let mut rig = Killed(
         Command::new(env!("CARGO_BIN_EXE_flywheel-hil"))
             .args(["serve", "--mode", "lockstep", "--rig-id", "py-ctl", "--controller-id", "py"])
             .args(["--duration", "0.4", "--listen", &ep])
+            .arg("--out")
+            .arg(out_dir.path())
             .stdout(log("rig.out"))
             .stderr(log("rig.err"))
             .spawn()
@@ -260,4 +263,20 @@ fn python_controller_levitates_the_rig_fails_it_and_reports_the_drop() {
     for e in ["armed", "fault_injected", "fault_activated", "first_contact"] {
         assert!(events.contains(&e), "event {e} missing: {events:?}");
     }
+    // The example answered to the end of the rig's run, so the rig ran it whole and ended well,
+    // its report and events written, its verdict said.
+    let last = s["last_tick"].as_u64().unwrap();
+    assert!(last >= 4000 - 3, "answered every sample that drives a tick: {s}");
+    let rig_status = wait_until(&mut rig.0, Instant::now() + Duration::from_secs(30))
+        .unwrap_or_else(|| panic!("the rig did not end\n{}", read_log("rig.err")));
+    assert!(rig_status.success(), "the rig failed: {rig_status}\n{}", read_log("rig.err"));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.path().join("rig.json")).unwrap()).unwrap();
+    assert_eq!(report["ticks"].as_u64(), Some(4000), "{report}");
+    assert_eq!(report["armings"].as_u64(), Some(1), "one arming: the controller never left");
+    let events: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.path().join("events.json")).unwrap()).unwrap();
+    assert!(events.as_array().unwrap().iter().any(|e| e["event"] == "first_contact"), "{events}");
+    let said = read_log("rig.out");
+    assert!(said.contains("verdict: levitated until the failure at"), "{said}");
 }

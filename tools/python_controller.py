@@ -121,7 +121,11 @@ def main() -> int:
     p.add_argument("--controller-id", default="py", help="the id the rig was started with (--controller-id)")
     p.add_argument("--fail-at", type=float, default=0.2, help="simulated time of the bearing failure [s]")
     p.add_argument("--fault", default="mb:all:power_loss", help="the fault to inject (the rig's spec syntax)")
-    p.add_argument("--after", type=float, default=0.1, help="simulated time to run on after the failure [s]")
+    p.add_argument("--after", type=float, default=0.1,
+                   help="simulated time to wait for the touchdown after the failure [s]")
+    p.add_argument("--leave-after-touchdown", action="store_true",
+                   help="leave once the touchdown is seen instead of answering until the rig's run ends "
+                        "(a rig serving in lockstep or paced then waits for a controller)")
     p.add_argument("--timeout", type=float, default=120.0, help="wall-clock bound on the whole run [s]")
     p.add_argument("--radial-kp", type=float, default=9500.0, help="A/m")
     p.add_argument("--radial-kd", type=float, default=7.0, help="A s/m")
@@ -144,9 +148,16 @@ def main() -> int:
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("connect/endpoints", json.dumps(args.connect))
     with zenoh.open(conf) as session:
-        rig_seen = threading.Event()
-        _alive = session.liveliness().declare_subscriber(
-            f"{base}/alive/rig", lambda s: s.kind == zenoh.SampleKind.PUT and rig_seen.set(), history=True)
+        rig_seen, rig_gone = threading.Event(), threading.Event()
+        progressed = threading.Condition()
+
+        def on_rig(s):
+            # The rig's token: up while it serves, withdrawn when its run has ended.
+            (rig_seen if s.kind == zenoh.SampleKind.PUT else rig_gone).set()
+            with progressed:
+                progressed.notify_all()
+
+        _alive = session.liveliness().declare_subscriber(f"{base}/alive/rig", on_rig, history=True)
         if not rig_seen.wait(max(0.0, deadline - time.monotonic())):
             return fail(f"rig {args.rig_id} not seen at {', '.join(args.connect)}")
 
@@ -176,7 +187,6 @@ def main() -> int:
         # the one it waits for, and after a network outage one of the last few).
         state = {"epoch": None, "tick": -1, "kept": {}, "max_orbit_um": 0.0, "contact": None,
                  "events": [], "lock": threading.Lock()}
-        progressed = threading.Condition()
 
         def on_sample(s):
             m = pb["FastSample"].FromString(s.payload.to_bytes())
@@ -241,14 +251,20 @@ def main() -> int:
             return fail(f"the fault was not taken: {ack.error if ack else 'no reply'}")
         failed_at = state["tick"]
         wait_for(lambda: state["contact"] is not None or state["tick"] >= end_tick, "the touchdown")
+        touchdown = state["contact"]
+        if not args.leave_after_touchdown:
+            # The rig's run goes on after the touchdown: answer until it ends (its token goes).
+            print("answering until the rig's run ends", file=sys.stderr, flush=True)
+            if not wait_for(rig_gone.is_set, "the end of the rig's run"):
+                return 1
         summary = {
             "controller_id": args.controller_id,
             "levitated_max_orbit_um": round(state["max_orbit_um"], 3),
             "fault": args.fault,
             "fault_id": ack.acknowledged_id,
             "failed_at_tick": failed_at,
-            "first_contact": None if state["contact"] is None else
-            {"tick": state["contact"][0], "time_s": state["contact"][1]},
+            "first_contact": None if touchdown is None else {"tick": touchdown[0], "time_s": touchdown[1]},
+            "last_tick": state["tick"],
             "events": state["events"],
         }
         # Stop answering before the session closes (a sample may still be on its way in).
@@ -257,7 +273,7 @@ def main() -> int:
         print(json.dumps(summary), flush=True)
         if levitated_contact is not None:
             return fail(f"the rotor touched down before the failure (tick {levitated_contact[0]})")
-        if state["contact"] is None:
+        if touchdown is None:
             return fail(f"no touchdown within {args.after:g} s of the failure")
     return 0
 

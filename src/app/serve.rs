@@ -8,11 +8,11 @@ use anyhow::{bail, Context, Result};
 use super::foxglove::ViewArgs;
 use super::net::ZenohArgs;
 use super::{positive, RigSource};
-use crate::config;
 use crate::rig::faults::parse_fault;
 use crate::rig::LoopMode;
 pub use crate::transport::service::OnControllerLost;
 use crate::transport::service::{self, RtOptions, ServiceOptions};
+use crate::{config, output};
 
 /// The loop's real-time host settings on the command line.
 #[derive(clap::Args, Debug, Clone, Default)]
@@ -57,6 +57,8 @@ pub struct ServeArgs<'a> {
     pub fail_at_s: Option<f64>,
     pub faults: &'a [String],
     pub state_out: Option<&'a Path>,
+    /// Where `rig.json` and `events.json` go.
+    pub out: Option<&'a Path>,
     pub rt: &'a RtArgs,
     pub view: &'a ViewArgs,
 }
@@ -107,6 +109,16 @@ pub fn serve_job(src: &RigSource, z: &ZenohArgs, a: ServeArgs<'_>) -> Result<()>
         std::fs::write(p, hex + "\n").with_context(|| format!("writing {}", p.display()))?;
     }
     out!("{}", serde_json::to_string_pretty(&out.report)?);
+    if let Some(dir) = a.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        output::write_json(&dir.join("rig.json"), &out.report)?;
+        output::write_json(&dir.join("events.json"), &out.events)?;
+        out!("rig.json and events.json: {}", dir.display());
+    }
+    if let Some(t) = out.report.bearing_failed_at_s {
+        // What the drop showed, as the demo says it; a rig says it and still ends as its run did.
+        out!("{}", super::demo::verdict(&out.report, (t * 1e6).round() / 1e6).line);
+    }
     match out.physics_error {
         Some(e) => bail!("the rig stopped: {e}"),
         None => Ok(()),
