@@ -411,3 +411,77 @@ fn the_reference_controller_holds_the_rotor_a_tick_either_side_of_the_default_de
         assert!(o[0] < 50e-6 && o[1] < 50e-6, "d = {d}: orbit {o:?} m");
     }
 }
+
+/// The plant `describe` hands a controller is the plant the rig runs: each axis's k_i and k_x are
+/// the force law's derivatives at the bias, and a positive control current pushes the rotor the
+/// way the axis's `direction` says, its probe reading the displacement with the described sign,
+/// offset and sensitivity.
+#[test]
+fn the_described_plant_is_the_rig_s_own_signs_gains_and_probes() {
+    use flywheel_hil::model::amb;
+    use flywheel_hil::transport::service::describe;
+    let (p, cfg) = load(&[]);
+    let d = describe("signs", "ctl", &p, &cfg);
+    assert_eq!(d.axes.len(), amb_axis::COUNT);
+    assert_eq!((d.command_delay_ticks, d.controller_id.as_str()), (cfg.command_delay_ticks, "ctl"));
+    for (k, a) in d.axes.iter().enumerate() {
+        let law = if k == amb_axis::AXIAL { &cfg.amb.axial } else { &cfg.amb.radial };
+        let (ib, di, dx) = (law.bias_current_a, 1e-4, 1e-8);
+        let ki = (amb::pair_force_n(law, ib + di, ib - di, 0.0)
+            - amb::pair_force_n(law, ib - di, ib + di, 0.0))
+            / (2.0 * di);
+        let kx = (amb::pair_force_n(law, ib, ib, dx) - amb::pair_force_n(law, ib, ib, -dx)) / (2.0 * dx);
+        assert!(
+            (a.current_gain_n_per_a / ki - 1.0).abs() < 1e-6,
+            "{}: {} vs {ki}",
+            a.name,
+            a.current_gain_n_per_a
+        );
+        assert!((a.negative_stiffness_n_per_m / kx - 1.0).abs() < 1e-6, "{}: {kx}", a.name);
+        assert_eq!(a.probe, format!("probe.{}", a.name));
+        eprintln!(
+            "{}: k_i {:.1} N/A, k_x {:.3e} N/m",
+            a.name, a.current_gain_n_per_a, a.negative_stiffness_n_per_m
+        );
+    }
+    let sensor = |name: &str| d.signals.iter().find(|s| s.name == name).unwrap().clone();
+    // Open loop from the centred start: 0.2 A more on one axis than the start's command, for 3 ms.
+    let (mut base, _) = rig(&[]);
+    let start = *base.observation();
+    let hold = |r: &mut Rig, extra: Option<(usize, f64)>| {
+        let mut c = Command::default();
+        // The start's command: the weight's feed-forward on the axial axis.
+        c.control_current_a[amb_axis::AXIAL] = -d.weight_n / d.axes[amb_axis::AXIAL].current_gain_n_per_a;
+        if let Some((k, i)) = extra {
+            c.control_current_a[k] += i;
+        }
+        let mut events = Vec::new();
+        let mut obs = start;
+        for _ in 0..30 {
+            obs = *r.tick(Some(&c), &mut events).unwrap();
+        }
+        obs
+    };
+    let reference = hold(&mut base, None);
+    for (k, a) in d.axes.iter().enumerate() {
+        let (mut r, _) = rig(&[]);
+        let pushed = hold(&mut r, Some((k, 0.2)));
+        let s = sensor(&a.probe);
+        let moved_m = (pushed.probe_v[k] - s.offset) / s.sensitivity
+            - (reference.probe_v[k] - s.offset) / s.sensitivity;
+        assert!(
+            moved_m > 1e-7,
+            "{} ({}): a positive current moved the probe reading by {moved_m:e} m",
+            a.name,
+            a.direction
+        );
+    }
+    // The probes read at the described planes: the magnetic bearings' (not the catcher bearings').
+    for k in 0..4 {
+        assert_eq!(sensor(&d.axes[k].probe).plane_z_m, d.axes[k].plane_z_m);
+    }
+    assert!(
+        d.catcher_plane_z_m[0] < 0.0 && d.catcher_plane_z_m[1] > 0.0,
+        "top above, bottom below (+Z down)"
+    );
+}

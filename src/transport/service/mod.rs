@@ -166,7 +166,7 @@ pub fn start(
             ))),
         }
     })?;
-    let description = describe(&opts.rig_id, &params, &cfg).to_wire();
+    let description = describe(&opts.rig_id, &opts.controller_id, &params, &cfg).to_wire();
     let describe_q = {
         let key = keys.describe();
         session

@@ -6,6 +6,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use super::port::ZenohPort;
 use super::shared;
 use super::shared::{expected, new_rig, Out, Request};
+use crate::model::amb;
+use crate::model::flywheel::amb_axis;
 use crate::rig::faults::FaultState;
 use crate::rig::runner::LoopControl;
 use crate::rig::sensors::Channel;
@@ -207,36 +209,80 @@ pub(super) fn fault_request(
 pub const MAX_SET_SPEED_RPM: f64 = 60_000.0;
 
 /// The rig's self-description.
-pub fn describe(rig_id: &str, params: &RigParams, cfg: &RigConfig) -> pb::RigDescription {
+/// The frame of every position, force and sign of the description.
+pub const COORDINATES: &str = "X, Y horizontal, Z vertical and positive downward (gravity along +Z), \
+right-handed, spin positive about +Z; origin at the rotor's mass centre with the rotor centred. \
+Radial axes are read at the magnetic-bearing planes, the axial axis is the rotor's Z. A positive \
+control current on an axis raises the current of the coil on that axis's positive side (bias + \
+control) and lowers the other's (bias − control): it pushes the rotor toward +X, +Y or +Z. A \
+probe reads offset + sensitivity × displacement, positive for a displacement toward the axis's \
+positive side.";
+
+/// The rig's self-description: the contract's descriptor set, the signals, the plant a controller
+/// designs against (per axis, linearised at the bias), the timing contract and the frame.
+pub fn describe(
+    rig_id: &str,
+    controller_id: &str,
+    params: &RigParams,
+    cfg: &RigConfig,
+) -> pb::RigDescription {
     let config_toml = match (toml::to_string(params), toml::to_string(cfg)) {
         (Ok(p), Ok(r)) => format!("{p}\n[rig]\n{}", r.replace("\n[", "\n[rig.")),
         (Err(e), _) | (_, Err(e)) => format!("# the configuration could not be serialised: {e}"),
     };
+    let r = &params.rotor;
+    let mb_planes = [-r.top_mb_offset_m, r.bottom_mb_offset_m];
     let s = &cfg.sensors;
     let signals = Channel::ALL
         .iter()
         .map(|&c| {
-            let (unit, sensitivity, description) = match c {
+            let (unit, sensitivity, offset, plane_z_m, description) = match c {
                 Channel::Probe(p) => {
-                    let pp = if p.index() == 4 { &s.axial_probe } else { &s.radial_probe };
-                    ("V", pp.sensitivity_v_per_m, "proximity probe output; V per m of rotor displacement")
+                    let k = p.index();
+                    let pp = if k == amb_axis::AXIAL { &s.axial_probe } else { &s.radial_probe };
+                    let plane = if k == amb_axis::AXIAL { 0.0 } else { mb_planes[k / 2] };
+                    let what = "proximity probe output; V per m of rotor displacement";
+                    ("V", pp.sensitivity_v_per_m, pp.offset_v, plane, what)
                 }
-                Channel::Coil(_) => (
-                    "A",
-                    s.coil_current.sensitivity_v_per_a,
-                    "coil current as the DAQ converts it; V per A of the monitor",
-                ),
-                Channel::Thermocouple(_) => ("degC", 0.0, "thermocouple reading"),
-                Channel::Speed => ("rev/min", 0.0, "rotor speed"),
+                Channel::Coil(_) => {
+                    ("A", 1.0, 0.0, f64::NAN, "coil current as measured (the monitor's V per A divided out)")
+                }
+                Channel::Thermocouple(_) => ("degC", 0.0, 0.0, f64::NAN, "thermocouple reading"),
+                Channel::Speed => ("rev/min", 0.0, 0.0, f64::NAN, "rotor speed"),
             };
             pb::Signal {
                 name: c.name().into(),
                 unit: unit.into(),
                 sensitivity,
                 description: description.into(),
+                offset,
+                plane_z_m,
             }
         })
         .collect();
+    let names = ["top_x", "top_y", "bottom_x", "bottom_y", "axial"];
+    let axes = names
+        .iter()
+        .enumerate()
+        .map(|(k, name)| {
+            let a = if k == amb_axis::AXIAL { &cfg.amb.axial } else { &cfg.amb.radial };
+            let lin = amb::linearised(a);
+            pb::ControlAxis {
+                name: (*name).into(),
+                direction: ["+X", "+Y", "+X", "+Y", "+Z"][k].into(),
+                plane_z_m: if k == amb_axis::AXIAL { 0.0 } else { mb_planes[k / 2] },
+                current_gain_n_per_a: lin.current_stiffness_n_per_a,
+                negative_stiffness_n_per_m: lin.position_stiffness_n_per_m,
+                bias_current_a: a.bias_current_a,
+                max_coil_current_a: a.max_coil_current_a,
+                max_control_current_a: cfg.command_limit_a(),
+                current_loop_bandwidth_hz: a.current_loop_bandwidth_hz,
+                nominal_gap_m: a.nominal_gap_m,
+                probe: format!("probe.{name}"),
+            }
+        })
+        .collect();
+    let mass = params.rotor.mass_kg + params.flywheel.mass_kg + params.motor.mass_kg;
     pb::RigDescription {
         rig_id: rig_id.into(),
         tick_rate_hz: cfg.tick_rate_hz,
@@ -245,5 +291,12 @@ pub fn describe(rig_id: &str, params: &RigParams, cfg: &RigConfig) -> pb::RigDes
         file_descriptor_set: crate::transport::FILE_DESCRIPTOR_SET.to_vec(),
         // One catcher geometry serves both bearings (Table 3).
         catcher_clearance_um: vec![params.catcher.radial_clearance_m * 1e6; 2],
+        axes,
+        command_delay_ticks: cfg.command_delay_ticks,
+        controller_id: controller_id.into(),
+        coordinates: COORDINATES.into(),
+        catcher_plane_z_m: vec![-r.top_catcher_offset_m, r.bottom_catcher_offset_m],
+        levitated_mass_kg: mass,
+        weight_n: mass * params.scenario.gravity_m_s2,
     }
 }
