@@ -45,6 +45,12 @@ impl ConfigArgs {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Write the wire contract's FileDescriptorSet (the bytes `describe` carries) to a file, e.g.
+    /// the Python package's `clients/python/flywheel_hil/contract.fds`.
+    Contract {
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Simulate one rotor drop (a Table 4 case) and write PIs, time series and plots.
     Drop {
         /// Table 4 case, e.g. I-3.
@@ -387,6 +393,8 @@ fn run() -> anyhow::Result<()> {
             app::serve::serve_job(&cfg.source(), &zenoh, a)
         }
         Command::Controller { args } => args.run(),
+        Command::Contract { out } => std::fs::write(&out, flywheel_hil::transport::FILE_DESCRIPTOR_SET)
+            .map_err(|e| anyhow::anyhow!("writing {}: {e}", out.display())),
         Command::Fleet { rigs, listen, prefix, logs, duration, cfg } => {
             let a = app::fleet::FleetArgs {
                 rigs,

@@ -91,7 +91,8 @@ fn make_venv() -> Result<PathBuf, String> {
     let imports = || {
         step(
             "importing the venv's packages",
-            Command::new(&python).args(["-c", "import zenoh, grpc_tools.protoc, google.protobuf"]),
+            Command::new(&python)
+                .args(["-c", "import zenoh, grpc_tools.protoc, google.protobuf, flywheel_hil"]),
             Duration::from_secs(60),
         )
     };
@@ -109,6 +110,14 @@ fn make_venv() -> Result<PathBuf, String> {
         Command::new(&python)
             .args(["-m", "pip", "install", "--disable-pip-version-check", "-q", "-r"])
             .arg(&reqs_path),
+        Duration::from_secs(300),
+    )?;
+    // The package as its source tree (editable), so the tests always run the repo's own.
+    step(
+        "pip install -e clients/python",
+        Command::new(&python)
+            .args(["-m", "pip", "install", "--disable-pip-version-check", "-q", "--no-deps", "-e"])
+            .arg(Path::new(ROOT).join("clients/python")),
         Duration::from_secs(300),
     )?;
     std::fs::write(&stamp, &reqs).map_err(|e| format!("{}: {e}", stamp.display()))?;
@@ -210,17 +219,28 @@ fn python_client_decodes_live_fast_samples() {
 }
 
 #[test]
-fn python_controller_levitates_the_rig_fails_it_and_reports_the_drop() {
+fn python_controller_levitates_the_rig_fails_it_and_reports_the_drop_in_lockstep() {
+    python_controller_drives_a_rig_served_in("lockstep");
+}
+
+#[test]
+fn python_controller_levitates_the_rig_fails_it_and_reports_the_drop_paced() {
+    python_controller_drives_a_rig_served_in("paced");
+}
+
+/// The example controller, written on the package alone, against `serve --mode MODE`.
+fn python_controller_drives_a_rig_served_in(mode: &str) {
     let python = venv().unwrap_or_else(|reason| panic!("the Python set-up could not be done: {reason}"));
     let logs = tempfile::tempdir().unwrap();
     let log = |name: &str| File::create(logs.path().join(name)).unwrap();
     let read_log = |name: &str| std::fs::read_to_string(logs.path().join(name)).unwrap_or_default();
     let ep = format!("tcp/127.0.0.1:{}", free_port());
-    // Lockstep: the rig waits for each answer, so the Python loop's speed changes nothing.
+    // Lockstep and paced: the rig waits for each answer, so the Python loop's speed changes
+    // nothing but the wall time.
     let out_dir = tempfile::tempdir().unwrap();
     let mut rig = Killed(
         Command::new(env!("CARGO_BIN_EXE_flywheel-hil"))
-            .args(["serve", "--mode", "lockstep", "--rig-id", "py-ctl", "--controller-id", "py"])
+            .args(["serve", "--mode", mode, "--rig-id", "py-ctl", "--controller-id", "py"])
             .args(["--duration", "0.4", "--listen", &ep])
             .arg("--out")
             .arg(out_dir.path())
@@ -274,9 +294,76 @@ fn python_controller_levitates_the_rig_fails_it_and_reports_the_drop() {
         serde_json::from_str(&std::fs::read_to_string(out_dir.path().join("rig.json")).unwrap()).unwrap();
     assert_eq!(report["ticks"].as_u64(), Some(4000), "{report}");
     assert_eq!(report["armings"].as_u64(), Some(1), "one arming: the controller never left");
+    assert_eq!(report["mode"].as_str(), Some(mode), "{report}");
     let events: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out_dir.path().join("events.json")).unwrap()).unwrap();
     assert!(events.as_array().unwrap().iter().any(|e| e["event"] == "first_contact"), "{events}");
     let said = read_log("rig.out");
     assert!(said.contains("verdict: levitated until the failure at"), "{said}");
+}
+
+/// The Python package's message classes come from the descriptor set it ships: the same bytes
+/// `describe` carries. Regenerate with `cargo run --release -- contract --out
+/// clients/python/flywheel_hil/contract.fds` after a change to `proto/`.
+#[test]
+fn the_python_package_ships_the_contract_the_rig_describes() {
+    let shipped = std::fs::read(Path::new(ROOT).join("clients/python/flywheel_hil/contract.fds")).unwrap();
+    assert!(
+        shipped == flywheel_hil::transport::FILE_DESCRIPTOR_SET,
+        "clients/python/flywheel_hil/contract.fds is not this build's contract: run `cargo run --release -- contract --out clients/python/flywheel_hil/contract.fds`"
+    );
+}
+
+/// The controller of the guide's "From Python" section, run as the guide prints it, with the
+/// package alone: it holds the rotor levitated through a whole lockstep run.
+#[test]
+fn the_guide_s_python_controller_levitates_the_rig() {
+    let python = venv().unwrap_or_else(|reason| panic!("the Python set-up could not be done: {reason}"));
+    let guide = std::fs::read_to_string(Path::new(ROOT).join("docs/controller-guide.md")).unwrap();
+    let section = &guide[guide.find("## From Python").expect("the guide's Python section")..];
+    let start = section.find("```python\n").expect("its code block") + "```python\n".len();
+    let code = &section[start..start + section[start..].find("```").unwrap()];
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("guide_controller.py");
+    std::fs::write(&script, code).unwrap();
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let out_dir = dir.path().join("out");
+    let mut rig = Killed(
+        Command::new(env!("CARGO_BIN_EXE_flywheel-hil"))
+            .args(["serve", "--mode", "lockstep", "--rig-id", "guide", "--controller-id", "py"])
+            .args(["--duration", "0.3", "--listen", &ep])
+            .arg("--out")
+            .arg(&out_dir)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let rig_err = drain(rig.0.stderr.take().unwrap());
+    let mut ctl = Killed(
+        Command::new(&python)
+            .arg(&script)
+            .args([&ep, "guide"])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let ctl_err = drain(ctl.0.stderr.take().unwrap());
+    let status = wait_until(&mut ctl.0, Instant::now() + Duration::from_secs(120));
+    let rig_status = wait_until(&mut rig.0, Instant::now() + Duration::from_secs(30));
+    drop((ctl, rig));
+    let (ctl_err, rig_err) = (ctl_err.join().unwrap(), rig_err.join().unwrap());
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "the guide's controller: {status:?}\n{ctl_err}\nrig:\n{rig_err}"
+    );
+    assert!(rig_status.is_some_and(|s| s.success()), "the rig: {rig_status:?}\n{rig_err}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("rig.json")).unwrap()).unwrap();
+    assert_eq!(report["ticks"].as_u64(), Some(3000), "{report}");
+    assert!(report["first_contact_s"].is_null(), "the rotor touched down: {report}");
+    let orbit = report["levitated_max_orbit_um"]["top"].as_f64().unwrap();
+    assert!(orbit > 0.1 && orbit < 60.0, "levitated, not resting: {orbit} µm");
 }

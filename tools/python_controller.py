@@ -1,12 +1,13 @@
 #!/usr/bin/env python3
-"""A closed-loop controller for flywheel-hil in Python, written from docs/controller-guide.md.
+"""A closed-loop controller for flywheel-hil in Python, written from docs/controller-guide.md and
+the `flywheel_hil` package (clients/python) alone.
 
 It levitates the rotor with its own decentralised PD law (PID on the axial axis, with the
-weight's feedforward), fails the magnetic bearings at --fail-at by a fault query, and reports
-the drop. Its message classes come from the rig's `describe` reply (the contract's
-FileDescriptorSet), so it needs neither the .proto files nor a protobuf compiler.
+weight's feedforward), fails the magnetic bearings at --fail-at by a fault query, answers until
+the rig's run ends and reports the drop. The package keeps the timing contract (arming, epochs,
+repeats, answers_tick); this file is the law and the experiment.
 
-    pip install -r tools/requirements.txt
+    pip install -r tools/requirements.txt ./clients/python
     flywheel-hil serve --mode lockstep --rig-id rig-1 --controller-id py --duration 0.5 \\
         --listen tcp/127.0.0.1:7447 &
     python tools/python_controller.py --connect tcp/127.0.0.1:7447 --rig-id rig-1 --controller-id py
@@ -23,69 +24,24 @@ import sys
 import threading
 import time
 
-import zenoh
-from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from flywheel_hil import Controller, RigClient, RigError
 
 AXES = ["top_x", "top_y", "bottom_x", "bottom_y", "axial"]
 
 
-def field_bytes(buf: bytes, wanted: int) -> bytes:
-    """The bytes of length-delimited field `wanted` in a protobuf message, by the wire format
-    alone: what it takes to read RigDescription.file_descriptor_set (field 5) before the
-    message classes exist."""
-
-    def varint(i: int):
-        shift, value = 0, 0
-        while True:
-            b = buf[i]
-            value |= (b & 0x7F) << shift
-            i += 1
-            if b < 0x80:
-                return value, i
-            shift += 7
-
-    i = 0
-    while i < len(buf):
-        key, i = varint(i)
-        number, wire = key >> 3, key & 7
-        if wire == 0:
-            _, i = varint(i)
-        elif wire == 1:
-            i += 8
-        elif wire == 5:
-            i += 4
-        elif wire == 2:
-            n, i = varint(i)
-            if number == wanted:
-                return buf[i:i + n]
-            i += n
-        else:
-            raise ValueError(f"unsupported wire type {wire}")
-    raise ValueError(f"field {wanted} not present")
-
-
-def contract(description: bytes):
-    """Message classes of the rig's contract, built from its describe reply."""
-    fds = descriptor_pb2.FileDescriptorSet.FromString(field_bytes(description, 5))
-    pool = descriptor_pool.DescriptorPool()
-    for f in fds.file:
-        pool.Add(f)
-
-    def cls(name: str):
-        return message_factory.GetMessageClass(pool.FindMessageTypeByName(f"flywheel.v1.{name}"))
-
-    return {n: cls(n) for n in ["RigDescription", "FastSample", "Command", "FaultRequest", "FaultReply", "RigEvent"]}
-
-
-class PdController:
+class PdController(Controller):
     """Decentralised PD per axis on the probes (filtered derivative), PID with the weight's
-    feedforward on the axial axis. Currents in A, positions in m."""
+    feedforward on the axial axis. Currents in A, positions in m; the probes' sensitivities and
+    offsets come from the rig's description."""
 
-    def __init__(self, args, tick_rate_hz: float, sensitivity_v_per_m: list):
+    def __init__(self, args, tick_rate_hz: float, sensitivity_v_per_m: list, offset_v: list, fail_tick: int):
         self.a = args
         self.dt = 1.0 / tick_rate_hz
-        self.sens = sensitivity_v_per_m
+        self.sens, self.offset = sensitivity_v_per_m, offset_v
         self.alpha = math.exp(-2.0 * math.pi * args.derivative_cutoff_hz * self.dt)
+        self.fail_tick = fail_tick
+        self.tick, self.max_orbit_um = -1, 0.0
+        self.progressed = threading.Condition()
         self.reset()
 
     def reset(self):
@@ -94,12 +50,12 @@ class PdController:
         self.integral = 0.0
         self.started = False
 
-    def step(self, probe_v) -> list:
+    def on_sample(self, sample) -> list:
         a, out = self.a, []
         for k in range(5):
-            v = probe_v[k]
+            v = sample.probe_v[k]
             # A dropped-out probe (NaN): hold the last position.
-            x = v / self.sens[k] if math.isfinite(v) else self.last_x[k]
+            x = (v - self.offset[k]) / self.sens[k] if math.isfinite(v) else self.last_x[k]
             raw = (x - self.last_x[k]) / self.dt if self.started else 0.0
             self.deriv[k] = self.alpha * self.deriv[k] + (1.0 - self.alpha) * raw
             self.last_x[k] = x
@@ -111,6 +67,26 @@ class PdController:
             out.append(max(-a.max_current, min(a.max_current, i)))
         self.started = True
         return out
+
+    def on_answered(self, sample, currents):
+        tick = sample.header.tick
+        if tick < self.fail_tick:
+            for k in (0, 2):
+                r = math.hypot(self.last_x[k], self.last_x[k + 1]) * 1e6
+                self.max_orbit_um = max(self.max_orbit_um, r)
+        with self.progressed:
+            self.tick = tick
+            self.progressed.notify_all()
+
+    def wait_tick(self, tick: int, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        with self.progressed:
+            while self.tick < tick:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self.progressed.wait(min(left, 0.5))
+        return True
 
 
 def main() -> int:
@@ -137,143 +113,80 @@ def main() -> int:
     p.add_argument("--max-current", type=float, default=4.0, help="A")
     args = p.parse_args()
     deadline = time.monotonic() + args.timeout
-    base = f"flywheel/v1/{args.rig_id}"
+
+    def left() -> float:
+        return max(0.0, deadline - time.monotonic())
 
     def fail(msg: str) -> int:
         print(f"error: {msg}", file=sys.stderr, flush=True)
         return 1
 
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"peer"')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("connect/endpoints", json.dumps(args.connect))
-    with zenoh.open(conf) as session:
-        rig_seen, rig_gone = threading.Event(), threading.Event()
-        progressed = threading.Condition()
-
-        def on_rig(s):
-            # The rig's token: up while it serves, withdrawn when its run has ended.
-            (rig_seen if s.kind == zenoh.SampleKind.PUT else rig_gone).set()
-            with progressed:
-                progressed.notify_all()
-
-        _alive = session.liveliness().declare_subscriber(f"{base}/alive/rig", on_rig, history=True)
-        if not rig_seen.wait(max(0.0, deadline - time.monotonic())):
-            return fail(f"rig {args.rig_id} not seen at {', '.join(args.connect)}")
-
-        # Discovery: the description carries the contract and the probes' sensitivities.
-        description = None
-        for reply in session.get(f"{base}/describe", timeout=10.0):
-            if reply.ok is not None:
-                description = reply.ok.payload.to_bytes()
-        if description is None:
-            return fail(f"no reply on {base}/describe")
-        pb = contract(description)
-        d = pb["RigDescription"].FromString(description)
-        by_name = {s.name: s.sensitivity for s in d.signals}
-        sens = [by_name.get(f"probe.{a}", 0.0) for a in AXES]
-        if not all(s > 0 for s in sens):
+    with RigClient(args.connect, args.rig_id) as rig:
+        try:
+            rig.wait_for_rig(left())
+            d = rig.describe()
+        except RigError as e:
+            return fail(str(e))
+        by_name = {s.name: s for s in d.signals}
+        probes = [by_name.get(f"probe.{a}") for a in AXES]
+        if not all(s is not None and s.sensitivity > 0 for s in probes):
             return fail(f"the description lacks probe sensitivities: {sorted(by_name)}")
-        ctl = PdController(args, d.tick_rate_hz, sens)
         fail_tick = round(args.fail_at * d.tick_rate_hz)
         end_tick = round((args.fail_at + args.after) * d.tick_rate_hz)
-        print(f"rig {d.rig_id}: {d.tick_rate_hz:g} Hz; failing {args.fault} at tick {fail_tick}",
-              file=sys.stderr, flush=True)
+        ctl = PdController(args, d.tick_rate_hz, [s.sensitivity for s in probes], [s.offset for s in probes],
+                           fail_tick)
+        print(f"rig {d.rig_id}: {d.tick_rate_hz:g} Hz, d = {d.command_delay_ticks}; failing {args.fault} "
+              f"at tick {fail_tick}", file=sys.stderr, flush=True)
+        events, contact = [], {}
 
-        _token = session.liveliness().declare_token(f"{base}/alive/controller/{args.controller_id}")
-        pub = session.declare_publisher(f"{base}/command", priority=zenoh.Priority.REAL_TIME, express=True,
-                                        congestion_control=zenoh.CongestionControl.BLOCK)
-        # "kept": the last 16 answers by tick, to answer a repeated sample again (the rig resends
-        # the one it waits for, and after a network outage one of the last few).
-        state = {"epoch": None, "tick": -1, "kept": {}, "max_orbit_um": 0.0, "contact": None,
-                 "events": [], "lock": threading.Lock()}
+        def on_event(e):
+            events.append(e.kind)
+            if e.kind == "first_contact" and not contact:
+                contact.update(tick=e.tick, time_s=e.detail.get("time_s"))
+            with ctl.progressed:
+                ctl.progressed.notify_all()
 
-        def on_sample(s):
-            m = pb["FastSample"].FromString(s.payload.to_bytes())
-            h = m.header
-            if h.epoch != state["epoch"] or (h.tick == 0 and state["tick"] > 0 and 0 not in state["kept"]):
-                # A reset, or a rig started again: forget the controller's state.
-                state["epoch"], state["tick"], state["kept"] = h.epoch, -1, {}
-                ctl.reset()
-            if h.tick in state["kept"]:
-                pub.put(state["kept"][h.tick])  # a sample answered already: the same answer
-                return
-            if h.tick < state["tick"]:
-                return
-            currents = ctl.step(list(m.probe_v))
-            cmd = pb["Command"](controller_id=args.controller_id, answers_tick=h.tick, epoch=h.epoch,
-                                control_current_a=currents)
-            payload = cmd.SerializeToString()
-            state["kept"][h.tick] = payload
-            state["kept"].pop(h.tick - 16, None)
-            state["tick"] = h.tick
-            pub.put(payload)
-            if h.tick < fail_tick:
-                for k in (0, 2):
-                    if math.isfinite(m.probe_v[k]) and math.isfinite(m.probe_v[k + 1]):
-                        r = math.hypot(m.probe_v[k] / sens[k], m.probe_v[k + 1] / sens[k + 1]) * 1e6
-                        state["max_orbit_um"] = max(state["max_orbit_um"], r)
-            with progressed:
-                progressed.notify_all()
-
-        def on_event(s):
-            e = pb["RigEvent"].FromString(s.payload.to_bytes())
-            with state["lock"]:
-                state["events"].append(e.kind)
-                if e.kind == "first_contact" and state["contact"] is None:
-                    state["contact"] = (e.header.tick, json.loads(e.detail_json).get("time_s"))
-            with progressed:
-                progressed.notify_all()
-
-        _events = session.declare_subscriber(f"{base}/event", on_event)
-        _samples = session.declare_subscriber(f"{base}/sample/fast", on_sample)
-
-        def wait_for(pred, what: str) -> bool:
-            with progressed:
-                while not pred():
-                    left = deadline - time.monotonic()
-                    if left <= 0:
-                        print(f"error: {what} did not happen within --timeout {args.timeout:g} s "
-                              f"(last tick {state['tick']})", file=sys.stderr, flush=True)
-                        return False
-                    progressed.wait(min(left, 0.5))
-            return True
-
-        if not wait_for(lambda: state["tick"] >= fail_tick, f"tick {fail_tick}"):
-            return 1
-        levitated_contact = state["contact"]
-        request = pb["FaultRequest"](inject=pb["FaultRequest"].Inject(spec=args.fault))
-        ack = None
-        for reply in session.get(f"{base}/fault", payload=request.SerializeToString(), timeout=10.0):
-            if reply.ok is not None:
-                ack = pb["FaultReply"].FromString(reply.ok.payload.to_bytes())
-        if ack is None or ack.error:
-            return fail(f"the fault was not taken: {ack.error if ack else 'no reply'}")
-        failed_at = state["tick"]
-        wait_for(lambda: state["contact"] is not None or state["tick"] >= end_tick, "the touchdown")
-        touchdown = state["contact"]
-        if not args.leave_after_touchdown:
-            # The rig's run goes on after the touchdown: answer until it ends (its token goes).
-            print("answering until the rig's run ends", file=sys.stderr, flush=True)
-            if not wait_for(rig_gone.is_set, "the end of the rig's run"):
-                return 1
+        subscriber = rig.on_event(on_event)
+        result = {}
+        runner = threading.Thread(target=lambda: result.update(ended=ctl.run(rig, args.controller_id, left())))
+        runner.start()
+        try:
+            if not ctl.wait_tick(fail_tick, left()):
+                return fail(f"tick {fail_tick} did not come within --timeout {args.timeout:g} s (last {ctl.tick})")
+            levitated_contact = dict(contact)
+            try:
+                fault_id = rig.inject(args.fault)
+            except RigError as e:
+                return fail(str(e))
+            failed_at = ctl.tick
+            with ctl.progressed:
+                ctl.progressed.wait_for(lambda: contact or ctl.tick >= end_tick, left())
+            touchdown = dict(contact)
+            if args.leave_after_touchdown:
+                ctl.stop()
+            else:
+                print("answering until the rig's run ends", file=sys.stderr, flush=True)
+            runner.join(left() + 1.0)
+            if not result.get("ended"):
+                return fail(f"the rig's run did not end within --timeout {args.timeout:g} s")
+        finally:
+            ctl.stop()
+            runner.join(5.0)
+            subscriber.undeclare()
         summary = {
             "controller_id": args.controller_id,
-            "levitated_max_orbit_um": round(state["max_orbit_um"], 3),
+            "levitated_max_orbit_um": round(ctl.max_orbit_um, 3),
             "fault": args.fault,
-            "fault_id": ack.acknowledged_id,
+            "fault_id": fault_id,
             "failed_at_tick": failed_at,
-            "first_contact": None if touchdown is None else {"tick": touchdown[0], "time_s": touchdown[1]},
-            "last_tick": state["tick"],
-            "events": state["events"],
+            "first_contact": touchdown or None,
+            "last_tick": ctl.tick,
+            "events": events,
         }
-        # Stop answering before the session closes (a sample may still be on its way in).
-        _samples.undeclare()
-        _events.undeclare()
         print(json.dumps(summary), flush=True)
-        if levitated_contact is not None:
-            return fail(f"the rotor touched down before the failure (tick {levitated_contact[0]})")
-        if touchdown is None:
+        if levitated_contact:
+            return fail(f"the rotor touched down before the failure (tick {levitated_contact['tick']})")
+        if not touchdown:
             return fail(f"no touchdown within {args.after:g} s of the failure")
     return 0
 
