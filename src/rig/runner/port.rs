@@ -48,7 +48,7 @@ pub enum LoopError {
     /// published a `physics_error` event and a final status (invalid, with the reason) first.
     #[error("{error}")]
     Physics { error: IntegrationError, report: Box<RunReport> },
-    #[error("not armed: {who} did not answer sample {tick} within {waited_s:.1} s")]
+    #[error("not armed: {who} did not answer sample {tick} within {waited_s:.1} s{}", not_armed_hint(*.tick))]
     NotArmed { who: String, tick: u64, waited_s: f64 },
     #[error("{0}")]
     Port(String),
@@ -121,5 +121,32 @@ impl RunOptions {
             status_every_ticks: (tick_rate_hz / 10.0).round().max(1.0) as u64,
             keep_tet: false,
         }
+    }
+}
+
+/// What to do next when arming failed: at sample 0 nobody answered at all; later, the controller
+/// answered up to there and went away.
+fn not_armed_hint(tick: u64) -> &'static str {
+    if tick == 0 {
+        ""
+    } else {
+        " after answering up to there: in lockstep and paced a run needs its controller to the last \
+         tick (answer until the rig's token alive/rig goes), or serve --on-controller-lost watchdog \
+         runs on without it"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::LoopError;
+
+    #[test]
+    fn a_failed_arming_says_whether_the_controller_never_came_or_left_mid_run() {
+        let e =
+            |tick| LoopError::NotArmed { who: "controller `py`".into(), tick, waited_s: 30.0 }.to_string();
+        assert_eq!(e(0), "not armed: controller `py` did not answer sample 0 within 30.0 s");
+        let left = e(2128);
+        assert!(left.starts_with("not armed: controller `py` did not answer sample 2128 within 30.0 s after"));
+        assert!(left.contains("alive/rig") && left.contains("--on-controller-lost watchdog"), "{left}");
     }
 }
