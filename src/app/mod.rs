@@ -33,6 +33,7 @@ pub mod serve;
 pub mod sfd;
 pub mod soak;
 pub mod status;
+pub mod verdict;
 pub mod whirl_map;
 
 use crate::config;

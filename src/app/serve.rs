@@ -117,7 +117,7 @@ pub fn serve_job(src: &RigSource, z: &ZenohArgs, a: ServeArgs<'_>) -> Result<()>
     }
     if let Some(t) = out.report.bearing_failed_at_s {
         // What the drop showed, as the demo says it; a rig says it and still ends as its run did.
-        out!("{}", super::demo::verdict(&out.report, (t * 1e6).round() / 1e6).line);
+        out!("{}", super::verdict::verdict(&out.report, (t * 1e6).round() / 1e6).line);
     }
     match out.physics_error {
         Some(e) => bail!("the rig stopped: {e}"),
