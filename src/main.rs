@@ -51,6 +51,15 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Draw the rig's frame: the rotor along Z with the planes of the magnetic bearings, their
+    /// probes and the catcher bearings, the axes, and which way a positive control current pushes.
+    Frame {
+        /// The PNG to write, e.g. docs/frame.png.
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        cfg: ConfigArgs,
+    },
     /// Simulate one rotor drop (a Table 4 case) and write PIs, time series and plots.
     Drop {
         /// Table 4 case, e.g. I-3.
@@ -393,6 +402,7 @@ fn run() -> anyhow::Result<()> {
             app::serve::serve_job(&cfg.source(), &zenoh, a)
         }
         Command::Controller { args } => args.run(),
+        Command::Frame { out, cfg } => app::frame::frame_job(&cfg.source(), &out),
         Command::Contract { out } => std::fs::write(&out, flywheel_hil::transport::FILE_DESCRIPTOR_SET)
             .map_err(|e| anyhow::anyhow!("writing {}: {e}", out.display())),
         Command::Fleet { rigs, listen, prefix, logs, duration, cfg } => {

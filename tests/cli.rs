@@ -291,3 +291,25 @@ fn modes_that_cannot_do_the_job_are_refused_with_the_reason() {
     assert!(!st.status.success());
     assert!(String::from_utf8_lossy(&st.stderr).contains("rig.command_wait_s"));
 }
+
+/// `frame` draws the frame picture from the description of the rig the config gives, and a bad
+/// config is a clear error, not a picture of something else.
+#[test]
+fn frame_draws_the_described_rig_and_refuses_a_bad_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("frame.png");
+    let st = bin().args(["frame", "--out"]).arg(&png).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG");
+    // IHDR: width and height, big-endian, at bytes 16..24.
+    let dim = |i: usize| u32::from_be_bytes(bytes[i..i + 4].try_into().unwrap());
+    assert_eq!((dim(16), dim(20)), (1000, 1060));
+    let bad = bin().args(["frame", "--set", "rotor.top_mb_offset_m=-1", "--out"]).arg(&png).output().unwrap();
+    assert!(!bad.status.success());
+    assert!(
+        String::from_utf8_lossy(&bad.stderr).contains("top_mb_offset_m"),
+        "{}",
+        String::from_utf8_lossy(&bad.stderr)
+    );
+}

@@ -26,6 +26,7 @@ pub mod drop;
 pub mod faults;
 pub mod fleet;
 pub mod foxglove;
+pub mod frame;
 pub mod net;
 pub mod recorder;
 pub mod rig;

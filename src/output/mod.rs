@@ -9,11 +9,13 @@ use serde::Serialize;
 
 use crate::sim::pis::{Extras, PerformanceIndices};
 
+mod frame;
 mod heat_map;
 mod plot;
 mod table;
 mod time_series;
 
+pub use frame::{plot_frame, FramePlanes};
 pub use heat_map::{plot_heat_maps, HeatMap};
 pub use plot::{
     plot_bearing_stiffness, plot_drop, plot_orbits, plot_panels, plot_series, plot_sfd_orbit, register_fonts,
