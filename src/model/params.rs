@@ -381,6 +381,16 @@ impl BodyParams {
 }
 
 impl RotorParams {
+    /// The catcher bearings' planes (top, bottom) along Z from the rotor's mass centre, +Z down [m].
+    pub fn catcher_planes_m(&self) -> [f64; 2] {
+        [-self.top_catcher_offset_m, self.bottom_catcher_offset_m]
+    }
+
+    /// The magnetic bearings' (and their probes') planes (top, bottom), +Z down [m].
+    pub fn mb_planes_m(&self) -> [f64; 2] {
+        [-self.top_mb_offset_m, self.bottom_mb_offset_m]
+    }
+
     /// Range checks; the error names the dotted `rotor.` key.
     pub fn validate(&self) -> Result<(), RangeError> {
         let r = self;

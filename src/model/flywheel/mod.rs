@@ -259,8 +259,7 @@ impl FlywheelModel {
                 FilmModel::FiniteElement(Box::new(films))
             }
         };
-        let z_cb = [-p.rotor.top_catcher_offset_m, p.rotor.bottom_catcher_offset_m];
-        let z_mb = [-p.rotor.top_mb_offset_m, p.rotor.bottom_mb_offset_m];
+        let (z_cb, z_mb) = (p.rotor.catcher_planes_m(), p.rotor.mb_planes_m());
         let contact_angle_rad = p.bearing.geometry.contact_angle_deg.to_radians();
         let cot_contact_angle = 1.0 / contact_angle_rad.tan();
         let phase = |deg: f64| {

@@ -190,9 +190,6 @@ impl Rig {
     pub fn watchdog_fired(&self) -> bool {
         self.watchdog_fired
     }
-    pub fn controller_lost(&self) -> bool {
-        self.controller_lost
-    }
     pub fn first_contact_s(&self) -> Option<f64> {
         self.first_contact_s
     }

@@ -230,8 +230,7 @@ pub fn describe(
         (Ok(p), Ok(r)) => format!("{p}\n[rig]\n{}", r.replace("\n[", "\n[rig.")),
         (Err(e), _) | (_, Err(e)) => format!("# the configuration could not be serialised: {e}"),
     };
-    let r = &params.rotor;
-    let mb_planes = [-r.top_mb_offset_m, r.bottom_mb_offset_m];
+    let mb_planes = params.rotor.mb_planes_m();
     let s = &cfg.sensors;
     let signals = Channel::ALL
         .iter()
@@ -295,7 +294,7 @@ pub fn describe(
         command_delay_ticks: cfg.command_delay_ticks,
         controller_id: controller_id.into(),
         coordinates: COORDINATES.into(),
-        catcher_plane_z_m: vec![-r.top_catcher_offset_m, r.bottom_catcher_offset_m],
+        catcher_plane_z_m: params.rotor.catcher_planes_m().to_vec(),
         levitated_mass_kg: mass,
         weight_n: mass * params.scenario.gravity_m_s2,
     }
