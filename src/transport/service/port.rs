@@ -181,12 +181,15 @@ impl ZenohPort {
         if self.events.pending.is_empty() {
             return;
         }
-        let pending = std::mem::take(&mut self.events.pending);
+        // Taken out to publish, and put back empty with its capacity, so saying an event later
+        // reuses the buffer.
+        let mut pending = std::mem::take(&mut self.events.pending);
         for e in &pending {
             let m = codec::event(self.header(tick, rig.time_s()), e);
             self.send(Out::Event(m.to_wire()));
         }
-        self.events.log.extend(pending);
+        self.events.log.append(&mut pending);
+        self.events.pending = pending;
     }
 
     /// Refusals counted on both sides of the command queue: (rejected messages, foreign, stale,
