@@ -47,6 +47,7 @@
 
 pub mod app;
 pub mod config;
+pub mod linear;
 pub mod model;
 pub mod output;
 pub mod record;

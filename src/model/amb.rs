@@ -344,6 +344,43 @@ impl PairLaw {
     pub fn force_n(&self, i_plus_a: f64, i_minus_a: f64, x_m: f64) -> f64 {
         self.magnet_n(i_plus_a, self.nominal_gap_m - x_m) - self.magnet_n(i_minus_a, self.nominal_gap_m + x_m)
     }
+
+    /// One magnet's (∂F/∂i, ∂F/∂g) at a current and gap: zero where the flux is capped at
+    /// saturation or the gap at its minimum (the law is flat there).
+    fn magnet_slopes(&self, current_a: f64, gap_m: f64) -> (f64, f64) {
+        let i = current_a.abs();
+        let b = self.mu0_turns * i / (2.0 * gap_m);
+        if gap_m < self.min_gap_m || b >= self.saturation_flux_density_t {
+            return (0.0, 0.0);
+        }
+        let scale = 2.0 * b * self.pole_face_area_m2 * self.cos_pole / MU0_H_PER_M;
+        let db_di = self.mu0_turns / (2.0 * gap_m) * current_a.signum();
+        let db_dg = -b / gap_m;
+        (scale * db_di, scale * db_dg)
+    }
+
+    /// The exact slopes of [`PairLaw::force_n`] at a point, for a linear model about it.
+    pub fn slopes(&self, i_plus_a: f64, i_minus_a: f64, x_m: f64) -> PairSlopes {
+        let (dp_di, dp_dg) = self.magnet_slopes(i_plus_a, self.nominal_gap_m - x_m);
+        let (dm_di, dm_dg) = self.magnet_slopes(i_minus_a, self.nominal_gap_m + x_m);
+        PairSlopes { d_i_plus: dp_di, d_i_minus: -dm_di, d_x: -dp_dg - dm_dg }
+    }
+}
+
+/// The slopes of a pair's force at a point: ∂F/∂i₊, ∂F/∂i₋ [N/A] and ∂F/∂x [N/m] (positive:
+/// destabilising).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairSlopes {
+    pub d_i_plus: f64,
+    pub d_i_minus: f64,
+    pub d_x: f64,
+}
+
+impl PairSlopes {
+    /// ∂F/∂i_c for a differential control current (i₊ = i_b + i_c, i₋ = i_b − i_c) [N/A].
+    pub fn control_gain_n_per_a(&self) -> f64 {
+        self.d_i_plus - self.d_i_minus
+    }
 }
 
 /// Current and position stiffness at x = 0, i_c = 0 (see [`Linearised`]).

@@ -102,6 +102,52 @@ pub struct ReferenceGains {
     pub max_control_current_a: f64,
 }
 
+/// One axis of a linear discrete-time controller, from probe volts (less the offset) to control
+/// current: x⁺ = A x + B w, i = C x + D w, with `states` of the three used.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisLaw {
+    pub states: usize,
+    pub a: [[f64; 3]; 3],
+    pub b: [f64; 3],
+    pub c: [f64; 3],
+    pub d: f64,
+}
+
+impl ReferenceGains {
+    /// Axis `k` of the reference controller as the linear law its [`Controller::step`] runs, at
+    /// `tick_rate_hz` (the feedforward and the current limit left out: a constant and a clamp).
+    /// States: the last position, the filtered derivative, and on the axial axis the integral.
+    /// With x = w / s, a the filter's pole and T the period:
+    /// d_k = a d + (1 − a)(x_k − x_prev) / T,  I_k = I + T x_k,  i = −(K_p x_k + K_d d_k + K_i I_k).
+    pub fn axis_law(&self, k: usize, tick_rate_hz: f64) -> AxisLaw {
+        let t = 1.0 / tick_rate_hz;
+        let a = (-std::f64::consts::TAU * self.derivative_cutoff_hz * t).exp();
+        let s = self.probe_sensitivity_v_per_m;
+        let axial = k == amb_axis::AXIAL;
+        let (kp, kd) = if axial {
+            (self.axial_kp_a_per_m, self.axial_kd_a_s_per_m)
+        } else {
+            (self.radial_kp_a_per_m, self.radial_kd_a_s_per_m)
+        };
+        let ki = if axial { self.axial_ki_a_per_m_s } else { 0.0 };
+        let g = (1.0 - a) / t;
+        // x_prev' = w/s;  d' = a d − g x_prev + g w/s;  I' = I + T w/s.
+        let mut law = AxisLaw {
+            states: if axial { 3 } else { 2 },
+            a: [[0.0, 0.0, 0.0], [-g, a, 0.0], [0.0, 0.0, 1.0]],
+            b: [1.0 / s, g / s, t / s],
+            c: [kd * g, -kd * a, -ki],
+            d: -(kp + kd * g + ki * t) / s,
+        };
+        if !axial {
+            law.a[2] = [0.0; 3];
+            law.b[2] = 0.0;
+            law.c[2] = 0.0;
+        }
+        law
+    }
+}
+
 /// Decentralised PD (+ axial PID) with one sample of delay.
 pub struct ReferenceController {
     g: ReferenceGains,
