@@ -60,6 +60,28 @@ enum Command {
         #[command(flatten)]
         cfg: ConfigArgs,
     },
+    /// The levitated plant as a linear model (plant.json: A, B, C, D with named states, the
+    /// rig's tick map with its delay, eigenvalues, the reference controller's closed loop) and
+    /// its modes over speed (campbell.png).
+    Linearize {
+        /// Speed [rev/min]; the rig's set speed when absent.
+        #[arg(long, allow_hyphen_values = true)]
+        speed: Option<f64>,
+        /// The timing contract's delay d for the discrete model; the rig's when absent.
+        #[arg(long)]
+        delay_ticks: Option<u32>,
+        /// Top speed of the Campbell diagram [rev/min].
+        #[arg(long, default_value_t = 48_000.0)]
+        campbell_max_rpm: f64,
+        /// Top frequency of the Campbell diagram [Hz].
+        #[arg(long, default_value_t = 3_000.0)]
+        campbell_max_hz: f64,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        cfg: ConfigArgs,
+    },
     /// Simulate one rotor drop (a Table 4 case) and write PIs, time series and plots.
     Drop {
         /// Table 4 case, e.g. I-3.
@@ -403,6 +425,15 @@ fn run() -> anyhow::Result<()> {
         }
         Command::Controller { args } => args.run(),
         Command::Frame { out, cfg } => app::frame::frame_job(&cfg.source(), &out),
+        Command::Linearize { speed, delay_ticks, campbell_max_rpm, campbell_max_hz, out, cfg } => {
+            let a = app::linearize::LinearizeArgs {
+                speed_rev_per_min: speed,
+                delay_ticks,
+                campbell_max_rev_per_min: campbell_max_rpm,
+                campbell_max_hz,
+            };
+            app::linearize::linearize_job(&cfg.source(), &a, &out)
+        }
         Command::Contract { out } => std::fs::write(&out, flywheel_hil::transport::FILE_DESCRIPTOR_SET)
             .map_err(|e| anyhow::anyhow!("writing {}: {e}", out.display())),
         Command::Fleet { rigs, listen, prefix, logs, duration, cfg } => {

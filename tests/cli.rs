@@ -313,3 +313,39 @@ fn frame_draws_the_described_rig_and_refuses_a_bad_config() {
         String::from_utf8_lossy(&bad.stderr)
     );
 }
+
+/// `linearize` writes the plant (its matrices the sizes its names say, the reference loop
+/// stable) and the Campbell picture; a speed it cannot use is a clear error.
+#[test]
+fn linearize_writes_the_plant_and_its_campbell_diagram() {
+    let dir = tempfile::tempdir().unwrap();
+    let st = bin().args(["linearize", "--speed", "40000", "--out"]).arg(dir.path()).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let text = String::from_utf8_lossy(&st.stdout);
+    assert!(text.contains("3 unstable roots") && text.contains("(stable)"), "{text}");
+    let doc: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("plant.json")).unwrap()).unwrap();
+    let c = &doc["continuous"];
+    let n = c["states"].as_array().unwrap().len();
+    assert_eq!(n, 35);
+    assert_eq!(c["a"].as_array().unwrap().len(), n);
+    assert!(c["a"].as_array().unwrap().iter().all(|r| r.as_array().unwrap().len() == n));
+    assert_eq!(c["b"][0].as_array().unwrap().len(), 5);
+    assert_eq!(c["outputs"][0], "probe.top_x");
+    let d = &doc["discrete"];
+    assert_eq!(d["delay_ticks"], 3);
+    assert_eq!(d["a"].as_array().unwrap().len(), 45);
+    assert_eq!(doc["reference_controller"]["stable"], true);
+    let axial = &doc["operating_point"][4];
+    assert_eq!(axial["axis"], "axial");
+    assert!(axial["control_current_a"].as_f64().unwrap() < -1.0, "the weight is carried: {axial}");
+    let png = std::fs::read(dir.path().join("campbell.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let bad = bin().args(["linearize", "--speed", "-5", "--out"]).arg(dir.path()).output().unwrap();
+    assert!(!bad.status.success());
+    assert!(
+        String::from_utf8_lossy(&bad.stderr).contains("speed -5"),
+        "{}",
+        String::from_utf8_lossy(&bad.stderr)
+    );
+}

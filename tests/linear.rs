@@ -36,9 +36,16 @@ fn finite_differences(speed: f64) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, 
         y[NQ_FULL + model_index(i)] = 0.0;
     }
     y[NQ_FULL + ix::PHR] = lp.op.speed_rad_s;
-    let bias: Vec<f64> = (0..amb_axis::COUNT)
-        .map(|k| if k == amb_axis::AXIAL { cfg.amb.axial.bias_current_a } else { cfg.amb.radial.bias_current_a })
-        .collect();
+    let bias: Vec<f64> =
+        (0..amb_axis::COUNT)
+            .map(|k| {
+                if k == amb_axis::AXIAL {
+                    cfg.amb.axial.bias_current_a
+                } else {
+                    cfg.amb.radial.bias_current_a
+                }
+            })
+            .collect();
     let set_currents = |rig: &mut Rig, delta: &[f64]| {
         let a = rig.model.amb.as_mut().unwrap();
         for k in 0..amb_axis::COUNT {
@@ -113,8 +120,10 @@ fn the_linear_plant_is_the_nonlinear_model_s_jacobian_at_40000_rev_per_min() {
     afd.view_mut((n, 0), (n, n)).copy_from(&jq);
     afd.view_mut((n, n), (n, n)).copy_from(&jv);
     afd.view_mut((n, 2 * n), (n, plant::NA)).copy_from(&ji);
-    let (mut e1, mut e2): (Vec<Complex<f64>>, Vec<Complex<f64>>) =
-        (lp.a.clone().complex_eigenvalues().iter().copied().collect(), afd.complex_eigenvalues().iter().copied().collect());
+    let (mut e1, mut e2): (Vec<Complex<f64>>, Vec<Complex<f64>>) = (
+        lp.a.clone().complex_eigenvalues().iter().copied().collect(),
+        afd.complex_eigenvalues().iter().copied().collect(),
+    );
     let key = |a: &Complex<f64>, b: &Complex<f64>| a.im.total_cmp(&b.im).then(a.re.total_cmp(&b.re));
     e1.sort_by(key);
     e2.sort_by(key);
@@ -216,8 +225,13 @@ fn the_reference_controller_s_linear_law_is_its_code() {
             }
             state[k] = nx;
             let ff = if k == amb_axis::AXIAL { cfg.controller.axial_feedforward_a } else { 0.0 };
-            let want = (out + ff).clamp(-cfg.controller.max_control_current_a, cfg.controller.max_control_current_a);
-            assert!((cmd.control_current_a[k] - want).abs() < 1e-9, "tick {tick} axis {k}: {} vs {want}", cmd.control_current_a[k]);
+            let want =
+                (out + ff).clamp(-cfg.controller.max_control_current_a, cfg.controller.max_control_current_a);
+            assert!(
+                (cmd.control_current_a[k] - want).abs() < 1e-9,
+                "tick {tick} axis {k}: {} vs {want}",
+                cmd.control_current_a[k]
+            );
         }
     }
 }

@@ -27,6 +27,7 @@ pub mod faults;
 pub mod fleet;
 pub mod foxglove;
 pub mod frame;
+pub mod linearize;
 pub mod net;
 pub mod recorder;
 pub mod rig;

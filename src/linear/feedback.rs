@@ -24,8 +24,9 @@ impl ClosedLoop {
     /// The plant closed by `laws` (one per axis): u = K(w), w = y + e.
     pub fn new(plant: &DiscretePlant, laws: &[AxisLaw; NA]) -> Self {
         let np = plant.a.nrows();
-        let offsets: Vec<usize> =
-            laws.iter().scan(0, |acc, l| {
+        let offsets: Vec<usize> = laws
+            .iter()
+            .scan(0, |acc, l| {
                 let o = *acc;
                 *acc += l.states;
                 Some(o)
@@ -69,7 +70,8 @@ impl ClosedLoop {
             m[(i, i)] += z;
         }
         let bz = self.b.map(|v| Complex::new(v, 0.0));
-        let x = m.lu().solve(&bz).unwrap_or_else(|| DMatrix::from_element(n, NA, Complex::new(f64::NAN, 0.0)));
+        let x =
+            m.lu().solve(&bz).unwrap_or_else(|| DMatrix::from_element(n, NA, Complex::new(f64::NAN, 0.0)));
         self.c.map(|v| Complex::new(v, 0.0)) * x + self.d.map(|v| Complex::new(v, 0.0))
     }
 }

@@ -112,11 +112,16 @@ pub fn coordinate_name(i: usize) -> String {
 
 /// The operating point of the rig's magnetic bearings: radial axes at the bias (they carry
 /// nothing), the axial axis at the control current that carries the levitated weight.
-pub fn operating_point(params: &RigParams, cfg: &RigConfig, speed_rev_per_min: f64) -> Result<OperatingPoint, LinearError> {
+pub fn operating_point(
+    params: &RigParams,
+    cfg: &RigConfig,
+    speed_rev_per_min: f64,
+) -> Result<OperatingPoint, LinearError> {
     if !(speed_rev_per_min.is_finite() && speed_rev_per_min >= 0.0) {
         return Err(LinearError::Speed(speed_rev_per_min));
     }
-    let weight = (params.rotor.mass_kg + params.motor.mass_kg + params.flywheel.mass_kg) * params.scenario.gravity_m_s2;
+    let weight = (params.rotor.mass_kg + params.motor.mass_kg + params.flywheel.mass_kg)
+        * params.scenario.gravity_m_s2;
     let planes = params.rotor.mb_planes_m();
     let mut op = OperatingPoint {
         speed_rad_s: speed_rev_per_min * std::f64::consts::TAU / 60.0,
@@ -137,7 +142,12 @@ pub fn operating_point(params: &RigParams, cfg: &RigConfig, speed_rev_per_min: f
         if (ip - (a.bias_current_a + ic)).abs() > 1e-12 || (im - (a.bias_current_a - ic)).abs() > 1e-12 {
             return Err(LinearError::OperatingPoint {
                 axis: AXES[k],
-                reason: format!("its coils would need {:.3} and {:.3} A, outside [0, {}] A", a.bias_current_a + ic, a.bias_current_a - ic, a.max_coil_current_a),
+                reason: format!(
+                    "its coils would need {:.3} and {:.3} A, outside [0, {}] A",
+                    a.bias_current_a + ic,
+                    a.bias_current_a - ic,
+                    a.max_coil_current_a
+                ),
             });
         }
         let slopes = PairLaw::new(a).slopes(ip, im, 0.0);
@@ -148,7 +158,10 @@ pub fn operating_point(params: &RigParams, cfg: &RigConfig, speed_rev_per_min: f
         let probe = if axial { &cfg.sensors.axial_probe } else { &cfg.sensors.radial_probe };
         op.probe_v_per_m[k] = probe.sensitivity_v_per_m;
         if op.current_gain_n_per_a[k] == 0.0 {
-            return Err(LinearError::OperatingPoint { axis: AXES[k], reason: "its magnets are saturated at the operating point".into() });
+            return Err(LinearError::OperatingPoint {
+                axis: AXES[k],
+                reason: "its magnets are saturated at the operating point".into(),
+            });
         }
     }
     Ok(op)
@@ -182,7 +195,12 @@ fn add_hub(k: &mut DMatrix<f64>, c: &mut DMatrix<f64>, base: usize, body: &BodyP
     let rot = [rx, ry];
     add_congruence(k, &trans, &[[h.kt_xx_n_per_m, h.kt_xy_n_per_m], [h.kt_yx_n_per_m, h.kt_yy_n_per_m]], 1.0);
     add_congruence(c, &trans, &[[h.ct_x_n_s_per_m, 0.0], [0.0, h.ct_y_n_s_per_m]], 1.0);
-    add_congruence(k, &rot, &[[h.kr_xx_n_m_per_rad, h.kr_xy_n_m_per_rad], [h.kr_yx_n_m_per_rad, h.kr_yy_n_m_per_rad]], 1.0);
+    add_congruence(
+        k,
+        &rot,
+        &[[h.kr_xx_n_m_per_rad, h.kr_xy_n_m_per_rad], [h.kr_yx_n_m_per_rad, h.kr_yy_n_m_per_rad]],
+        1.0,
+    );
     add_congruence(c, &rot, &[[h.cr_x_n_m_s_per_rad, 0.0], [0.0, h.cr_y_n_m_s_per_rad]], 1.0);
     add_congruence(k, &[dz, dz], &[[h.axial_stiffness_n_per_m, 0.0], [0.0, 0.0]], 1.0);
     add_congruence(c, &[dz, dz], &[[h.axial_damping_n_s_per_m, 0.0], [0.0, 0.0]], 1.0);
@@ -206,7 +224,12 @@ impl Mechanics {
         let bodies = [
             (ROTOR, r.mass_kg, r.transverse_moi_kg_m2, r.polar_moi_kg_m2),
             (MOTOR, params.motor.mass_kg, params.motor.transverse_moi_kg_m2, params.motor.polar_moi_kg_m2),
-            (FLYWHEEL, params.flywheel.mass_kg, params.flywheel.transverse_moi_kg_m2, params.flywheel.polar_moi_kg_m2),
+            (
+                FLYWHEEL,
+                params.flywheel.mass_kg,
+                params.flywheel.transverse_moi_kg_m2,
+                params.flywheel.polar_moi_kg_m2,
+            ),
         ];
         for (base, m, it, ip) in bodies {
             for i in [X, Y, Z] {

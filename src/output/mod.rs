@@ -11,12 +11,14 @@ use crate::sim::pis::{Extras, PerformanceIndices};
 
 mod frame;
 mod heat_map;
+mod linear_plots;
 mod plot;
 mod table;
 mod time_series;
 
 pub use frame::{plot_frame, FramePlanes};
 pub use heat_map::{plot_heat_maps, HeatMap};
+pub use linear_plots::{plot_campbell, plot_sensitivity, SensitivityCurve, ZONE_LIMITS_DB};
 pub use plot::{
     plot_bearing_stiffness, plot_drop, plot_orbits, plot_panels, plot_series, plot_sfd_orbit, register_fonts,
     OrbitCurve, Panel, Series,

@@ -45,7 +45,7 @@ mod shared;
 pub use crate::rig::state_digest;
 pub use options::{apply_rt, OnControllerLost, RtOptions, ServiceOptions};
 pub use report::{Orbit, ServiceReport};
-pub use requests::{describe, MAX_SET_SPEED_RPM};
+pub use requests::{describe, COORDINATES, MAX_SET_SPEED_RPM};
 
 use inbox::{on_command, on_presence, request_queryable};
 use outbox::outbox;
