@@ -1,3 +1,4 @@
+#![allow(clippy::needless_range_loop)]
 //! The linear plant against the nonlinear model it linearises, and the reference controller's
 //! loop on it.
 

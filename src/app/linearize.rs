@@ -91,7 +91,7 @@ pub fn linearize_job(src: &RigSource, args: &LinearizeArgs, out: &Path) -> Resul
     let (params, cfg) = config::load_rig(src.config.as_deref(), &src.set)?;
     let speed = args.speed_rev_per_min.unwrap_or(cfg.motor.set_speed_rev_per_min);
     let delay = args.delay_ticks.unwrap_or(cfg.command_delay_ticks);
-    if !(1..=crate::rig::MAX_DELAY_TICKS as u32).contains(&delay) {
+    if !(1..=crate::rig::MAX_DELAY_TICKS).contains(&delay) {
         bail!("--delay-ticks {delay}: must be in 1..={}", crate::rig::MAX_DELAY_TICKS);
     }
     if !(args.campbell_max_rev_per_min.is_finite() && args.campbell_max_rev_per_min > 0.0) {
