@@ -73,7 +73,18 @@ pub fn load_rig(
         ),
         None => (DEFAULT_CONFIG_TOML.to_string(), "bundled config/rig.toml".to_string()),
     };
-    let (params, rig) = parse_with_rig(&text, &origin, overrides)?;
+    parse_rig(&text, &origin, overrides)
+}
+
+/// The physics and the `[rig]` table from a config text (a file's, or the one a rig's
+/// `describe` carries), `origin` naming it in errors.
+pub fn parse_rig(
+    text: &str,
+    origin: &str,
+    overrides: &[String],
+) -> Result<(RigParams, crate::rig::RigConfig), ConfigError> {
+    let origin = origin.to_string();
+    let (params, rig) = parse_with_rig(text, &origin, overrides)?;
     let rig = rig.ok_or_else(|| ConfigError::Invalid {
         origin: origin.clone(),
         message: "missing table `rig`".into(),

@@ -46,6 +46,7 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod app;
+pub mod commission;
 pub mod config;
 pub mod linear;
 pub mod model;

@@ -82,6 +82,48 @@ enum Command {
         #[command(flatten)]
         cfg: ConfigArgs,
     },
+    /// ISO 14839-3 sensitivity test: a sine added to each axis's probe signal at the controller's
+    /// input (the rig's `excite` fault), swept over frequency; writes sensitivity.json and
+    /// sensitivity.png and prints each axis's peak and zone. Against a rig serving on the network
+    /// (--rig-id with --connect), whatever its controller; without --rig-id, against the
+    /// in-process rig with the reference controller, beside the linear model's prediction.
+    Sensitivity {
+        /// The rig to test on the network; the in-process rig when absent.
+        #[arg(long)]
+        rig_id: Option<String>,
+        /// Axes, comma separated, or `all`.
+        #[arg(long, default_value = "all")]
+        axes: String,
+        /// Lowest frequency [Hz].
+        #[arg(long, default_value_t = 20.0)]
+        from: f64,
+        /// Highest frequency [Hz].
+        #[arg(long, default_value_t = 2000.0)]
+        to: f64,
+        /// Frequencies per axis, spaced logarithmically.
+        #[arg(long, default_value_t = 24)]
+        points: usize,
+        /// Excitation amplitude, as a displacement at the probe [µm].
+        #[arg(long, default_value_t = 5.0)]
+        amplitude_um: f64,
+        /// Record blocks per frequency (for the coherence).
+        #[arg(long, default_value_t = 4)]
+        blocks: u32,
+        /// On a network rig: also predict S for the reference controller's law on the rig's
+        /// configuration (for a controller under test that runs that law).
+        #[arg(long)]
+        predict_reference: bool,
+        /// Wall-clock bound on a network sweep [s].
+        #[arg(long, default_value_t = 900.0)]
+        timeout: f64,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        zenoh: ZenohArgs,
+        #[command(flatten)]
+        cfg: ConfigArgs,
+    },
     /// Simulate one rotor drop (a Table 4 case) and write PIs, time series and plots.
     Drop {
         /// Table 4 case, e.g. I-3.
@@ -425,6 +467,35 @@ fn run() -> anyhow::Result<()> {
         }
         Command::Controller { args } => args.run(),
         Command::Frame { out, cfg } => app::frame::frame_job(&cfg.source(), &out),
+        Command::Sensitivity {
+            rig_id,
+            axes,
+            from,
+            to,
+            points,
+            amplitude_um,
+            blocks,
+            predict_reference,
+            timeout,
+            out,
+            zenoh,
+            cfg,
+        } => (|| {
+            let a = app::sensitivity::SensitivityArgs {
+                axes: app::sensitivity::parse_axes(&axes)?,
+                from_hz: from,
+                to_hz: to,
+                points,
+                amplitude_m: amplitude_um * 1e-6,
+                blocks,
+                predict_reference,
+            };
+            match rig_id {
+                Some(id) => app::sensitivity::sensitivity_remote(&zenoh, &id, &a, timeout, &out),
+                None => app::sensitivity::sensitivity_in_process(&cfg.source(), &a, &out),
+            }
+            .map(|_| ())
+        })(),
         Command::Linearize { speed, delay_ticks, campbell_max_rpm, campbell_max_hz, out, cfg } => {
             let a = app::linearize::LinearizeArgs {
                 speed_rev_per_min: speed,

@@ -31,6 +31,7 @@ pub mod linearize;
 pub mod net;
 pub mod recorder;
 pub mod rig;
+pub mod sensitivity;
 pub mod serve;
 pub mod sfd;
 pub mod soak;
