@@ -117,7 +117,7 @@ fn main() {
         let lev = run_loop(&mut rig, &mut ctl, &clock, LoopMode::Free, 3000, |_| {}).unwrap().report;
         report(&format!("{label}, levitated at 40,000 rev/min"), &lev, period_us);
         let (f, _) = parse_fault("mb:all:power_loss").unwrap();
-        rig.inject(f, None, &mut Vec::new());
+        rig.inject(f, None, &mut Vec::new()).unwrap();
         let mut last = work(&rig);
         let mut per_tick = Vec::with_capacity(5000);
         let drop = run_loop(&mut rig, &mut ctl, &clock, LoopMode::Free, 5000, |r| {

@@ -80,7 +80,7 @@ fn bearing_failure_drops_the_rotor_like_the_offline_simulator() {
     // The state at the instant of the failure, for the offline simulator.
     let (t0, y0, modes) = (s.rig.integrator.t, s.rig.integrator.y, s.rig.integrator.modes);
     let (fault, _) = parse_fault("mb:all:trip").unwrap();
-    s.rig.inject(fault, None, &mut s.events);
+    s.rig.inject(fault, None, &mut s.events).unwrap();
     let window = 0.03;
     while s.rig.time_s() < t_fail + window - 1e-9 {
         s.step();
@@ -130,7 +130,7 @@ fn side_load_command_shifts_the_rotor_as_the_actuator_predicts() {
     // rotor translates without tilting (a tilt would settle with the slow gyroscopic precession).
     for spec in ["side_load:top:x:100", "side_load:bottom:x:100"] {
         let (fault, _) = parse_fault(spec).unwrap();
-        s.rig.inject(fault, None, &mut s.events);
+        s.rig.inject(fault, None, &mut s.events).unwrap();
     }
     for _ in 0..3000 {
         s.step();
@@ -168,7 +168,7 @@ fn sensor_faults_change_outputs_not_the_ground_truth() {
         }
         // Same commands into both for the faulted tick: the physics of that tick is the same.
         let (fault, _) = parse_fault(spec).unwrap();
-        b.rig.inject(fault, None, &mut b.events);
+        b.rig.inject(fault, None, &mut b.events).unwrap();
         let cmd = a.answer;
         let oa = *a.rig.tick(cmd.as_ref(), &mut a.events).unwrap();
         let ob = *b.rig.tick(cmd.as_ref(), &mut b.events).unwrap();
@@ -193,7 +193,7 @@ fn silent_controller_trips_the_watchdog_and_its_policy_applies() {
         let set = format!("rig.watchdog_policy=\"{policy}\"");
         let (mut r, mut c) = rig(&[set.as_str()]);
         let (fault, at) = parse_fault("controller_loss@0.02").unwrap();
-        r.inject(fault, at, &mut Vec::new());
+        r.inject(fault, at, &mut Vec::new()).unwrap();
         let events = run(&mut r, &mut c, 0.05);
         let wd: Vec<RigEvent> =
             events.iter().filter(|e| matches!(e, RigEvent::Watchdog { .. })).cloned().collect();
@@ -240,7 +240,7 @@ fn lockstep_runs_with_the_same_seed_are_bit_identical() {
     let trace = |seed: &str| {
         let mut s = Stepper::new(&[seed]);
         let (fault, at) = parse_fault("mb:top:power_loss@0.03").unwrap();
-        s.rig.inject(fault, at, &mut s.events);
+        s.rig.inject(fault, at, &mut s.events).unwrap();
         let mut out = Vec::new();
         for _ in 0..500 {
             let o = s.step();
@@ -307,7 +307,7 @@ fn film_solves(r: &Rig) -> u64 {
 fn a_levitated_rotor_leaves_the_fe_films_at_rest_and_a_drop_wakes_them() {
     let (mut r, mut c) = rig(&[]);
     let (fault, at) = parse_fault("mb:all:power_loss@0.06").unwrap();
-    r.inject(fault, at, &mut Vec::new());
+    r.inject(fault, at, &mut Vec::new()).unwrap();
     // The catcher bearings settle from their initial state, then nothing touches them.
     run(&mut r, &mut c, 0.02);
     let settled = film_solves(&r);
@@ -336,7 +336,7 @@ fn film_factors_prepared_on_a_thread_or_a_slice_a_tick_give_the_same_bits() {
     let trace = |extra: &[&str]| {
         let mut s = Stepper::new(extra);
         let (fault, at) = parse_fault("mb:all:power_loss@0.005").unwrap();
-        s.rig.inject(fault, at, &mut s.events);
+        s.rig.inject(fault, at, &mut s.events).unwrap();
         let mut out = Vec::new();
         for _ in 0..600 {
             let o = s.step();
@@ -359,7 +359,7 @@ fn film_factors_prepared_on_a_thread_or_a_slice_a_tick_give_the_same_bits() {
 fn whirl_eccentricity(extra: &[&str]) -> f64 {
     let mut s = Stepper::new(extra);
     let (fault, at) = parse_fault("mb:all:power_loss@0.005").unwrap();
-    s.rig.inject(fault, at, &mut s.events);
+    s.rig.inject(fault, at, &mut s.events).unwrap();
     let (mut sum, mut n) = (0.0, 0);
     while s.rig.time_s() < 0.105 - 1e-9 {
         s.step();

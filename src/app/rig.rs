@@ -37,7 +37,8 @@ pub fn rig_job(
     out: &Path,
 ) -> Result<()> {
     use crate::rig::controller::ReferenceController;
-    use crate::rig::{clock::RealClock, faults::parse_fault, run_loop, LoopMode, Rig};
+    use crate::rig::faults::{admit_all, parse_fault};
+    use crate::rig::{clock::RealClock, run_loop, LoopMode, Rig};
     positive("--duration", duration_s)?;
     let mut set = src.set.clone();
     if let Some(r) = rate_hz {
@@ -54,12 +55,13 @@ pub fn rig_job(
     }
     faults.extend(fault_specs.iter().cloned());
     let parsed = faults.iter().map(|f| parse_fault(f)).collect::<Result<Vec<_>, _>>()?;
+    admit_all(parsed.iter().map(|(f, _)| f), cfg.tick_rate_hz)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut rig = Rig::new(params, cfg.clone())?;
     rig.set_run_end(duration_s);
     let mut events = Vec::new();
     for (f, at) in parsed {
-        rig.inject(f, at, &mut events);
+        rig.inject(f, at, &mut events)?;
     }
     let mut ctl = ReferenceController::new(cfg.controller.clone(), cfg.tick_rate_hz);
     let ticks = (duration_s * cfg.tick_rate_hz).round() as u64;

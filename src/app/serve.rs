@@ -8,7 +8,7 @@ use anyhow::{bail, Context, Result};
 use super::foxglove::ViewArgs;
 use super::net::ZenohArgs;
 use super::{positive, RigSource};
-use crate::rig::faults::parse_fault;
+use crate::rig::faults::{admit_all, parse_fault};
 use crate::rig::LoopMode;
 pub use crate::transport::service::OnControllerLost;
 use crate::transport::service::{self, RtOptions, ServiceOptions};
@@ -81,6 +81,8 @@ pub(super) fn options(
     let mut specs: Vec<String> = fail_at_s.map(|t| format!("mb:all:power_loss@{t}")).into_iter().collect();
     specs.extend(faults.iter().cloned());
     o.faults = specs.iter().map(|s| parse_fault(s)).collect::<Result<_, _>>()?;
+    // Refused here, before any network is opened, as the rig would refuse them.
+    admit_all(o.faults.iter().map(|(f, _)| f), tick_rate_hz)?;
     o.rt = rt.options()?;
     if !(rt.poll_slack_us.is_finite() && (0.0..=10_000.0).contains(&rt.poll_slack_us)) {
         bail!("--poll-slack-us {}: must be within 0..=10000", rt.poll_slack_us);
@@ -122,5 +124,21 @@ pub fn serve_job(src: &RigSource, z: &ZenohArgs, a: ServeArgs<'_>) -> Result<()>
     match out.physics_error {
         Some(e) => bail!("the rig stopped: {e}"),
         None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_fault_the_rig_would_refuse_is_refused_before_anything_starts() {
+        let with = |spec: &str| {
+            let faults = [spec.to_string()];
+            options("r", LoopMode::Lockstep, 10_000.0, None, None, &faults, &RtArgs::default())
+        };
+        let e = with("excite:top_x:5000:1e-6").unwrap_err().to_string();
+        assert!(e.contains("Nyquist frequency 5000 Hz"), "{e}");
+        assert_eq!(with("excite:top_x:4999:1e-6").unwrap().faults.len(), 1);
     }
 }

@@ -32,7 +32,8 @@ pub struct Observation {
     pub tick: u64,
     pub time_s: f64,
     /// Proximity-probe outputs [V], axis order of [`amb_axis`] (top x, top y, bottom x,
-    /// bottom y, axial). NaN when a probe drops out.
+    /// bottom y, axial). NaN when a probe drops out. An excitation fault's sine is added here,
+    /// after the sensor model (`crate::rig::faults`).
     pub probe_v: [f64; amb_axis::COUNT],
     /// Coil-current sensor outputs [A], per axis (+ coil, − coil).
     pub coil_current_a: [[f64; 2]; amb_axis::COUNT],

@@ -206,10 +206,12 @@ mod tests {
         use crate::rig::faults::parse_fault;
         use crate::rig::WatchdogPolicy;
         let (fault, _) = parse_fault("sensor:probe.top_x:offset=0.5").unwrap();
+        let (excite, _) = parse_fault("excite:axial:40:2e-6").unwrap();
         let id = String::from("ctl");
         let events = [
             RigEvent::FaultInjected { time_s: 0.1, id: 1, at_s: 0.2, fault },
             RigEvent::FaultActivated { time_s: 0.2, id: 1, fault },
+            RigEvent::FaultActivated { time_s: 0.2, id: 2, fault: excite },
             RigEvent::FaultCleared { time_s: 0.3, id: 1 },
             RigEvent::FirstContact { time_s: 0.25 },
             RigEvent::Watchdog { time_s: 0.4, silent_s: 0.002, policy: WatchdogPolicy::HoldLast },

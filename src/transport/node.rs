@@ -32,6 +32,8 @@ pub enum NodeError {
     Config(#[from] crate::rig::RigConfigError),
     #[error("speed {0}: must be a positive number")]
     Speed(f64),
+    #[error(transparent)]
+    Fault(#[from] crate::rig::faults::FaultRefused),
 }
 
 fn z<E: std::fmt::Display>(e: E) -> NodeError {

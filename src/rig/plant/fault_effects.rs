@@ -5,24 +5,31 @@ use crate::model::flywheel::amb_axis;
 use crate::sim::pis::PiTracker;
 
 use super::super::events::{EventSink, RigEvent};
-use super::super::faults::{self, Fault, MbFailure, MbSelect};
+use super::super::faults::{self, Fault, FaultRefused, MbFailure, MbSelect};
 use super::Rig;
 
 impl Rig {
-    /// Registers a fault (now or at `at_s`); returns its id.
-    pub fn inject(&mut self, fault: Fault, at_s: Option<f64>, events: &mut dyn EventSink) -> u32 {
+    /// Registers a fault (now or at `at_s`); returns its id, or why this rig refuses it (an
+    /// excitation at or above its Nyquist frequency, or one more than an axis sums).
+    pub fn inject(
+        &mut self,
+        fault: Fault,
+        at_s: Option<f64>,
+        events: &mut dyn EventSink,
+    ) -> Result<u32, FaultRefused> {
+        self.faults.admit(&fault, self.cfg.tick_rate_hz)?;
         let now = self.time_s();
         let id = self.faults.inject(fault, at_s, now);
         let at = at_s.unwrap_or(now).max(now);
         events.emit(RigEvent::FaultInjected { time_s: now, id, at_s: at, fault });
-        id
+        Ok(id)
     }
 
     /// Clears fault `id`: its effect ends at once.
     pub fn clear_fault(&mut self, id: u32, events: &mut dyn EventSink) -> bool {
         match self.faults.clear(id) {
             Some(e) => {
-                self.undo(&e.fault);
+                self.undo(e.id, &e.fault);
                 events.emit(RigEvent::FaultCleared { time_s: self.time_s(), id });
                 true
             }
@@ -34,7 +41,7 @@ impl Rig {
         let mut out = Vec::new();
         self.faults.clear_all(&mut out);
         for e in out {
-            self.undo(&e.fault);
+            self.undo(e.id, &e.fault);
             events.emit(RigEvent::FaultCleared { time_s: self.time_s(), id: e.id });
         }
     }
@@ -48,7 +55,7 @@ impl Rig {
         }
     }
 
-    pub(super) fn apply(&mut self, fault: &Fault, events: &mut dyn EventSink) {
+    pub(super) fn apply(&mut self, id: u32, fault: &Fault, events: &mut dyn EventSink) {
         let t = self.time_s();
         match *fault {
             Fault::MagneticBearing { which, failure } => {
@@ -83,10 +90,17 @@ impl Rig {
                 self.model.set_unbalance(matches!(body, faults::Body::Flywheel), eccentricity_m, phase_deg);
             }
             Fault::ControllerLoss => self.controller_lost = true,
+            Fault::Excitation { axis, frequency_hz, amplitude_m } => {
+                let s = &self.cfg.sensors;
+                let probe = if axis.index() == amb_axis::AXIAL { &s.axial_probe } else { &s.radial_probe };
+                let amplitude_v = probe.sensitivity_v_per_m * amplitude_m;
+                // `inject` admitted it, so its axis has a free slot.
+                let _ = self.excitation.add(axis.index(), id, frequency_hz, amplitude_v);
+            }
         }
     }
 
-    fn undo(&mut self, fault: &Fault) {
+    fn undo(&mut self, id: u32, fault: &Fault) {
         match *fault {
             Fault::MagneticBearing { which, .. } => {
                 for &k in Self::axes(which) {
@@ -103,6 +117,7 @@ impl Rig {
                 self.model.restore_unbalance(matches!(body, faults::Body::Flywheel))
             }
             Fault::ControllerLoss => self.controller_lost = false,
+            Fault::Excitation { .. } => self.excitation.remove(id),
         }
     }
 }

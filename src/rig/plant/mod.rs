@@ -2,6 +2,7 @@
 //! from its settings and advanced one tick at a time.
 
 mod actuators;
+mod excitation;
 mod fault_effects;
 
 use crate::model::amb::{self, AmplifierMode, CoilState};
@@ -53,6 +54,8 @@ pub struct Rig {
     controller_lost: bool,
     motor_tripped: bool,
     side_load_a: [f64; amb_axis::COUNT],
+    /// The test sines on the controller's probe input (excitation faults).
+    excitation: excitation::Excitations,
     bearing_failed_at: Option<f64>,
     first_contact_s: Option<f64>,
     levitated_max_orbit_m: [f64; 2],
@@ -161,6 +164,7 @@ impl Rig {
             controller_lost: false,
             motor_tripped: false,
             side_load_a: [0.0; amb_axis::COUNT],
+            excitation: excitation::Excitations::default(),
             bearing_failed_at: None,
             first_contact_s: None,
             levitated_max_orbit_m: [0.0; 2],
@@ -197,7 +201,9 @@ impl Rig {
         self.bearing_failed_at
     }
     /// Largest radial excursion at the (top, bottom) catcher planes while healthy (before any
-    /// fault, watchdog trip or contact) [m].
+    /// fault, watchdog trip or contact) [m]. An excitation is a test signal, not a fault here: the
+    /// orbit keeps being taken while only excitations have started, so a sensitivity test shows
+    /// the rotor stayed levitated under it.
     pub fn levitated_max_orbit_m(&self) -> [f64; 2] {
         self.levitated_max_orbit_m
     }
@@ -274,7 +280,7 @@ impl Rig {
         self.faults.activate_due(t0, &mut due);
         for e in &due {
             events.emit(RigEvent::FaultActivated { time_s: t0, id: e.id, fault: e.fault });
-            self.apply(&e.fault, events);
+            self.apply(e.id, &e.fault, events);
         }
         self.due = due;
 
@@ -364,8 +370,13 @@ impl Rig {
 
         // Orbit while healthy.
         let y = &self.integrator.y;
-        // Healthy: no fault has started, the watchdog is quiet and nothing has touched yet.
-        let healthy = self.faults.list().iter().all(|e| e.state == faults::FaultState::Scheduled)
+        // Healthy: no fault other than a test signal has started, the watchdog is quiet and
+        // nothing has touched yet.
+        let healthy = self
+            .faults
+            .list()
+            .iter()
+            .all(|e| e.state == faults::FaultState::Scheduled || e.fault.is_test_signal())
             && !self.watchdog_fired
             && self.first_contact_s.is_none();
         if healthy {
@@ -402,10 +413,14 @@ impl Rig {
             self.sensors.update_thermocouples(&temps, dt);
         }
         let speed = self.sensors.sample_speed(y[NQ + ix::PHR] * 60.0 / std::f64::consts::TAU);
+        let time_s = self.time_s();
+        // The excitations join the controller's input after the sensor model.
+        let mut probe_v = probes.map(|p| if p.valid { p.volts } else { f64::NAN });
+        self.excitation.add_to(&mut probe_v, time_s);
         self.obs = Observation {
             tick: self.tick,
-            time_s: self.time_s(),
-            probe_v: std::array::from_fn(|k| if probes[k].valid { probes[k].volts } else { f64::NAN }),
+            time_s,
+            probe_v,
             coil_current_a: std::array::from_fn(|k| {
                 [coil[2 * k].measured_current_a, coil[2 * k + 1].measured_current_a]
             }),

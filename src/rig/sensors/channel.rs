@@ -27,6 +27,11 @@ impl ProbeId {
     pub fn name(self) -> &'static str {
         ["probe.top_x", "probe.top_y", "probe.bottom_x", "probe.bottom_y", "probe.axial"][self.index()]
     }
+    /// The bearing axis the probe reads, as its serde name and the description's axes say it:
+    /// `top_x`, …, `axial`.
+    pub fn axis_name(self) -> &'static str {
+        ["top_x", "top_y", "bottom_x", "bottom_y", "axial"][self.index()]
+    }
 }
 
 /// Bearing coils: each radial axis (top/bottom × x/y) and the axial bearing are driven

@@ -106,11 +106,22 @@ impl ZenohPort {
                     Some(Action::ResetTo(r)) => {
                         let faults: Result<Vec<_>, _> =
                             r.fault_specs.iter().map(|s| faults::parse_fault(s)).collect();
+                        // Checked before the reset, with the faults every new rig starts with, so
+                        // a refused one leaves the rig as it was.
+                        let faults = faults.map_err(|e| e.to_string()).and_then(|f| {
+                            let all = self.opts.faults.iter().chain(&f).map(|(f, _)| f);
+                            faults::admit_all(all, self.cfg.tick_rate_hz).map_err(|e| e.to_string())?;
+                            Ok(f)
+                        });
                         match (self.reset_config(&r), faults) {
                             (Ok(cfg), Ok(faults)) => match self.reset(rig, ctl, &cfg) {
                                 Ok(()) => {
                                     for (f, at) in faults {
-                                        rig.inject(f, at, &mut self.events);
+                                        // Admitted above: the new rig's table holds only the
+                                        // start faults.
+                                        if let Err(e) = rig.inject(f, at, &mut self.events) {
+                                            reply.error = format!("reset_to.fault_specs: {e}");
+                                        }
                                     }
                                     ctl.paused = false;
                                     self.pause_at = (r.run_ticks > 0).then_some(r.run_ticks);
@@ -170,7 +181,10 @@ pub(super) fn fault_request(
                 Some(t) if !t.is_finite() || t < 0.0 => {
                     reply.error = format!("at_s = {t}: must be a finite time ≥ 0 [s]")
                 }
-                at => reply.acknowledged_id = rig.inject(fault, at, events),
+                at => match rig.inject(fault, at, events) {
+                    Ok(id) => reply.acknowledged_id = id,
+                    Err(e) => reply.error = format!("fault `{}`: {e}", i.spec),
+                },
             },
             Err(e) => reply.error = e.to_string(),
         },

@@ -77,7 +77,7 @@ pub(super) fn new_rig(
         rig.set_run_end(t);
     }
     for &(f, at) in &opts.faults {
-        rig.inject(f, at, events);
+        rig.inject(f, at, events)?;
     }
     Ok(rig)
 }
