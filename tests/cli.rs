@@ -260,6 +260,14 @@ fn rig_run_writes_truth_events_summary_and_the_drop() {
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown bearing `sideways`"));
+    // An excitation the tick rate cannot carry is refused before the run, naming the limit.
+    let o = bin()
+        .args(["rig", "--duration", "0.01", "--fault", "excite:top_x:6000:5e-6", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("Nyquist frequency 5000 Hz"));
 }
 
 #[test]

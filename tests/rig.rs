@@ -485,3 +485,127 @@ fn the_described_plant_is_the_rig_s_own_signs_gains_and_probes() {
         "top above, bottom below (+Z down)"
     );
 }
+
+/// The probes without noise: a probe's reading is then its offset plus sensitivity times the
+/// true displacement, to the ADC's half LSB.
+const QUIET: [&str; 2] =
+    ["rig.sensors.radial_probe.noise_rms_v=0.0", "rig.sensors.axial_probe.noise_rms_v=0.0"];
+
+/// Each probe's reading less what its sensor model makes of the true displacement [V].
+fn beyond_the_sensor(s: &mut Stepper, obs: &Observation) -> [f64; amb_axis::COUNT] {
+    let truth = s.rig.ground_truth().probe_true_um;
+    let sensors = s.rig.cfg.sensors;
+    std::array::from_fn(|k| {
+        let p = if k == amb_axis::AXIAL { &sensors.axial_probe } else { &sensors.radial_probe };
+        obs.probe_v[k] - (p.offset_v + p.sensitivity_v_per_m * truth[k] * 1e-6)
+    })
+}
+
+#[test]
+fn an_excitation_is_a_sine_at_rig_time_on_the_controller_s_probe_input_and_nothing_else() {
+    let mut s = Stepper::new(&QUIET);
+    for _ in 0..500 {
+        s.step();
+    }
+    let lsb = s.rig.cfg.sensors.radial_probe.adc.lsb_v();
+    let sensitivity = s.rig.cfg.sensors.radial_probe.sensitivity_v_per_m;
+    let (fault, _) = parse_fault("excite:top_x:250:5e-6").unwrap();
+    let id = s.rig.inject(fault, None, &mut s.events).unwrap();
+    let mut peak = 0.0_f64;
+    // 10 periods of 250 Hz.
+    for _ in 0..400 {
+        let obs = s.step();
+        let d = beyond_the_sensor(&mut s, &obs);
+        let e = sensitivity * 5e-6 * (std::f64::consts::TAU * 250.0 * obs.time_s).sin();
+        assert!((d[amb_axis::TOP_X] - e).abs() <= lsb, "t {}: {} V vs {e} V", obs.time_s, d[amb_axis::TOP_X]);
+        for k in [amb_axis::TOP_Y, amb_axis::BOTTOM_X, amb_axis::BOTTOM_Y, amb_axis::AXIAL] {
+            assert!(d[k].abs() <= lsb, "axis {k} carries {} V at {}", d[k], obs.time_s);
+        }
+        peak = peak.max(d[amb_axis::TOP_X].abs());
+    }
+    assert!(peak > 0.95 * sensitivity * 5e-6, "the sine reaches its amplitude: {peak} V");
+    assert!(s.rig.clear_fault(id, &mut s.events));
+    for _ in 0..200 {
+        let obs = s.step();
+        let d = beyond_the_sensor(&mut s, &obs);
+        assert!(d.iter().all(|v| v.abs() <= lsb), "t {}: {d:?} after clearing", obs.time_s);
+    }
+}
+
+#[test]
+fn an_excitation_is_listed_with_its_json_and_events_and_a_dropped_out_probe_stays_nan() {
+    let mut s = Stepper::new(&[]);
+    let (fault, at) = parse_fault("excite:bottom_y:120:2e-6@0.01").unwrap();
+    let id = s.rig.inject(fault, at, &mut s.events).unwrap();
+    let (dropout, dropout_at) = parse_fault("sensor:probe.bottom_y:dropout@0.02").unwrap();
+    s.rig.inject(dropout, dropout_at, &mut s.events).unwrap();
+    for _ in 0..300 {
+        s.step();
+    }
+    let entry = s.rig.faults.list().iter().find(|e| e.id == id).unwrap();
+    assert_eq!(entry.state, flywheel_hil::rig::faults::FaultState::Active);
+    assert_eq!(
+        serde_json::to_value(entry.fault).unwrap(),
+        serde_json::json!({"type": "excitation", "axis": "bottom_y", "frequency_hz": 120.0, "amplitude_m": 2e-6})
+    );
+    assert!(s
+        .events
+        .iter()
+        .any(|e| matches!(e, RigEvent::FaultActivated { id: i, time_s, .. } if *i == id && (*time_s - 0.01).abs() < 1e-9)));
+    assert!(s.rig.observation().probe_v[amb_axis::BOTTOM_Y].is_nan(), "a dropped-out probe stays NaN");
+}
+
+#[test]
+fn an_excitation_at_or_above_nyquist_or_one_too_many_is_refused_and_the_rig_runs_on() {
+    let mut s = Stepper::new(&[]);
+    for _ in 0..100 {
+        s.step();
+    }
+    let nyquist = s.rig.cfg.tick_rate_hz / 2.0;
+    for spec in [format!("excite:top_x:{nyquist}:5e-6"), "excite:axial:7000:5e-6@0.5".to_string()] {
+        let (fault, at) = parse_fault(&spec).expect("it parses: only the rig knows its tick rate");
+        let e = s.rig.inject(fault, at, &mut s.events).unwrap_err().to_string();
+        assert!(e.contains("Nyquist frequency 5000 Hz") && e.contains("10000 Hz tick"), "{spec}: {e}");
+    }
+    assert!(s.rig.faults.list().is_empty() && s.events.is_empty(), "nothing registered, nothing said");
+    for f in [100, 200, 300, 400] {
+        let (fault, _) = parse_fault(&format!("excite:top_y:{f}:1e-6")).unwrap();
+        s.rig.inject(fault, None, &mut s.events).unwrap();
+    }
+    let (fifth, _) = parse_fault("excite:top_y:500:1e-6").unwrap();
+    let e = s.rig.inject(fifth, None, &mut s.events).unwrap_err().to_string();
+    assert!(e.contains("top_y: the axis already carries 4 excitations"), "{e}");
+    for _ in 0..1000 {
+        s.step();
+    }
+    assert!(s.rig.first_contact_s().is_none(), "the rig runs on, levitated");
+    assert_eq!(s.rig.active_fault_ids().count(), 4);
+}
+
+#[test]
+fn the_rotor_stays_levitated_under_a_10_um_excitation_and_its_orbit_is_still_taken() {
+    for (axis, f) in [("top_x", 20.0), ("bottom_y", 250.0), ("top_y", 1000.0), ("axial", 60.0)] {
+        let (mut r, mut c) = rig(&[]);
+        run(&mut r, &mut c, 0.05);
+        let before = r.levitated_max_orbit_m();
+        let (fault, _) = parse_fault(&format!("excite:{axis}:{f}:1e-5")).unwrap();
+        r.inject(fault, None, &mut Vec::new()).unwrap();
+        run(&mut r, &mut c, 0.2);
+        let after = r.levitated_max_orbit_m();
+        let clearance = r.model.p.catcher.radial_clearance_m;
+        eprintln!(
+            "{axis} {f} Hz: orbit top {:.1} → {:.1} µm, bottom {:.1} → {:.1} µm",
+            before[0] * 1e6,
+            after[0] * 1e6,
+            before[1] * 1e6,
+            after[1] * 1e6
+        );
+        assert!(r.first_contact_s().is_none(), "{axis} {f} Hz: touched down");
+        assert!(after[0] < 0.5 * clearance && after[1] < 0.5 * clearance, "{axis} {f} Hz: {after:?}");
+        if axis == "top_x" {
+            // 20 Hz is near the closed loop's cylindrical rigid-body mode: the rotor answers the
+            // sine several-fold, beyond the start's transient, and the rig still takes the orbit.
+            assert!(after[0] > before[0] + 5e-6, "{f} Hz: orbit {before:?} → {after:?}");
+        }
+    }
+}

@@ -459,6 +459,17 @@ fn faults_are_acknowledged_activated_and_shown_in_truth_and_control_requests_act
     let cleared = fault(Action::Clear(id));
     assert!(cleared.faults.iter().any(|f| f.id == id && f.state == "cleared"), "{cleared:?}");
     assert!(!fault(Action::Clear(999)).error.is_empty(), "an unknown id is refused");
+    // An excitation travels as its spec, is listed with its JSON, and one at the tick rate's
+    // Nyquist frequency is refused naming it.
+    let spec = "excite:top_x:250:5e-6";
+    let ex = fault(Action::Inject(Inject { spec: spec.into(), at_s: None }));
+    assert!(ex.error.is_empty(), "{}", ex.error);
+    let listed = ex.faults.iter().find(|f| f.id == ex.acknowledged_id).expect("listed");
+    let back: flywheel_hil::rig::faults::Fault = serde_json::from_str(&listed.fault_json).unwrap();
+    assert_eq!(back, flywheel_hil::rig::faults::parse_fault(spec).unwrap().0, "{}", listed.fault_json);
+    let high = fault(Action::Inject(Inject { spec: "excite:top_x:5000:5e-6".into(), at_s: None }));
+    assert!(high.error.contains("Nyquist frequency 5000 Hz") && high.acknowledged_id == 0, "{}", high.error);
+    assert!(fault(Action::Clear(ex.acknowledged_id)).error.is_empty());
 
     // Rig control: pause stops the ticks, resume restarts them, a bad speed is refused.
     use pb::rig_control::Action as C;
@@ -483,8 +494,8 @@ fn faults_are_acknowledged_activated_and_shown_in_truth_and_control_requests_act
         .iter()
         .any(|e| matches!(e, flywheel_hil::rig::RigEvent::FaultActivated { id: i, .. } if *i == id)));
     assert_eq!(
-        out.report.rejected_messages, 4,
-        "the bad spec, the unknown id and two bad speeds: {:?}",
+        out.report.rejected_messages, 5,
+        "the bad spec, the unknown id, the excitation above Nyquist and two bad speeds: {:?}",
         out.report
     );
 }
