@@ -125,7 +125,8 @@ enum Command {
         #[arg(long)]
         fail_at: Option<f64>,
         /// A fault, KIND:ARGS[@TIME_S] (see `rig::faults`), e.g. mb:top:trip@0.2,
-        /// side_load:top:x:444.82, sensor:probe.top_x:offset=0.5@0.1 (repeatable).
+        /// side_load:top:x:444.82, sensor:probe.top_x:offset=0.5@0.1, excite:top_x:250:5e-6
+        /// (repeatable).
         #[arg(long = "fault", value_name = "SPEC")]
         faults: Vec<String>,
         /// Tick rate [Hz] (default: rig.tick_rate_hz, 10 kHz).

@@ -14,7 +14,8 @@ use crate::transport::{keys::RigKeys, node, pb};
 #[derive(clap::Subcommand, Debug, Clone)]
 pub enum FaultAction {
     /// Inject a fault, now or at a simulated time: e.g. `inject mb:all:power_loss --at 0.3`,
-    /// `inject side_load:top:x:444.82`, `inject sensor:probe.top_x:offset=0.5`.
+    /// `inject side_load:top:x:444.82`, `inject sensor:probe.top_x:offset=0.5`,
+    /// `inject excite:top_x:250:5e-6` (a sensitivity test's sine).
     Inject {
         spec: String,
         /// Activation time [s] (simulated); now when absent.
