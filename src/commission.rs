@@ -54,7 +54,17 @@ pub struct SweepPlan {
     /// How far ahead of the present sample an excitation is asked to start [s] (simulated): room
     /// for the request to reach a rig across the network.
     pub lead_s: f64,
+    /// The rotor's once-per-revolution frequency [Hz], when spinning: the unbalance response
+    /// there is larger than the excitation's, so a block is made long enough to hold it
+    /// [`SYNC_BINS`] bins away from the excitation (up to [`MAX_BLOCK_S`]).
+    pub synchronous_hz: Option<f64>,
 }
+
+/// Bins between the excitation and the synchronous response a block is made long enough for:
+/// the Hann window's leakage there is below −60 dB.
+pub const SYNC_BINS: f64 = 8.0;
+/// The longest block the synchronous response may ask for [s].
+pub const MAX_BLOCK_S: f64 = 0.5;
 
 impl SweepPlan {
     /// `points` frequencies spaced logarithmically from `from_hz` to `to_hz`.
@@ -66,7 +76,12 @@ impl SweepPlan {
     }
 
     fn block_s(&self, f: f64) -> f64 {
-        (self.block_periods.max(self.min_block_s * f)).ceil() / f
+        let mut periods = self.block_periods.max(self.min_block_s * f);
+        if let Some(fs) = self.synchronous_hz.filter(|fs| *fs > 0.0) {
+            let apart = (f - fs).abs().max(SYNC_BINS / MAX_BLOCK_S);
+            periods = periods.max(SYNC_BINS * f / apart);
+        }
+        periods.ceil() / f
     }
 
     fn settle_s(&self, f: f64) -> f64 {
@@ -320,6 +335,7 @@ mod tests {
             settle_periods: 3.0,
             min_settle_s: 0.01,
             lead_s: 0.002,
+            synchronous_hz: None,
         };
         plan.check(rate).unwrap();
         let (g, tau) = (0.8, 3e-4);

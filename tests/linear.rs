@@ -261,3 +261,36 @@ fn the_tick_map_matches_the_continuous_plant_between_ticks() {
     assert_eq!(d3.a.nrows(), dp.a.nrows() + 2 * plant::NA);
     assert_eq!(d3.states.len(), d3.a.nrows());
 }
+
+/// ISO 14839-3 on the in-process rig: the sensitivity measured with the rig's excitation through
+/// the nonlinear plant agrees with the linear model's within 1 dB at every point of every axis,
+/// the estimate is coherent, and the rotor stays levitated throughout.
+#[test]
+fn the_measured_sensitivity_of_the_reference_controller_is_the_linear_model_s_within_1_db() {
+    use flywheel_hil::app::{sensitivity, RigSource};
+    let dir = tempfile::tempdir().unwrap();
+    let args = sensitivity::SensitivityArgs {
+        axes: (0..5).collect(),
+        from_hz: 20.0,
+        to_hz: 2000.0,
+        points: 12,
+        amplitude_m: 5e-6,
+        blocks: 4,
+        predict_reference: true,
+    };
+    let doc = sensitivity::sensitivity_in_process(&RigSource::default(), &args, dir.path()).unwrap();
+    assert_eq!(doc.axes.len(), 5);
+    for a in &doc.axes {
+        let worst = a.largest_difference_db.unwrap();
+        eprintln!("{}: peak {:.2} dB at {:.1} Hz, zone {}, largest difference {worst:.2} dB", a.measured.axis, a.measured.peak_db, a.measured.peak_hz, a.measured.zone);
+        assert!(worst < 1.0, "{}: {worst} dB", a.measured.axis);
+        assert_eq!(a.measured.points.len(), 12);
+        assert!(a.measured.points.iter().all(|p| p.coherence > 0.95), "{:?}", a.measured.points);
+        // The grade follows from the peak.
+        assert_eq!(a.measured.zone, flywheel_hil::commission::zone(a.measured.peak_db));
+    }
+    assert_eq!(doc.touched_down, Some(false));
+    let orbit = doc.levitated_max_orbit_um.unwrap();
+    assert!(orbit[0] < 0.5 * 254.0 && orbit[1] < 0.5 * 254.0, "{orbit:?}");
+    assert!(dir.path().join("sensitivity.png").exists());
+}

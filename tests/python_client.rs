@@ -302,6 +302,70 @@ fn python_controller_drives_a_rig_served_in(mode: &str) {
     assert!(said.contains("verdict: levitated until the failure at"), "{said}");
 }
 
+/// ISO 14839-3 through the network: `flywheel-hil sensitivity` excites a rig served in lockstep
+/// and driven by the Python example controller, grades the loop, and (the example runs the
+/// reference controller's law with its gains) agrees with the linear model's prediction within
+/// 1 dB; the rotor stays levitated and both sides end well.
+#[test]
+fn the_sensitivity_test_grades_the_python_controller_through_the_network() {
+    let python = venv().unwrap_or_else(|reason| panic!("the Python set-up could not be done: {reason}"));
+    let logs = tempfile::tempdir().unwrap();
+    let log = |name: &str| File::create(logs.path().join(name)).unwrap();
+    let read_log = |name: &str| std::fs::read_to_string(logs.path().join(name)).unwrap_or_default();
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let mut rig = Killed(
+        Command::new(env!("CARGO_BIN_EXE_flywheel-hil"))
+            .args(["serve", "--mode", "lockstep", "--rig-id", "py-sens", "--controller-id", "py"])
+            .args(["--duration", "6", "--listen", &ep])
+            .stdout(log("rig.out"))
+            .stderr(log("rig.err"))
+            .spawn()
+            .unwrap(),
+    );
+    let mut ctl = Killed(
+        Command::new(&python)
+            .arg(Path::new(ROOT).join("tools/python_controller.py"))
+            .args(["--connect", &ep, "--rig-id", "py-sens", "--controller-id", "py", "--no-fault", "--timeout", "300"])
+            .stdin(Stdio::null())
+            .stdout(log("ctl.out"))
+            .stderr(log("ctl.err"))
+            .spawn()
+            .unwrap(),
+    );
+    let out = tempfile::tempdir().unwrap();
+    let sens = Command::new(env!("CARGO_BIN_EXE_flywheel-hil"))
+        .args(["sensitivity", "--rig-id", "py-sens", "--connect", &ep, "--axes", "top_x"])
+        .args(["--from", "20", "--to", "1000", "--points", "5", "--predict-reference", "--timeout", "240"])
+        .arg("--out")
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&sens.stdout).into_owned();
+    assert!(
+        sens.status.success(),
+        "sensitivity failed: {}\n{said}\n{}\nrig:\n{}\ncontroller:\n{}",
+        sens.status,
+        String::from_utf8_lossy(&sens.stderr),
+        read_log("rig.err"),
+        read_log("ctl.err")
+    );
+    eprintln!("{said}");
+    assert!(said.contains("controller `py`") && said.contains("zone"), "{said}");
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("sensitivity.json")).unwrap()).unwrap();
+    let axis = &doc["axes"][0];
+    assert_eq!(axis["axis"], "top_x");
+    assert_eq!(axis["points"].as_array().unwrap().len(), 5);
+    let worst = axis["largest_difference_db"].as_f64().unwrap();
+    assert!(worst < 1.0, "measured against the linear model: {worst} dB\n{doc}");
+    let status = wait_until(&mut ctl.0, Instant::now() + Duration::from_secs(240))
+        .unwrap_or_else(|| panic!("the controller did not end\n{}", read_log("ctl.err")));
+    assert!(status.success(), "the controller failed: {status}\n{}", read_log("ctl.err"));
+    let rig_status = wait_until(&mut rig.0, Instant::now() + Duration::from_secs(60))
+        .unwrap_or_else(|| panic!("the rig did not end\n{}", read_log("rig.err")));
+    assert!(rig_status.success(), "the rig failed: {rig_status}\n{}", read_log("rig.err"));
+}
+
 /// The Python package's message classes come from the descriptor set it ships: the same bytes
 /// `describe` carries. Regenerate with `cargo run --release -- contract --out
 /// clients/python/flywheel_hil/contract.fds` after a change to `proto/`.

@@ -102,6 +102,9 @@ def main() -> int:
     p.add_argument("--leave-after-touchdown", action="store_true",
                    help="leave once the touchdown is seen instead of answering until the rig's run ends "
                         "(a rig serving in lockstep or paced then waits for a controller)")
+    p.add_argument("--no-fault", action="store_true",
+                   help="inject nothing: levitate until the rig's run ends (for a test someone else runs on "
+                        "the loop, such as `flywheel-hil sensitivity`); exits 0 when the rotor never touched")
     p.add_argument("--timeout", type=float, default=120.0, help="wall-clock bound on the whole run [s]")
     p.add_argument("--radial-kp", type=float, default=9500.0, help="A/m")
     p.add_argument("--radial-kd", type=float, default=7.0, help="A s/m")
@@ -131,12 +134,12 @@ def main() -> int:
         probes = [by_name.get(f"probe.{a}") for a in AXES]
         if not all(s is not None and s.sensitivity > 0 for s in probes):
             return fail(f"the description lacks probe sensitivities: {sorted(by_name)}")
-        fail_tick = round(args.fail_at * d.tick_rate_hz)
+        fail_tick = 2**63 if args.no_fault else round(args.fail_at * d.tick_rate_hz)
         end_tick = round((args.fail_at + args.after) * d.tick_rate_hz)
         ctl = PdController(args, d.tick_rate_hz, [s.sensitivity for s in probes], [s.offset for s in probes],
                            fail_tick)
-        print(f"rig {d.rig_id}: {d.tick_rate_hz:g} Hz, d = {d.command_delay_ticks}; failing {args.fault} "
-              f"at tick {fail_tick}", file=sys.stderr, flush=True)
+        plan = "levitating until the run ends" if args.no_fault else f"failing {args.fault} at tick {fail_tick}"
+        print(f"rig {d.rig_id}: {d.tick_rate_hz:g} Hz, d = {d.command_delay_ticks}; {plan}", file=sys.stderr, flush=True)
         events, contact = [], {}
 
         def on_event(e):
@@ -150,6 +153,18 @@ def main() -> int:
         result = {}
         runner = threading.Thread(target=lambda: result.update(ended=ctl.run(rig, args.controller_id, left())))
         runner.start()
+        if args.no_fault:
+            try:
+                runner.join(left() + 1.0)
+                if not result.get("ended"):
+                    return fail(f"the rig's run did not end within --timeout {args.timeout:g} s")
+            finally:
+                ctl.stop()
+                runner.join(5.0)
+                subscriber.undeclare()
+            print(json.dumps({"controller_id": args.controller_id, "last_tick": ctl.tick,
+                              "first_contact": contact or None, "events": events}), flush=True)
+            return fail(f"the rotor touched down at tick {contact['tick']}") if contact else 0
         try:
             if not ctl.wait_tick(fail_tick, left()):
                 return fail(f"tick {fail_tick} did not come within --timeout {args.timeout:g} s (last {ctl.tick})")

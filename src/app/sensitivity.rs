@@ -49,7 +49,7 @@ pub fn parse_axes(text: &str) -> Result<Vec<usize>> {
         .collect()
 }
 
-fn plan(args: &SensitivityArgs, probe_v_per_m: [f64; amb_axis::COUNT], lead_s: f64) -> SweepPlan {
+fn plan(args: &SensitivityArgs, probe_v_per_m: [f64; amb_axis::COUNT], lead_s: f64, speed_rev_per_min: f64) -> SweepPlan {
     SweepPlan {
         axes: args.axes.clone(),
         frequencies_hz: SweepPlan::log_frequencies(args.from_hz, args.to_hz, args.points),
@@ -61,6 +61,7 @@ fn plan(args: &SensitivityArgs, probe_v_per_m: [f64; amb_axis::COUNT], lead_s: f
         settle_periods: 10.0,
         min_settle_s: 0.05,
         lead_s,
+        synchronous_hz: Some(speed_rev_per_min / 60.0),
     }
 }
 
@@ -206,10 +207,10 @@ pub fn sensitivity_in_process(src: &RigSource, args: &SensitivityArgs, out: &Pat
     use crate::rig::faults::parse_fault;
     use crate::rig::{clock::MockClock, run_loop, LoopMode, Rig};
     let (params, cfg) = config::load_rig(src.config.as_deref(), &src.set)?;
-    let plan = plan(args, probe_sensitivities(&cfg), 0.0);
+    let speed = cfg.motor.set_speed_rev_per_min;
+    let plan = plan(args, probe_sensitivities(&cfg), 0.0, speed);
     plan.check(cfg.tick_rate_hz).map_err(anyhow::Error::msg)?;
     let closed = reference_prediction(&params, &cfg)?;
-    let speed = cfg.motor.set_speed_rev_per_min;
     let offsets: [f64; amb_axis::COUNT] = std::array::from_fn(|k| {
         if k == amb_axis::AXIAL {
             cfg.sensors.axial_probe.offset_v
@@ -237,10 +238,10 @@ pub fn sensitivity_in_process(src: &RigSource, args: &SensitivityArgs, out: &Pat
         let w: [f64; amb_axis::COUNT] = std::array::from_fn(|k| obs.probe_v[k] - offsets[k]);
         match sweep.on_sample(obs.time_s, &w) {
             Some(Action::Inject(spec)) => match parse_fault(&spec) {
-                Ok((fault, at)) => {
-                    let id = rig.inject(fault, at, &mut events);
-                    sweep.acknowledge(id);
-                }
+                Ok((fault, at)) => match rig.inject(fault, at, &mut events) {
+                    Ok(id) => sweep.acknowledge(id),
+                    Err(e) => error = Some(e.to_string()),
+                },
                 Err(e) => error = Some(e.to_string()),
             },
             Some(Action::Clear(id)) => {
@@ -299,11 +300,12 @@ pub fn sensitivity_remote(
     let (params, cfg) = config::parse_rig(&d.config_toml, &format!("rig `{rig_id}`'s description"), &[])?;
     let speed = cfg.motor.set_speed_rev_per_min;
     // Room for a request to reach the rig before its excitation is due, in simulated time.
-    let plan = plan(args, sens, 0.05);
+    let plan = plan(args, sens, 0.05, speed);
     plan.check(d.tick_rate_hz).map_err(anyhow::Error::msg)?;
     let closed = if args.predict_reference { Some(reference_prediction(&params, &cfg)?) } else { None };
 
     let (tx, rx) = mpsc::channel();
+    use zenoh::Wait as _;
     let _sub = session
         .declare_subscriber(keys.fast_sample())
         .callback(move |s| {
