@@ -289,7 +289,6 @@ fn the_measured_sensitivity_of_the_reference_controller_is_the_linear_model_s_wi
         // The grade follows from the peak.
         assert_eq!(a.measured.zone, flywheel_hil::commission::zone(a.measured.peak_db));
     }
-    assert_eq!(doc.touched_down, Some(false));
     let orbit = doc.levitated_max_orbit_um.unwrap();
     assert!(orbit[0] < 0.5 * 254.0 && orbit[1] < 0.5 * 254.0, "{orbit:?}");
     assert!(dir.path().join("sensitivity.png").exists());

@@ -73,9 +73,10 @@ pub struct SensitivityDocument {
     pub speed_rev_per_min: f64,
     pub amplitude_m: f64,
     pub axes: Vec<AxisDocument>,
-    /// Largest radial excursion at the catcher planes during the sweep, when known [µm].
+    /// Largest radial excursion at the catcher planes (top, bottom) from the rig's start, when
+    /// known (the in-process rig) [µm]. The rotor stayed levitated: a touchdown during the sweep
+    /// ends the test with an error instead of a document.
     pub levitated_max_orbit_um: Option<[f64; 2]>,
-    pub touched_down: Option<bool>,
 }
 
 #[derive(Debug, Serialize)]
@@ -129,7 +130,7 @@ fn finish(
     args: &SensitivityArgs,
     sweep: &Sweep,
     closed: Option<&linear::ClosedLoop>,
-    orbit: Option<([f64; 2], bool)>,
+    orbit_m: Option<[f64; 2]>,
 ) -> Result<SensitivityDocument> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let band = (args.from_hz, args.to_hz);
@@ -176,8 +177,7 @@ fn finish(
         speed_rev_per_min: speed,
         amplitude_m: args.amplitude_m,
         axes,
-        levitated_max_orbit_um: orbit.map(|o| o.0.map(|x| x * 1e6)),
-        touched_down: orbit.map(|o| o.1),
+        levitated_max_orbit_um: orbit_m.map(|o| o.map(|x| x * 1e6)),
     };
     write_json(&out.join("sensitivity.json"), &doc)?;
     let title = format!("ISO 14839-3 sensitivity: {controller} on {rig} at {speed:.0} rev/min");
@@ -257,21 +257,10 @@ pub fn sensitivity_in_process(src: &RigSource, args: &SensitivityArgs, out: &Pat
         bail!("the sweep did not finish in its {ticks} ticks ({} of {} points)", sweep.progress().0, sweep.progress().1);
     }
     out!("  {} ticks in {:.1} s wall", rig.ticks(), started.elapsed().as_secs_f64());
-    let touched = rig.first_contact_s().is_some();
-    let doc = finish(
-        out,
-        "in-process",
-        "reference",
-        speed,
-        args,
-        &sweep,
-        Some(&closed),
-        Some((rig.levitated_max_orbit_m(), touched)),
-    )?;
-    if touched {
-        bail!("the rotor touched down during the sweep at {:.4} s", rig.first_contact_s().unwrap_or_default());
+    if let Some(t) = rig.first_contact_s() {
+        bail!("the rotor touched down at {t:.4} s during the sweep");
     }
-    Ok(doc)
+    finish(out, "in-process", "reference", speed, args, &sweep, Some(&closed), Some(rig.levitated_max_orbit_m()))
 }
 
 /// The test against `rig_id` serving on the network, driven by whatever controller it has.
@@ -315,6 +304,22 @@ pub fn sensitivity_remote(
         })
         .wait()
         .map_err(|e| anyhow::anyhow!("subscribing to {}: {e}", keys.fast_sample()))?;
+    // The rotor must stay levitated: a first contact the rig reports ends the test.
+    let touched = std::sync::Arc::new(std::sync::Mutex::new(None::<f64>));
+    let seen = touched.clone();
+    let _events = session
+        .declare_subscriber(keys.event())
+        .callback(move |s| {
+            let Ok(m) = pb::RigEvent::from_wire(s.payload().to_bytes().as_ref()) else { return };
+            if let Ok(RigEvent::FirstContact { time_s }) = codec::decode_event(&m) {
+                if let Ok(mut t) = seen.lock() {
+                    t.get_or_insert(time_s);
+                }
+            }
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("subscribing to {}: {e}", keys.event()))?;
+    let contact = || touched.lock().map(|t| *t).unwrap_or(None);
     let mut sweep = Sweep::new(plan);
     out!(
         "sensitivity: rig `{rig_id}` (controller `{}`) at {speed:.0} rev/min, {} points, {:.1} s simulated",
@@ -334,6 +339,9 @@ pub fn sensitivity_remote(
         Ok(reply)
     };
     while !sweep.done() {
+        if let Some(t) = contact() {
+            bail!("the rotor touched down at {t:.4} s during the sweep ({} of {} points measured)", sweep.progress().0, sweep.progress().1);
+        }
         let left = deadline.saturating_duration_since(Instant::now());
         if left.is_zero() {
             bail!(
@@ -360,5 +368,6 @@ pub fn sensitivity_remote(
             None => {}
         }
     }
-    finish(out, rig_id, &d.controller_id, speed, args, &sweep, closed.as_ref(), None)
+    let doc = finish(out, rig_id, &d.controller_id, speed, args, &sweep, closed.as_ref(), None)?;
+    Ok(doc)
 }

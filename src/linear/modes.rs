@@ -27,6 +27,9 @@ pub struct Mode {
     /// −σ / |λ|.
     pub damping_ratio: f64,
     pub whirl: Whirl,
+    /// The body that moves most in the mode (mass- and inertia-weighted): rotor, motor or
+    /// flywheel; empty for a real root.
+    pub body: &'static str,
 }
 
 /// Eigenvector of `a` for the eigenvalue `lambda` by inverse iteration.
@@ -56,20 +59,24 @@ fn eigenvector(a: &DMatrix<f64>, lambda: Complex<f64>) -> DVector<Complex<f64>> 
 }
 
 /// The whirl of a mode from its eigenvector's coordinates q (the first [`NQ`] entries), weighted
-/// by each body's mass and transverse inertia.
-fn whirl_of(q: &[Complex<f64>], mech: &Mechanics) -> Whirl {
+/// by each body's mass and transverse inertia, and the body that moves most.
+fn whirl_of(q: &[Complex<f64>], mech: &Mechanics) -> (Whirl, &'static str) {
     let (mut planar, mut axial, mut sense) = (0.0, 0.0, 0.0);
-    for base in [0, 5, 10] {
+    let mut share = [0.0; 3];
+    for (b, base) in [0, 5, 10].into_iter().enumerate() {
         let m = mech.mass[(base + X, base + X)];
         let it = mech.mass[(base + TX, base + TX)];
         let (x, y, z) = (q[base + X], q[base + Y], q[base + Z]);
         let (tx, ty) = (q[base + TX], q[base + TY]);
-        planar += m * (x.norm_sqr() + y.norm_sqr()) + it * (tx.norm_sqr() + ty.norm_sqr());
+        let p = m * (x.norm_sqr() + y.norm_sqr()) + it * (tx.norm_sqr() + ty.norm_sqr());
+        planar += p;
         axial += m * z.norm_sqr();
+        share[b] = p + m * z.norm_sqr();
         // A tilt moves a point at offset l by (l θy, −l θx): (θy, −θx) whirls like (x, y).
         sense += m * (x.conj() * y).im + it * (ty.conj() * (-tx)).im;
     }
-    if axial > planar {
+    let most = (0..3).max_by(|&a, &b| share[a].total_cmp(&share[b])).unwrap_or(0);
+    let whirl = if axial > planar {
         Whirl::Axial
     } else if sense < -0.1 * planar {
         Whirl::Forward
@@ -77,10 +84,11 @@ fn whirl_of(q: &[Complex<f64>], mech: &Mechanics) -> Whirl {
         Whirl::Backward
     } else {
         Whirl::Standing
-    }
+    };
+    (whirl, ["rotor", "motor", "flywheel"][most])
 }
 
-fn mode(s: Complex<f64>, whirl: Whirl) -> Mode {
+fn mode(s: Complex<f64>, (whirl, body): (Whirl, &'static str)) -> Mode {
     let mag = s.norm();
     Mode {
         real_per_s: s.re,
@@ -88,6 +96,7 @@ fn mode(s: Complex<f64>, whirl: Whirl) -> Mode {
         frequency_hz: s.im / std::f64::consts::TAU,
         damping_ratio: if mag > 0.0 { -s.re / mag } else { 0.0 },
         whirl,
+        body,
     }
 }
 
@@ -103,7 +112,7 @@ pub fn continuous_modes(a: &DMatrix<f64>, mech: &Mechanics) -> Vec<Mode> {
         .filter(|l| l.im >= -REAL_RAD_S)
         .map(|&l| {
             if l.im.abs() <= REAL_RAD_S * (1.0 + l.norm()) {
-                mode(Complex::new(l.re, 0.0), Whirl::Real)
+                mode(Complex::new(l.re, 0.0), (Whirl::Real, ""))
             } else {
                 let v = eigenvector(a, l);
                 mode(l, whirl_of(&v.as_slice()[..NQ], mech))
@@ -125,7 +134,7 @@ pub fn discrete_modes(a: &DMatrix<f64>, dt_s: f64, mech: &Mechanics) -> Vec<Mode
             let s = z.ln() / dt_s;
             if z.im.abs() <= 1e-12 * (1.0 + z.norm()) {
                 // A negative real z is a root at Nyquist, whose orbit alternates each tick.
-                mode(Complex::new(s.re, if z.re < 0.0 { s.im } else { 0.0 }), Whirl::Real)
+                mode(Complex::new(s.re, if z.re < 0.0 { s.im } else { 0.0 }), (Whirl::Real, ""))
             } else {
                 let v = eigenvector(a, z);
                 mode(s, whirl_of(&v.as_slice()[..NQ], mech))
