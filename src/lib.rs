@@ -29,6 +29,10 @@
 //! - [`record`]: MCAP recording and CSV conversion. [`view`]: the Foxglove bridge and display
 //!   topics. [`soak`]: fault-detector campaigns on one rig or a fleet (one worker thread per rig,
 //!   handing out episodes), and scoring.
+//! - [`linear`]: the levitated plant linearised about its operating point, the rig's tick map
+//!   with the contract's delay, modes with their whirl, and a controller's closed loop with its
+//!   sensitivity. [`commission`]: the ISO 14839-3 sensitivity sweep, fed the samples a controller
+//!   sees, in-process or across the network.
 //! - [`output`]: the files a run writes: JSON, CSV time series, PNG plots, Markdown tables.
 //! - [`app`]: the command-line jobs.
 //!
