@@ -366,6 +366,38 @@ fn the_sensitivity_test_grades_the_python_controller_through_the_network() {
     assert!(rig_status.success(), "the rig failed: {rig_status}\n{}", read_log("rig.err"));
 }
 
+/// A client that asks for the description before the rig is up gets it once the rig comes
+/// (zenoh ends a query no queryable matches at once; the package asks again until its timeout).
+#[test]
+fn describe_asked_before_the_rig_starts_is_answered_when_it_comes() {
+    let python = venv().unwrap_or_else(|reason| panic!("the Python set-up could not be done: {reason}"));
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let script = format!(
+        "from flywheel_hil import RigClient\n\
+         with RigClient(['{ep}'], 'early') as c:\n    print(c.describe(60).rig_id, flush=True)\n"
+    );
+    let mut client = Killed(
+        Command::new(&python).args(["-c", &script]).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap(),
+    );
+    let (out, err) = (drain(client.0.stdout.take().unwrap()), drain(client.0.stderr.take().unwrap()));
+    // The client is up and asking before the rig exists.
+    std::thread::sleep(Duration::from_secs(2));
+    assert!(client.0.try_wait().unwrap().is_none(), "the client gave up before the rig came");
+    let mut rig = Killed(
+        Command::new(env!("CARGO_BIN_EXE_flywheel-hil"))
+            .args(["serve", "--mode", "free", "--rig-id", "early", "--duration", "30", "--listen", &ep])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let status = wait_until(&mut client.0, Instant::now() + Duration::from_secs(60));
+    let (out, err) = (out.join().unwrap(), err.join().unwrap());
+    assert!(status.is_some_and(|s| s.success()), "{status:?}\n{err}");
+    assert_eq!(out.trim(), "early", "{err}");
+    let _ = rig.0.kill();
+}
+
 /// The Python package's message classes come from the descriptor set it ships: the same bytes
 /// `describe` carries. Regenerate with `cargo run --release -- contract --out
 /// clients/python/flywheel_hil/contract.fds` after a change to `proto/`.

@@ -68,13 +68,21 @@ class RigClient:
             raise RigError(f"rig {self.rig_id} not seen within {timeout_s:g} s")
 
     def _query(self, key: str, payload: Optional[bytes], reply_cls, timeout_s: float):
-        got = None
-        for reply in self.session.get(f"{self.base}/{key}", payload=payload, timeout=timeout_s):
-            if reply.ok is not None:
-                got = reply_cls.FromString(reply.ok.payload.to_bytes())
-        if got is None:
-            raise RigError(f"no reply on {self.base}/{key} within {timeout_s:g} s")
-        return got
+        # A get that no queryable matches ends at once with no reply: right after the rig starts,
+        # its queryables may not have reached this session yet. Ask again until the deadline (a
+        # query that reached the rig is answered, so this never repeats a request the rig took).
+        deadline = time.monotonic() + timeout_s
+        while True:
+            got = None
+            left = max(0.001, deadline - time.monotonic())
+            for reply in self.session.get(f"{self.base}/{key}", payload=payload, timeout=left):
+                if reply.ok is not None:
+                    got = reply_cls.FromString(reply.ok.payload.to_bytes())
+            if got is not None:
+                return got
+            if time.monotonic() + 0.05 >= deadline:
+                raise RigError(f"no reply on {self.base}/{key} within {timeout_s:g} s")
+            time.sleep(0.05)
 
     def describe(self, timeout_s: float = 10.0):
         """The rig's `RigDescription`: signals, the plant per axis, the delay, the frame."""
