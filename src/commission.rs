@@ -175,7 +175,8 @@ pub struct Sweep {
 
 impl Sweep {
     pub fn new(plan: SweepPlan) -> Self {
-        let points = plan.axes.iter().flat_map(|&a| plan.frequencies_hz.iter().map(move |&f| (a, f))).collect();
+        let points =
+            plan.axes.iter().flat_map(|&a| plan.frequencies_hz.iter().map(move |&f| (a, f))).collect();
         Self { plan, points, next: 0, running: None, results: Vec::new() }
     }
 
@@ -224,7 +225,10 @@ impl Sweep {
                 samples: 0,
                 last_t: t_s,
             });
-            return Some(Action::Inject(format!("excite:{}:{f}:{}@{start}", AXES[axis], self.plan.amplitude_m)));
+            return Some(Action::Inject(format!(
+                "excite:{}:{f}:{}@{start}",
+                AXES[axis], self.plan.amplitude_m
+            )));
         };
         if t_s <= r.last_t {
             return None;
@@ -293,7 +297,13 @@ pub fn by_axis(results: &[Measured]) -> Vec<AxisResult> {
         let slot = match out.iter_mut().find(|a| a.axis == m.axis) {
             Some(s) => s,
             None => {
-                out.push(AxisResult { axis: m.axis, points: Vec::new(), peak_db: f64::NEG_INFINITY, peak_hz: 0.0, zone: 'A' });
+                out.push(AxisResult {
+                    axis: m.axis,
+                    points: Vec::new(),
+                    peak_db: f64::NEG_INFINITY,
+                    peak_hz: 0.0,
+                    zone: 'A',
+                });
                 out.last_mut().expect("just pushed")
             }
         };
@@ -354,7 +364,9 @@ mod tests {
             match sweep.on_sample(t, &w) {
                 Some(Action::Inject(spec)) => {
                     let (f, at) = crate::rig::faults::parse_fault(&spec).unwrap();
-                    let crate::rig::faults::Fault::Excitation { axis, frequency_hz, .. } = f else { panic!("{spec}") };
+                    let crate::rig::faults::Fault::Excitation { axis, frequency_hz, .. } = f else {
+                        panic!("{spec}")
+                    };
                     injected += 1;
                     active = Some((axis.index(), frequency_hz, at.unwrap(), injected));
                     sweep.acknowledge(injected);
@@ -373,7 +385,8 @@ mod tests {
         assert!(sweep.done());
         assert_eq!((injected, cleared), (8, 8));
         for m in &sweep.results {
-            let want = Complex::new(1.0, 0.0) + g * Complex::from_polar(1.0, -std::f64::consts::TAU * m.frequency_hz * tau);
+            let want = Complex::new(1.0, 0.0)
+                + g * Complex::from_polar(1.0, -std::f64::consts::TAU * m.frequency_hz * tau);
             let got = Complex::from_polar(m.magnitude, m.phase_deg.to_radians());
             assert!((got - want).norm() < 2e-3 * want.norm(), "{m:?} vs {want}");
             assert!(m.coherence > 0.999, "{m:?}");

@@ -282,7 +282,10 @@ fn the_measured_sensitivity_of_the_reference_controller_is_the_linear_model_s_wi
     assert_eq!(doc.axes.len(), 5);
     for a in &doc.axes {
         let worst = a.largest_difference_db.unwrap();
-        eprintln!("{}: peak {:.2} dB at {:.1} Hz, zone {}, largest difference {worst:.2} dB", a.measured.axis, a.measured.peak_db, a.measured.peak_hz, a.measured.zone);
+        eprintln!(
+            "{}: peak {:.2} dB at {:.1} Hz, zone {}, largest difference {worst:.2} dB",
+            a.measured.axis, a.measured.peak_db, a.measured.peak_hz, a.measured.zone
+        );
         assert!(worst < 1.0, "{}: {worst} dB", a.measured.axis);
         assert_eq!(a.measured.points.len(), 12);
         assert!(a.measured.points.iter().all(|p| p.coherence > 0.95), "{:?}", a.measured.points);

@@ -325,7 +325,17 @@ fn the_sensitivity_test_grades_the_python_controller_through_the_network() {
     let mut ctl = Killed(
         Command::new(&python)
             .arg(Path::new(ROOT).join("tools/python_controller.py"))
-            .args(["--connect", &ep, "--rig-id", "py-sens", "--controller-id", "py", "--no-fault", "--timeout", "300"])
+            .args([
+                "--connect",
+                &ep,
+                "--rig-id",
+                "py-sens",
+                "--controller-id",
+                "py",
+                "--no-fault",
+                "--timeout",
+                "300",
+            ])
             .stdin(Stdio::null())
             .stdout(log("ctl.out"))
             .stderr(log("ctl.err"))
@@ -377,7 +387,12 @@ fn describe_asked_before_the_rig_starts_is_answered_when_it_comes() {
          with RigClient(['{ep}'], 'early') as c:\n    print(c.describe(60).rig_id, flush=True)\n"
     );
     let mut client = Killed(
-        Command::new(&python).args(["-c", &script]).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap(),
+        Command::new(&python)
+            .args(["-c", &script])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
     );
     let (out, err) = (drain(client.0.stdout.take().unwrap()), drain(client.0.stderr.take().unwrap()));
     // The client is up and asking before the rig exists.

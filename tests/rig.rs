@@ -270,6 +270,13 @@ fn lifts_off_from_rest_on_the_catcher_bearings() {
     assert!(gt.probe_true_um[4].abs() < 10.0, "levitated axially: z = {} µm", gt.probe_true_um[4]);
     assert!(!gt.axial_contact && !gt.radial_contact[0] && !gt.radial_contact[1]);
     assert!(gt.sample.rotor_speed_rev_per_min > 0.0, "the motor starts spinning it up");
+    // The orbit is taken from the lift-off: the levitated excursion at the catcher planes, not
+    // zero (the start touches), and inside the clearance.
+    let orbit = r.levitated_max_orbit_m();
+    eprintln!("levitated orbit after lift-off: {:.2} / {:.2} µm", orbit[0] * 1e6, orbit[1] * 1e6);
+    assert!(orbit[0] > 0.0 && orbit[1] > 0.0, "{orbit:?}");
+    let clearance = r.model.p.catcher.radial_clearance_m;
+    assert!(orbit[0] < clearance && orbit[1] < clearance, "{orbit:?}");
 }
 
 #[test]

@@ -164,7 +164,13 @@ pub fn linearize_job(src: &RigSource, args: &LinearizeArgs, out: &Path) -> Resul
     }
     out!("  open loop, oscillating modes:");
     for m in open.iter().filter(|m| m.frequency_hz > 0.1 && m.real_per_s <= 0.0) {
-        out!("    {:8.1} Hz  ζ {:.4}  {:<8} {}", m.frequency_hz, m.damping_ratio, whirl_name(m.whirl), m.body);
+        out!(
+            "    {:8.1} Hz  ζ {:.4}  {:<8} {}",
+            m.frequency_hz,
+            m.damping_ratio,
+            whirl_name(m.whirl),
+            m.body
+        );
     }
     let least = closed_modes
         .iter()

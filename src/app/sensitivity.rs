@@ -42,14 +42,19 @@ pub fn parse_axes(text: &str) -> Result<Vec<usize>> {
     }
     text.split(',')
         .map(|a| {
-            AXES.iter()
-                .position(|n| *n == a.trim())
-                .with_context(|| format!("--axes: unknown axis `{a}` (top_x, top_y, bottom_x, bottom_y, axial or all)"))
+            AXES.iter().position(|n| *n == a.trim()).with_context(|| {
+                format!("--axes: unknown axis `{a}` (top_x, top_y, bottom_x, bottom_y, axial or all)")
+            })
         })
         .collect()
 }
 
-fn plan(args: &SensitivityArgs, probe_v_per_m: [f64; amb_axis::COUNT], lead_s: f64, speed_rev_per_min: f64) -> SweepPlan {
+fn plan(
+    args: &SensitivityArgs,
+    probe_v_per_m: [f64; amb_axis::COUNT],
+    lead_s: f64,
+    speed_rev_per_min: f64,
+) -> SweepPlan {
     SweepPlan {
         axes: args.axes.clone(),
         frequencies_hz: SweepPlan::log_frequencies(args.from_hz, args.to_hz, args.points),
@@ -101,15 +106,25 @@ pub struct Predicted {
 }
 
 /// The prediction for one axis: at the measured points, and its peak on a fine grid.
-fn predict(closed: &linear::ClosedLoop, axis: usize, measured: &[commission::Measured], band: (f64, f64)) -> AxisPrediction {
+fn predict(
+    closed: &linear::ClosedLoop,
+    axis: usize,
+    measured: &[commission::Measured],
+    band: (f64, f64),
+) -> AxisPrediction {
     let at = |f: f64| {
         let s = closed.sensitivity(f)[(axis, axis)];
         Predicted { frequency_hz: f, magnitude_db: 20.0 * s.norm().log10(), phase_deg: s.arg().to_degrees() }
     };
     let points: Vec<Predicted> = measured.iter().map(|m| at(m.frequency_hz)).collect();
     let fine: Vec<Predicted> = SweepPlan::log_frequencies(band.0, band.1, 400).into_iter().map(at).collect();
-    let peak = fine.iter().copied().max_by(|a, b| a.magnitude_db.total_cmp(&b.magnitude_db)).expect("400 points");
-    let worst = measured.iter().zip(&points).map(|(m, p)| (m.magnitude_db - p.magnitude_db).abs()).fold(0.0, f64::max);
+    let peak =
+        fine.iter().copied().max_by(|a, b| a.magnitude_db.total_cmp(&b.magnitude_db)).expect("400 points");
+    let worst = measured
+        .iter()
+        .zip(&points)
+        .map(|(m, p)| (m.magnitude_db - p.magnitude_db).abs())
+        .fold(0.0, f64::max);
     AxisPrediction { points, fine, peak, worst }
 }
 
@@ -142,7 +157,10 @@ fn finish(
         curves.push(SensitivityCurve {
             axis: a.axis,
             measured: a.points.iter().map(|m| (m.frequency_hz, m.magnitude_db)).collect(),
-            predicted: p.as_ref().map(|p| p.fine.iter().map(|x| (x.frequency_hz, x.magnitude_db)).collect()).unwrap_or_default(),
+            predicted: p
+                .as_ref()
+                .map(|p| p.fine.iter().map(|x| (x.frequency_hz, x.magnitude_db)).collect())
+                .unwrap_or_default(),
         });
         let line = format!(
             "  {:<9} peak {:6.2} dB (|S| {:.2}) at {:7.1} Hz: zone {}",
@@ -202,7 +220,11 @@ fn probe_sensitivities(cfg: &RigConfig) -> [f64; amb_axis::COUNT] {
 }
 
 /// The test against the in-process rig with the reference controller, in lockstep.
-pub fn sensitivity_in_process(src: &RigSource, args: &SensitivityArgs, out: &Path) -> Result<SensitivityDocument> {
+pub fn sensitivity_in_process(
+    src: &RigSource,
+    args: &SensitivityArgs,
+    out: &Path,
+) -> Result<SensitivityDocument> {
     use crate::rig::controller::ReferenceController;
     use crate::rig::faults::parse_fault;
     use crate::rig::{clock::MockClock, run_loop, LoopMode, Rig};
@@ -254,13 +276,26 @@ pub fn sensitivity_in_process(src: &RigSource, args: &SensitivityArgs, out: &Pat
         bail!("the sweep's excitation was refused: {e}");
     }
     if !sweep.done() {
-        bail!("the sweep did not finish in its {ticks} ticks ({} of {} points)", sweep.progress().0, sweep.progress().1);
+        bail!(
+            "the sweep did not finish in its {ticks} ticks ({} of {} points)",
+            sweep.progress().0,
+            sweep.progress().1
+        );
     }
     out!("  {} ticks in {:.1} s wall", rig.ticks(), started.elapsed().as_secs_f64());
     if let Some(t) = rig.first_contact_s() {
         bail!("the rotor touched down at {t:.4} s during the sweep");
     }
-    finish(out, "in-process", "reference", speed, args, &sweep, Some(&closed), Some(rig.levitated_max_orbit_m()))
+    finish(
+        out,
+        "in-process",
+        "reference",
+        speed,
+        args,
+        &sweep,
+        Some(&closed),
+        Some(rig.levitated_max_orbit_m()),
+    )
 }
 
 /// The test against `rig_id` serving on the network, driven by whatever controller it has.
@@ -340,7 +375,11 @@ pub fn sensitivity_remote(
     };
     while !sweep.done() {
         if let Some(t) = contact() {
-            bail!("the rotor touched down at {t:.4} s during the sweep ({} of {} points measured)", sweep.progress().0, sweep.progress().1);
+            bail!(
+                "the rotor touched down at {t:.4} s during the sweep ({} of {} points measured)",
+                sweep.progress().0,
+                sweep.progress().1
+            );
         }
         let left = deadline.saturating_duration_since(Instant::now());
         if left.is_zero() {

@@ -58,6 +58,11 @@ pub struct Rig {
     excitation: excitation::Excitations,
     bearing_failed_at: Option<f64>,
     first_contact_s: Option<f64>,
+    /// The rotor is (or was) levitated: from the start when it starts levitated, from its
+    /// lift-off (the first tick that ends with nothing touching) when it starts resting.
+    lifted_off: bool,
+    /// Something touched after the lift-off.
+    touched_down: bool,
     levitated_max_orbit_m: [f64; 2],
     /// PIs of the drop that follows a bearing failure (tracked from the failure on).
     pub drop_tracker: Option<PiTracker>,
@@ -167,6 +172,8 @@ impl Rig {
             excitation: excitation::Excitations::default(),
             bearing_failed_at: None,
             first_contact_s: None,
+            lifted_off: cfg.start == StartState::Levitated,
+            touched_down: false,
             levitated_max_orbit_m: [0.0; 2],
             drop_tracker: None,
             film_threads,
@@ -200,8 +207,9 @@ impl Rig {
     pub fn bearing_failed_at_s(&self) -> Option<f64> {
         self.bearing_failed_at
     }
-    /// Largest radial excursion at the (top, bottom) catcher planes while healthy (before any
-    /// fault, watchdog trip or contact) [m]. An excitation is a test signal, not a fault here: the
+    /// Largest radial excursion at the (top, bottom) catcher planes while healthy (levitated:
+    /// from the start, or from the lift-off of a resting start, until any fault, watchdog trip or
+    /// touchdown) [m]. An excitation is a test signal, not a fault here: the
     /// orbit keeps being taken while only excitations have started, so a sensitivity test shows
     /// the rotor stayed levitated under it.
     pub fn levitated_max_orbit_m(&self) -> [f64; 2] {
@@ -343,14 +351,17 @@ impl Rig {
         self.integrator.restart(&mut self.model);
         let t1 = (self.tick + 1) as f64 * self.dt_s;
         let first = &mut self.first_contact_s;
+        let (lifted_off, touched_down) = (self.lifted_off, &mut self.touched_down);
         let tracker = &mut self.drop_tracker;
         self.integrator.advance_to(&mut self.model, t1, |v, md: &mut FlywheelModel| {
             let d = md.diagnostics();
-            if first.is_none()
-                && (d.catcher[0].normal_force_n > 0.0
-                    || d.catcher[1].normal_force_n > 0.0
-                    || d.axial.force_n > 0.0)
-            {
+            let touching = d.catcher[0].normal_force_n > 0.0
+                || d.catcher[1].normal_force_n > 0.0
+                || d.axial.force_n > 0.0;
+            if touching && lifted_off {
+                *touched_down = true;
+            }
+            if first.is_none() && touching {
                 *first = Some(v.t_end);
                 events.emit(RigEvent::FirstContact { time_s: v.t_end });
             }
@@ -370,15 +381,20 @@ impl Rig {
 
         // Orbit while healthy.
         let y = &self.integrator.y;
-        // Healthy: no fault other than a test signal has started, the watchdog is quiet and
-        // nothing has touched yet.
+        let m = &self.integrator.modes;
+        if !self.lifted_off && !m.radial_contact[0] && !m.radial_contact[1] && !m.axial_contact {
+            self.lifted_off = true;
+        }
+        // Healthy: no fault other than a test signal has started, the watchdog is quiet, and the
+        // rotor has lifted off and not touched since.
         let healthy = self
             .faults
             .list()
             .iter()
             .all(|e| e.state == faults::FaultState::Scheduled || e.fault.is_test_signal())
             && !self.watchdog_fired
-            && self.first_contact_s.is_none();
+            && self.lifted_off
+            && !self.touched_down;
         if healthy {
             for (j, z) in self.model.catcher_planes_m().into_iter().enumerate() {
                 let (p, _) = FlywheelModel::rotor_point(y, z);
