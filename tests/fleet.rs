@@ -265,8 +265,28 @@ fn the_soak_command_whose_last_rig_dies_says_so_and_writes_what_it_scored() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Some episodes in (each is a fraction of a second), the rig dies.
-    std::thread::sleep(Duration::from_secs(4));
+    // Some episodes in (each starts a new epoch of the rig), the rig dies. Watched, not timed:
+    // on a loaded machine the campaign may take seconds to find the rig.
+    let watcher = client(&ep);
+    let keys = flywheel_hil::transport::keys::RigKeys::new("cli-1").unwrap();
+    let query = {
+        use flywheel_hil::transport::codec::Wire;
+        use flywheel_hil::transport::pb;
+        pb::RigControl { action: Some(pb::rig_control::Action::Query(true)) }.to_wire()
+    };
+    let deadline = Instant::now() + Duration::from_secs(120);
+    loop {
+        use flywheel_hil::transport::codec::Wire;
+        let epoch = node::ask(&watcher, &keys.control(), Some(query.clone()), Duration::from_secs(10))
+            .ok()
+            .and_then(|b| flywheel_hil::transport::pb::ControlReply::from_wire(b.as_slice()).ok())
+            .map_or(0, |r| r.epoch);
+        if epoch >= 3 {
+            break;
+        }
+        assert!(Instant::now() < deadline, "the campaign did not start episodes on cli-1 within 120 s");
+        std::thread::sleep(Duration::from_millis(100));
+    }
     drop(rig);
     let done = soak.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&done.stderr);
