@@ -275,6 +275,14 @@ enum Command {
         /// the demo's verdict line when a bearing failed.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// The fast path's link: `zenoh`, or `udp` (fixed-layout datagrams of
+        /// proto/flywheel/v1/udp.h, at the addresses of `[rig.udp]`; everything else stays on
+        /// zenoh).
+        #[arg(long, value_parser = ["zenoh", "udp"], default_value = "zenoh")]
+        link: String,
+        /// Let the UDP link use addresses off this host (it has no authentication).
+        #[arg(long)]
+        udp_allow_remote: bool,
         #[command(flatten)]
         view: ViewArgs,
         #[command(flatten)]
@@ -443,12 +451,16 @@ fn run() -> anyhow::Result<()> {
             faults,
             state_out,
             out,
+            link,
+            udp_allow_remote,
             view,
             zenoh,
             rt,
             cfg,
         } => {
             let a = app::serve::ServeArgs {
+                udp: link == "udp",
+                udp_allow_remote,
                 rig_id: &rig_id,
                 mode,
                 controller_id: &controller_id,

@@ -61,6 +61,10 @@ pub struct ServeArgs<'a> {
     pub out: Option<&'a Path>,
     pub rt: &'a RtArgs,
     pub view: &'a ViewArgs,
+    /// The fast path over UDP (`[rig.udp]`) instead of zenoh.
+    pub udp: bool,
+    /// Let the UDP link use addresses off this host.
+    pub udp_allow_remote: bool,
 }
 
 /// Builds the service options shared by `serve` and `demo`.
@@ -102,6 +106,12 @@ pub fn serve_job(src: &RigSource, z: &ZenohArgs, a: ServeArgs<'_>) -> Result<()>
     o.controller_id = a.controller_id.to_string();
     o.on_controller_lost = a.on_controller_lost;
     o.speed = positive("--speed", a.speed)?;
+    if a.udp {
+        let (bind, controller) = cfg.udp.addresses().map_err(anyhow::Error::msg)?;
+        let u = service::UdpLinkOptions { bind, controller, allow_remote: a.udp_allow_remote };
+        u.check().map_err(anyhow::Error::msg)?;
+        o.udp = Some(u);
+    }
     let session = z.open()?;
     let handle = service::start(params, cfg, &session, o)?;
     let _view = a.view.start(&session, a.rig_id)?;

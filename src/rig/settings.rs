@@ -111,6 +111,35 @@ pub struct RigConfig {
     pub amb: AmbParams,
     pub sensors: SensorParams,
     pub controller: ReferenceGains,
+    /// The UDP fast link's addresses (`serve --link udp`). Absent: loopback, 7600 and 7601.
+    #[serde(default)]
+    pub udp: UdpSettings,
+}
+
+/// Where the UDP fast link's two ends are: the rig takes commands on `bind` and sends samples
+/// to `controller`, and takes commands from that address only.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UdpSettings {
+    pub bind: String,
+    pub controller: String,
+}
+
+impl Default for UdpSettings {
+    fn default() -> Self {
+        Self { bind: "127.0.0.1:7600".into(), controller: "127.0.0.1:7601".into() }
+    }
+}
+
+impl UdpSettings {
+    /// The two addresses, or the key that does not hold one.
+    pub fn addresses(&self) -> Result<(std::net::SocketAddr, std::net::SocketAddr), String> {
+        let parse = |key: &str, v: &str| {
+            v.parse::<std::net::SocketAddr>()
+                .map_err(|e| format!("rig.udp.{key} = {v:?}: not an IP:PORT address ({e})"))
+        };
+        Ok((parse("bind", &self.bind)?, parse("controller", &self.controller)?))
+    }
 }
 
 /// A `[rig]` setting outside its range, named by its config key.

@@ -34,6 +34,8 @@ pub enum NodeError {
     Speed(f64),
     #[error(transparent)]
     Fault(#[from] crate::rig::faults::FaultRefused),
+    #[error("the UDP link: {0}")]
+    Udp(String),
 }
 
 fn z<E: std::fmt::Display>(e: E) -> NodeError {

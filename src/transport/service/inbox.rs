@@ -108,16 +108,30 @@ pub(super) fn on_command(
         }
         return;
     }
-    if d.epoch != shared.epoch.load(Ordering::Acquire) {
+    queue_answer(shared, tx, d.epoch, d.tick, d.command, arrived_ns);
+}
+
+/// The driving controller's answer, from either link: refused as stale (another epoch) or
+/// unpublished (a sample never sent), else queued for the loop (counted as dropped when the
+/// queue is full).
+pub(super) fn queue_answer(
+    shared: &Shared,
+    tx: &SyncSender<Answer>,
+    epoch: u64,
+    tick: u64,
+    command: crate::rig::controller::Command,
+    arrived_ns: u64,
+) {
+    if epoch != shared.epoch.load(Ordering::Acquire) {
         shared.stale.fetch_add(1, Ordering::Relaxed);
         return;
     }
-    if d.tick > shared.published.load(Ordering::Acquire) {
+    if tick > shared.published.load(Ordering::Acquire) {
         // Answers a sample never sent: forged or confused.
         shared.unpublished.fetch_add(1, Ordering::Relaxed);
         return;
     }
-    let a = Answer { tick: d.tick, epoch: d.epoch, command: d.command, arrived_ns };
+    let a = Answer { tick, epoch, command, arrived_ns };
     shared.answer_depth.fetch_add(1, Ordering::Relaxed);
     if tx.try_send(a).is_err() {
         shared.answer_depth.fetch_sub(1, Ordering::Relaxed);

@@ -41,6 +41,7 @@ mod port;
 mod report;
 mod requests;
 mod shared;
+mod udp;
 
 pub use crate::rig::state_digest;
 pub use options::{apply_rt, OnControllerLost, RtOptions, ServiceOptions};
@@ -52,6 +53,7 @@ use outbox::outbox;
 use port::ZenohPort;
 use shared::{expected, new_rig, z, ForeignLedger, Out, Presence, Request, Shared};
 pub use shared::{MAX_FOREIGN_IDS, OTHER_IDS};
+pub use udp::UdpLinkOptions;
 
 /// What a finished service hands back.
 pub struct ServiceOutput {
@@ -132,15 +134,31 @@ pub fn start(
             .wait()
             .map_err(z)?
     };
-    // Answers: bounded, so a flood costs the loop nothing but a full queue (counted).
+    // Answers: bounded, so a flood costs the loop nothing but a full queue (counted). They come
+    // on zenoh's command key, or over the UDP link alone when it is asked for.
     let (ans_tx, ans_rx) = mpsc::sync_channel::<Answer>(256);
-    let cmd_sub = {
-        let shared = shared.clone();
-        session
-            .declare_subscriber(keys.command())
-            .callback(move |sample| on_command(&shared, &ans_tx, &clock, &sample.payload().to_bytes(), limit))
-            .wait()
-            .map_err(z)?
+    let (cmd_sub, udp) = match opts.udp {
+        None => {
+            let shared = shared.clone();
+            let sub = session
+                .declare_subscriber(keys.command())
+                .callback(move |sample| {
+                    on_command(&shared, &ans_tx, &clock, &sample.payload().to_bytes(), limit)
+                })
+                .wait()
+                .map_err(z)?;
+            (Some(sub), None)
+        }
+        Some(u) => {
+            u.check().map_err(NodeError::Udp)?;
+            let (out, inbound) = udp::start(&u, &opts.rig_id, shared.clone(), ans_tx, clock, limit)
+                .map_err(|e| NodeError::Udp(format!("binding {}: {e}", u.bind)))?;
+            (None, Some((out, inbound)))
+        }
+    };
+    let (udp_out, udp_in) = match udp {
+        Some((o, i)) => (Some(o), Some(i)),
+        None => (None, None),
     };
 
     // Requests: bounded, so a flood of queries costs the loop nothing but a full queue.
@@ -216,8 +234,13 @@ pub fn start(
             run.arm_timeout_ns = opts.arm_timeout.as_nanos() as u64;
             run.resend_ns = RESEND.as_nanos() as u64;
             run.status_every_ticks = opts.status_every_ticks;
+            let command_path = match &opts.udp {
+                Some(u) => format!("UDP datagrams from {} to {}", u.controller, u.bind),
+                None => keys.command(),
+            };
             let mut port = ZenohPort {
-                expected: expected(&opts.controller_id, &keys.command()),
+                expected: expected(&opts.controller_id, &command_path),
+                udp: udp_out,
                 command_key: keys.command(),
                 params,
                 cfg,
@@ -260,6 +283,10 @@ pub fn start(
             drop(out_tx);
             let _ = outbox.join();
             drop((cmd_sub, fault_q, control_q, describe_q, alive, presence_sub));
+            if let Some(u) = udp_in {
+                u.stop.store(true, Ordering::Relaxed);
+                let _ = u.thread.join();
+            }
             Ok(ServiceOutput { rig, report: report?, physics_error, truth, events: events.log })
         })
         .map_err(|e| NodeError::Zenoh(format!("spawning the rig loop: {e}")))?;

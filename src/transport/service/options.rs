@@ -52,6 +52,9 @@ pub struct ServiceOptions {
     pub keep_truth: bool,
     /// What a lockstep or paced loop does when the driving controller's liveliness token goes.
     pub on_controller_lost: OnControllerLost,
+    /// The fast path over UDP instead of zenoh (samples go on zenoh too, for the recorder and
+    /// the viewers; commands come only over UDP).
+    pub udp: Option<super::UdpLinkOptions>,
 }
 
 /// What a lockstep or paced loop does when the driving controller's liveliness token goes (it
@@ -87,6 +90,7 @@ impl ServiceOptions {
             run_end_s: None,
             keep_truth: false,
             on_controller_lost: OnControllerLost::Wait,
+            udp: None,
         }
     }
 }

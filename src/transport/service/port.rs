@@ -37,6 +37,8 @@ pub(super) struct ZenohPort {
     pub(super) rejected_req: Arc<AtomicU64>,
     pub(super) stop: Arc<AtomicBool>,
     pub(super) fast: zenoh::pubsub::Publisher<'static>,
+    /// The UDP link's sending end, when the fast path runs over it.
+    pub(super) udp: Option<super::udp::UdpOut>,
     pub(super) buf: Vec<u8>,
     pub(super) dropped: u64,
     /// The events said and not yet published, and every event published (for `events.json`).
@@ -265,7 +267,12 @@ impl Port for ZenohPort {
             && self.shared.driving_presence.load(Ordering::Acquire) == shared::GONE
     }
 
-    fn send_sample(&mut self, obs: &Observation, epoch: u64, _repeat: bool) {
+    fn send_sample(&mut self, obs: &Observation, epoch: u64, repeat: bool) {
+        // Published before it goes out: its answer may come back before the send returns.
+        if let Some(u) = &mut self.udp {
+            self.shared.published.fetch_max(obs.tick, Ordering::AcqRel);
+            u.send(obs, epoch, repeat);
+        }
         let mut sample = codec::fast_sample(&self.opts.rig_id, wall_ns(), obs, obs.keyphasor);
         if let Some(h) = sample.header.as_mut() {
             h.epoch = epoch;

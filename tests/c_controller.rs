@@ -1,0 +1,125 @@
+//! The C controller of `tools/c_controller` (libc, a socket and `proto/flywheel/v1/udp.h`),
+//! built with the machine's `cc`, levitates the rotor of a rig served with `--link udp`; a power
+//! loss injected over zenoh by the fault injector drops it while the controller runs. Without a
+//! C compiler the test fails with the reason: it never passes by skipping.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+struct Killed(Child);
+impl Drop for Killed {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn free_tcp_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+fn free_udp_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+fn build_controller(dir: &Path) -> PathBuf {
+    let exe = dir.join("pd_controller");
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let out = Command::new(&cc)
+        .args(["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I"])
+        .arg(Path::new(ROOT).join("proto/flywheel/v1"))
+        .arg(Path::new(ROOT).join("tools/c_controller/pd_controller.c"))
+        .args(["-lm", "-o"])
+        .arg(&exe)
+        .output()
+        .unwrap_or_else(|e| panic!("no C compiler `{cc}` to build the C controller: {e}"));
+    assert!(out.status.success(), "{cc} failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    exe
+}
+
+fn wait_until(child: &mut Child, deadline: Instant) -> Option<std::process::ExitStatus> {
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return Some(s);
+        }
+        if Instant::now() >= deadline {
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn the_c_controller_levitates_the_rig_over_udp_and_a_fault_over_zenoh_drops_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let exe = build_controller(dir.path());
+    let ep = format!("tcp/127.0.0.1:{}", free_tcp_port());
+    let (rig_port, ctl_port) = (free_udp_port(), free_udp_port());
+    let out = dir.path().join("serve");
+    let log = |name: &str| std::fs::File::create(dir.path().join(name)).unwrap();
+    let read = |name: &str| std::fs::read_to_string(dir.path().join(name)).unwrap_or_default();
+    let mut rig = Killed(
+        Command::new(env!("CARGO_BIN_EXE_flywheel-hil"))
+            .args([
+                "serve",
+                "--mode",
+                "lockstep",
+                "--link",
+                "udp",
+                "--rig-id",
+                "udp-rig",
+                "--controller-id",
+                "c",
+            ])
+            .args(["--duration", "0.6", "--listen", &ep])
+            .arg(format!("--set=rig.udp.bind=\"127.0.0.1:{rig_port}\""))
+            .arg(format!("--set=rig.udp.controller=\"127.0.0.1:{ctl_port}\""))
+            .arg("--out")
+            .arg(&out)
+            .stdout(log("rig.out"))
+            .stderr(log("rig.err"))
+            .spawn()
+            .unwrap(),
+    );
+    // The failure, scheduled over zenoh by the fault injector while the rig waits to arm.
+    let inject = Command::new(env!("CARGO_BIN_EXE_fault-injector"))
+        .args(["--rig-id", "udp-rig", "--connect", &ep, "inject", "mb:all:power_loss", "--at", "0.3"])
+        .output()
+        .unwrap();
+    assert!(
+        inject.status.success(),
+        "fault-injector: {}\nrig:\n{}",
+        String::from_utf8_lossy(&inject.stderr),
+        read("rig.err")
+    );
+    let mut ctl = Killed(
+        Command::new(&exe)
+            .args(["--rig", &format!("127.0.0.1:{rig_port}"), "--listen", &ctl_port.to_string()])
+            .args(["--rig-id", "udp-rig", "--controller-id", "c", "--idle-exit", "1"])
+            .stdout(log("ctl.out"))
+            .stderr(log("ctl.err"))
+            .spawn()
+            .unwrap(),
+    );
+    let rig_status = wait_until(&mut rig.0, Instant::now() + Duration::from_secs(120)).unwrap_or_else(|| {
+        panic!("the rig did not end\n{}\ncontroller:\n{}", read("rig.err"), read("ctl.err"))
+    });
+    assert!(rig_status.success(), "the rig failed: {rig_status}\n{}\n{}", read("rig.err"), read("rig.out"));
+    let ctl_status = wait_until(&mut ctl.0, Instant::now() + Duration::from_secs(30))
+        .unwrap_or_else(|| panic!("the controller did not end\n{}", read("ctl.err")));
+    assert!(ctl_status.success(), "the controller failed: {ctl_status}\n{}", read("ctl.err"));
+    let said = read("rig.out");
+    assert!(said.contains("verdict: levitated until the failure at 0.3"), "{said}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("rig.json")).unwrap()).unwrap();
+    assert_eq!(report["ticks"].as_u64(), Some(6000), "{report}");
+    assert_eq!(report["late_commands"].as_u64(), Some(0), "{report}");
+    assert_eq!(report["armings"].as_u64(), Some(1), "{report}");
+    let contact = report["first_contact_s"].as_f64().unwrap_or_else(|| panic!("no touchdown: {report}"));
+    assert!(contact > 0.3, "{report}");
+    let answered: serde_json::Value = serde_json::from_str(read("ctl.out").trim()).unwrap();
+    assert!(answered["answered"].as_u64().unwrap() >= 5997, "{answered}");
+    assert_eq!(answered["refused"].as_u64(), Some(0), "{answered}");
+}
