@@ -223,6 +223,13 @@ enum Command {
         fail_at: f64,
         #[arg(long, default_value = "out/demo")]
         out: PathBuf,
+        /// The fast path's link between the rig and the controller: `zenoh`, or `udp` (the
+        /// datagrams of proto/flywheel/v1/udp.h at `[rig.udp]`'s loopback addresses).
+        #[arg(long, value_parser = ["zenoh", "udp"], default_value = "zenoh")]
+        link: String,
+        /// UDP: the controller polls its socket instead of waiting in the OS.
+        #[arg(long)]
+        controller_poll: bool,
         #[command(flatten)]
         view: ViewArgs,
         #[command(flatten)]
@@ -434,8 +441,28 @@ fn run() -> anyhow::Result<()> {
         Command::Rig { duration, fail_at, faults, rate_hz, seed, out, cfg } => {
             app::rig::rig_job(&cfg.source(), duration, fail_at, &faults, rate_hz, seed, &out)
         }
-        Command::Demo { mode, speed, duration, fail_at, out, view, zenoh, rt, cfg } => {
-            let d = app::demo::DemoArgs { mode, speed, duration_s: duration, fail_at_s: fail_at, out: &out };
+        Command::Demo {
+            mode,
+            speed,
+            duration,
+            fail_at,
+            out,
+            link,
+            controller_poll,
+            view,
+            zenoh,
+            rt,
+            cfg,
+        } => {
+            let d = app::demo::DemoArgs {
+                mode,
+                speed,
+                duration_s: duration,
+                fail_at_s: fail_at,
+                out: &out,
+                udp: link == "udp",
+                controller_poll,
+            };
             app::demo::demo_job(&cfg.source(), &zenoh, d, &rt, &view)
         }
         Command::Serve {

@@ -51,8 +51,9 @@ fn wait_until(child: &mut Child, deadline: Instant) -> Option<std::process::Exit
     }
 }
 
-#[test]
-fn the_c_controller_levitates_the_rig_over_udp_and_a_fault_over_zenoh_drops_it() {
+/// Serves a rig with `--link udp` in `mode`, schedules a power loss at 0.3 s over zenoh, runs
+/// the C controller against it; returns the rig's report and the controller's summary.
+fn run_c_controller(mode: &str, extra: &[&str]) -> (serde_json::Value, serde_json::Value, String) {
     let dir = tempfile::tempdir().unwrap();
     let exe = build_controller(dir.path());
     let ep = format!("tcp/127.0.0.1:{}", free_tcp_port());
@@ -62,18 +63,9 @@ fn the_c_controller_levitates_the_rig_over_udp_and_a_fault_over_zenoh_drops_it()
     let read = |name: &str| std::fs::read_to_string(dir.path().join(name)).unwrap_or_default();
     let mut rig = Killed(
         Command::new(env!("CARGO_BIN_EXE_flywheel-hil"))
-            .args([
-                "serve",
-                "--mode",
-                "lockstep",
-                "--link",
-                "udp",
-                "--rig-id",
-                "udp-rig",
-                "--controller-id",
-                "c",
-            ])
+            .args(["serve", "--mode", mode, "--link", "udp", "--rig-id", "udp-rig", "--controller-id", "c"])
             .args(["--duration", "0.6", "--listen", &ep])
+            .args(extra)
             .arg(format!("--set=rig.udp.bind=\"127.0.0.1:{rig_port}\""))
             .arg(format!("--set=rig.udp.controller=\"127.0.0.1:{ctl_port}\""))
             .arg("--out")
@@ -111,15 +103,39 @@ fn the_c_controller_levitates_the_rig_over_udp_and_a_fault_over_zenoh_drops_it()
         .unwrap_or_else(|| panic!("the controller did not end\n{}", read("ctl.err")));
     assert!(ctl_status.success(), "the controller failed: {ctl_status}\n{}", read("ctl.err"));
     let said = read("rig.out");
-    assert!(said.contains("verdict: levitated until the failure at 0.3"), "{said}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("rig.json")).unwrap()).unwrap();
+    let answered: serde_json::Value = serde_json::from_str(read("ctl.out").trim()).unwrap();
+    (report, answered, said)
+}
+
+#[test]
+fn the_c_controller_levitates_the_rig_over_udp_and_a_fault_over_zenoh_drops_it() {
+    let (report, answered, said) = run_c_controller("lockstep", &[]);
+    assert!(said.contains("verdict: levitated until the failure at 0.3"), "{said}");
     assert_eq!(report["ticks"].as_u64(), Some(6000), "{report}");
     assert_eq!(report["late_commands"].as_u64(), Some(0), "{report}");
     assert_eq!(report["armings"].as_u64(), Some(1), "{report}");
     let contact = report["first_contact_s"].as_f64().unwrap_or_else(|| panic!("no touchdown: {report}"));
     assert!(contact > 0.3, "{report}");
-    let answered: serde_json::Value = serde_json::from_str(read("ctl.out").trim()).unwrap();
     assert!(answered["answered"].as_u64().unwrap() >= 5997, "{answered}");
     assert_eq!(answered["refused"].as_u64(), Some(0), "{answered}");
+}
+
+/// In real time the C controller keeps its own pace against the rig's wall clock. This machine
+/// stalls, so some answers may come late and the run may be judged invalid; the rig is told to
+/// go on flagged. What must hold whatever the machine does: every tick ran, the C controller
+/// answered samples, and the rotor levitated to the failure and touched down after it (a command
+/// held for a late tick is harmless to the rotor).
+#[test]
+fn the_c_controller_drives_the_rig_in_real_time_over_udp() {
+    let (report, answered, said) =
+        run_c_controller("realtime", &["--set", "rig.overload.on_invalid=\"continue\""]);
+    eprintln!("{said}");
+    assert_eq!(report["ticks"].as_u64(), Some(6000), "{report}");
+    assert_eq!(report["mode"].as_str(), Some("realtime"), "{report}");
+    assert!(answered["answered"].as_u64().unwrap() > 3000, "{answered}");
+    assert!(report["levitated_max_orbit_um"].is_object(), "{report}");
+    let contact = report["first_contact_s"].as_f64().unwrap_or_else(|| panic!("no touchdown: {report}"));
+    assert!(contact > 0.3, "the rotor touched down only after the failure: {report}");
 }

@@ -4,16 +4,15 @@
 //! address) change no bit of it and are counted by reason. Loopback only, every wait bounded.
 
 use std::net::{SocketAddr, UdpSocket};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use flywheel_hil::config;
-use flywheel_hil::rig::controller::{Command as Cmd, Controller, ReferenceController};
+use flywheel_hil::rig::controller::{Command as Cmd, ReferenceController};
 use flywheel_hil::rig::LoopMode;
 use flywheel_hil::transport::codec::Wire;
 use flywheel_hil::transport::keys::RigKeys;
 use flywheel_hil::transport::service::{self, ServiceOptions, ServiceOutput, UdpLinkOptions};
+use flywheel_hil::transport::udp_node::{self, UdpControllerGuard};
 use flywheel_hil::transport::udp_wire::{self, CommandDatagram, COMMAND_BYTES};
 use flywheel_hil::transport::{node, pb};
 use zenoh::Wait;
@@ -45,48 +44,11 @@ fn options(
     (p, cfg, o)
 }
 
-/// The reference controller answering over UDP on `socket` until `stop`: a repeated sample gets
-/// its first answer again, a new epoch resets the law.
-fn udp_controller(
-    socket: UdpSocket,
-    rig: SocketAddr,
-    rig_id: &str,
-    stop: Arc<AtomicBool>,
-) -> std::thread::JoinHandle<u64> {
+/// The reference controller answering over UDP on `socket`.
+fn udp_controller(socket: UdpSocket, rig: SocketAddr, rig_id: &str) -> UdpControllerGuard {
     let (_, cfg) = config::load_rig(None, &[]).unwrap();
-    let rig_hash = udp_wire::id_hash(rig_id);
-    std::thread::spawn(move || {
-        let mut ctl = ReferenceController::new(cfg.controller, cfg.tick_rate_hz);
-        socket.set_read_timeout(Some(Duration::from_millis(50))).unwrap();
-        let (mut buf, mut out) = ([0u8; 512], [0u8; COMMAND_BYTES]);
-        let mut last: Option<(u64, u64, Cmd)> = None;
-        let mut answered = 0;
-        while !stop.load(Ordering::Relaxed) {
-            let Ok(n) = socket.recv(&mut buf) else { continue };
-            let Ok(s) = udp_wire::decode_sample(&buf[..n]) else { continue };
-            let command = match last {
-                Some((e, t, c)) if e == s.epoch && t == s.obs.tick => c,
-                Some((e, _, _)) if e != s.epoch => {
-                    ctl.reset();
-                    ctl.step(&s.obs)
-                }
-                _ => ctl.step(&s.obs),
-            };
-            last = Some((s.epoch, s.obs.tick, command));
-            let d = CommandDatagram {
-                rig_hash,
-                controller_hash: udp_wire::id_hash("reference"),
-                epoch: s.epoch,
-                answers_tick: s.obs.tick,
-                command,
-                flags: 0,
-            };
-            udp_wire::encode_command(&d, &mut out);
-            let _ = socket.send_to(&out, rig);
-            answered += 1;
-        }
-        answered
-    })
+    let ctl = ReferenceController::new(cfg.controller, cfg.tick_rate_hz);
+    udp_node::serve_udp_controller_on(socket, rig, rig_id, "reference", ctl, udp_node::Wait::Block).unwrap()
 }
 
 fn udp_pair() -> (UdpSocket, UdpLinkOptions) {
@@ -118,11 +80,9 @@ fn a_controller_over_udp_drives_a_lockstep_run_to_the_bits_of_one_over_zenoh() {
     let (socket, udp) = udp_pair();
     let (p, cfg, o) = options("u-rig", Some(udp));
     let h = service::start(p, cfg, &rig, o).unwrap();
-    let stop = Arc::new(AtomicBool::new(false));
-    let ctl = udp_controller(socket, udp.bind, "u-rig", stop.clone());
+    let ctl = udp_controller(socket, udp.bind, "u-rig");
     let out = h.join().unwrap();
-    stop.store(true, Ordering::Relaxed);
-    let answered = ctl.join().unwrap();
+    let answered = ctl.answered();
     assert_eq!(out.report.run.status.ticks, TICKS);
     assert_eq!(out.report.run.status.late_commands, 0);
     assert!(answered >= TICKS - 3, "{answered}");
@@ -152,8 +112,7 @@ fn hostile_datagrams_change_no_bit_of_a_lockstep_run_and_are_counted_by_reason()
     let status =
         peer.declare_subscriber(keys.status()).with(zenoh::handlers::RingChannel::new(64)).wait().unwrap();
     let h = service::start(p, cfg, &rig, o).unwrap();
-    let stop = Arc::new(AtomicBool::new(false));
-    let ctl = udp_controller(socket, udp.bind, "h-rig", stop.clone());
+    let _ctl = udp_controller(socket, udp.bind, "h-rig");
     let ask = |a: pb::rig_control::Action| -> pb::ControlReply {
         let b = node::ask(
             &peer,
@@ -250,8 +209,6 @@ fn hostile_datagrams_change_no_bit_of_a_lockstep_run_and_are_counted_by_reason()
     let resumed = ask(pb::rig_control::Action::Resume(true));
     assert_eq!(resumed.tick, paused.tick, "nothing ran while paused");
     let out = h.join().unwrap();
-    stop.store(true, Ordering::Relaxed);
-    ctl.join().unwrap();
     let r = &out.report;
     assert_eq!(r.run.status.ticks, TICKS);
     assert_eq!(out.rig.state_digest(), undisturbed, "the flood changed the trajectory");

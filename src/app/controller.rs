@@ -1,4 +1,4 @@
-//! The reference controller as a zenoh participant, and a controller that dies on cue.
+//! The reference controller as a zenoh participant (or over the UDP fast link), and a controller that dies on cue.
 
 use std::path::PathBuf;
 
@@ -7,7 +7,7 @@ use anyhow::Result;
 use super::net::{rig_presence_line, run_for, ZenohArgs};
 use crate::config;
 use crate::rig::controller::{Command, Controller, Observation, ReferenceController};
-use crate::transport::node;
+use crate::transport::{node, udp_node};
 
 /// The reference controller as a zenoh participant: `flywheel-hil controller` and the
 /// `reference-controller` tool.
@@ -28,6 +28,14 @@ pub struct ControllerArgs {
     pub config: Option<PathBuf>,
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// The fast path's link: `zenoh`, or `udp` (samples on `[rig.udp]`'s controller address,
+    /// commands to its rig address).
+    #[arg(long, value_parser = ["zenoh", "udp"], default_value = "zenoh")]
+    pub link: String,
+    /// UDP: wait for a sample by polling the socket (a core spent, less latency) instead of in
+    /// the OS.
+    #[arg(long)]
+    pub poll: bool,
     #[command(flatten)]
     pub zenoh: ZenohArgs,
 }
@@ -36,8 +44,19 @@ impl ControllerArgs {
     /// Answers every fast sample of the rig until the duration ends.
     pub fn run(&self) -> Result<()> {
         let (_, cfg) = config::load_rig(self.config.as_deref(), &self.set)?;
-        let session = self.zenoh.open()?;
         let ctl = ReferenceController::new(cfg.controller.clone(), cfg.tick_rate_hz);
+        if self.link == "udp" {
+            if self.exit_after_tick.is_some() {
+                anyhow::bail!("--exit-after-tick: only on the zenoh link");
+            }
+            let (rig, local) = cfg.udp.addresses().map_err(anyhow::Error::msg)?;
+            let wait = if self.poll { udp_node::Wait::Poll } else { udp_node::Wait::Block };
+            let _guard =
+                udp_node::serve_udp_controller(local, rig, &self.rig_id, &self.controller_id, ctl, wait)
+                    .map_err(|e| anyhow::anyhow!("the UDP link on {local}: {e}"))?;
+            return run_for(self.duration);
+        }
+        let session = self.zenoh.open()?;
         let (rig, id) = (&self.rig_id, &self.controller_id);
         let on_rig = rig_presence_line(format!("controller `{id}`"), rig.clone());
         let _guard = match self.exit_after_tick {

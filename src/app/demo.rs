@@ -34,6 +34,10 @@ pub struct DemoArgs<'a> {
     pub duration_s: f64,
     pub fail_at_s: f64,
     pub out: &'a Path,
+    /// The fast path over the UDP link instead of zenoh.
+    pub udp: bool,
+    /// UDP: the controller polls its socket.
+    pub controller_poll: bool,
 }
 
 /// `flywheel-hil demo`: the rig (paced or real time) and the reference controller as separate
@@ -43,7 +47,7 @@ pub struct DemoArgs<'a> {
 /// Fails (after writing everything) when the run was invalid, the rotor touched down before the
 /// failure, or never after it.
 pub fn demo_job(src: &RigSource, z: &ZenohArgs, d: DemoArgs<'_>, rt: &RtArgs, view: &ViewArgs) -> Result<()> {
-    let DemoArgs { mode, speed, duration_s, fail_at_s, out } = d;
+    let DemoArgs { mode, speed, duration_s, fail_at_s, out, udp, controller_poll } = d;
     positive("--duration", duration_s)?;
     positive("--speed", speed)?;
     view.options("demo")?;
@@ -68,10 +72,22 @@ pub fn demo_job(src: &RigSource, z: &ZenohArgs, d: DemoArgs<'_>, rt: &RtArgs, vi
     let mut o = options(rig_id, mode, cfg.tick_rate_hz, Some(duration_s), Some(fail_at_s), &[], rt)?;
     o.keep_truth = true;
     o.speed = speed;
+    if udp {
+        let (bind, controller) = cfg.udp.addresses().map_err(anyhow::Error::msg)?;
+        let u = service::UdpLinkOptions { bind, controller, allow_remote: false };
+        u.check().map_err(anyhow::Error::msg)?;
+        o.udp = Some(u);
+    }
     // The controller runs in its own process; the rig arms once it has answered sample 0.
     let exe = std::env::current_exe().context("locating this executable")?;
     let mut cmd = std::process::Command::new(exe);
     cmd.args(["controller", "--rig-id", rig_id, "--controller-id", &o.controller_id]);
+    if udp {
+        cmd.args(["--link", "udp"]);
+    }
+    if controller_poll {
+        cmd.arg("--poll");
+    }
     if let Some(f) = &z_peer.zenoh_config {
         cmd.arg("--zenoh-config").arg(f);
     }

@@ -9,6 +9,7 @@ pub mod fuzz;
 pub mod keys;
 pub mod node;
 pub mod service;
+pub mod udp_node;
 pub mod udp_wire;
 
 /// The generated contract types.
