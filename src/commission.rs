@@ -69,8 +69,10 @@ pub const MAX_BLOCK_S: f64 = 0.5;
 impl SweepPlan {
     /// `points` frequencies spaced logarithmically from `from_hz` to `to_hz`.
     pub fn log_frequencies(from_hz: f64, to_hz: f64, points: usize) -> Vec<f64> {
-        if points <= 1 {
-            return vec![from_hz];
+        match points {
+            0 => return Vec::new(),
+            1 => return vec![from_hz],
+            _ => {}
         }
         (0..points).map(|i| from_hz * (to_hz / from_hz).powf(i as f64 / (points - 1) as f64)).collect()
     }

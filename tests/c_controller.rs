@@ -4,22 +4,14 @@
 //! C compiler the test fails with the reason: it never passes by skipping.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command};
+use std::process::Command;
 use std::time::{Duration, Instant};
+
+mod processes;
+use processes::{free_port, wait_until, Killed};
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
-struct Killed(Child);
-impl Drop for Killed {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn free_tcp_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
-}
 fn free_udp_port() -> u16 {
     std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
@@ -39,24 +31,12 @@ fn build_controller(dir: &Path) -> PathBuf {
     exe
 }
 
-fn wait_until(child: &mut Child, deadline: Instant) -> Option<std::process::ExitStatus> {
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return Some(s);
-        }
-        if Instant::now() >= deadline {
-            return None;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
 /// Serves a rig with `--link udp` in `mode`, schedules a power loss at 0.3 s over zenoh, runs
 /// the C controller against it; returns the rig's report and the controller's summary.
 fn run_c_controller(mode: &str, extra: &[&str]) -> (serde_json::Value, serde_json::Value, String) {
     let dir = tempfile::tempdir().unwrap();
     let exe = build_controller(dir.path());
-    let ep = format!("tcp/127.0.0.1:{}", free_tcp_port());
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
     let (rig_port, ctl_port) = (free_udp_port(), free_udp_port());
     let out = dir.path().join("serve");
     let log = |name: &str| std::fs::File::create(dir.path().join(name)).unwrap();

@@ -8,26 +8,15 @@
 use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+mod processes;
+use processes::{free_port, wait_until, Killed};
+
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
-
-/// A child that is killed when dropped, so that no panic leaves a process behind.
-struct Killed(Child);
-
-impl Drop for Killed {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
-}
 
 /// Reads a pipe to its end on its own thread, so that a chatty child never blocks on it.
 fn drain<R: Read + Send + 'static>(mut r: R) -> JoinHandle<String> {
@@ -36,19 +25,6 @@ fn drain<R: Read + Send + 'static>(mut r: R) -> JoinHandle<String> {
         let _ = r.read_to_end(&mut buf);
         String::from_utf8_lossy(&buf).into_owned()
     })
-}
-
-/// Polls `child` until it exits or `deadline` passes (then `None`; the caller's guard kills it).
-fn wait_until(child: &mut Child, deadline: Instant) -> Option<ExitStatus> {
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return Some(s);
-        }
-        if Instant::now() >= deadline {
-            return None;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 /// Runs a set-up step within `limit`; `Err` says why it could not be done.

@@ -153,34 +153,25 @@ def main() -> int:
         result = {}
         runner = threading.Thread(target=lambda: result.update(ended=ctl.run(rig, args.controller_id, left())))
         runner.start()
-        if args.no_fault:
-            try:
-                runner.join(left() + 1.0)
-                if not result.get("ended"):
-                    return fail(f"the rig's run did not end within --timeout {args.timeout:g} s")
-            finally:
-                ctl.stop()
-                runner.join(5.0)
-                subscriber.undeclare()
-            print(json.dumps({"controller_id": args.controller_id, "last_tick": ctl.tick,
-                              "first_contact": contact or None, "events": events}), flush=True)
-            return fail(f"the rotor touched down at tick {contact['tick']}") if contact else 0
+        fault_id = failed_at = None
+        levitated_contact, touchdown = {}, {}
         try:
-            if not ctl.wait_tick(fail_tick, left()):
-                return fail(f"tick {fail_tick} did not come within --timeout {args.timeout:g} s (last {ctl.tick})")
-            levitated_contact = dict(contact)
-            try:
-                fault_id = rig.inject(args.fault)
-            except RigError as e:
-                return fail(str(e))
-            failed_at = ctl.tick
-            with ctl.progressed:
-                ctl.progressed.wait_for(lambda: contact or ctl.tick >= end_tick, left())
-            touchdown = dict(contact)
-            if args.leave_after_touchdown:
-                ctl.stop()
-            else:
-                print("answering until the rig's run ends", file=sys.stderr, flush=True)
+            if not args.no_fault:
+                if not ctl.wait_tick(fail_tick, left()):
+                    return fail(f"tick {fail_tick} did not come within --timeout {args.timeout:g} s (last {ctl.tick})")
+                levitated_contact = dict(contact)
+                try:
+                    fault_id = rig.inject(args.fault)
+                except RigError as e:
+                    return fail(str(e))
+                failed_at = ctl.tick
+                with ctl.progressed:
+                    ctl.progressed.wait_for(lambda: contact or ctl.tick >= end_tick, left())
+                touchdown = dict(contact)
+                if args.leave_after_touchdown:
+                    ctl.stop()
+                else:
+                    print("answering until the rig's run ends", file=sys.stderr, flush=True)
             runner.join(left() + 1.0)
             if not result.get("ended"):
                 return fail(f"the rig's run did not end within --timeout {args.timeout:g} s")
@@ -188,6 +179,10 @@ def main() -> int:
             ctl.stop()
             runner.join(5.0)
             subscriber.undeclare()
+        if args.no_fault:
+            print(json.dumps({"controller_id": args.controller_id, "last_tick": ctl.tick,
+                              "first_contact": contact or None, "events": events}), flush=True)
+            return fail(f"the rotor touched down at tick {contact['tick']}") if contact else 0
         summary = {
             "controller_id": args.controller_id,
             "levitated_max_orbit_um": round(ctl.max_orbit_um, 3),
