@@ -18,7 +18,7 @@ use serde::Serialize;
 use crate::model::flywheel::amb_axis;
 
 /// The axes' names, as the rig's excitation spec and `describe` write them.
-pub const AXES: [&str; amb_axis::COUNT] = ["top_x", "top_y", "bottom_x", "bottom_y", "axial"];
+pub const AXES: [&str; amb_axis::COUNT] = amb_axis::NAMES;
 
 /// ISO 14839-3's zone of a sensitivity peak [dB].
 pub fn zone(peak_db: f64) -> char {

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use super::RigSource;
 use crate::config;
-use crate::linear::{self, modes, plant, Mode, Whirl};
+use crate::linear::{self, modes, plant, LinearPlant, Mode};
 use crate::output::{plot_campbell, write_json};
 
 /// What `linearize` was asked for.
@@ -38,6 +38,13 @@ struct Model<'a> {
     b: Vec<Vec<f64>>,
     c: Vec<Vec<f64>>,
     d: Vec<Vec<f64>>,
+}
+
+impl<'a> Model<'a> {
+    fn of(states: &'a [String], plant: &'a LinearPlant, m: [&DMatrix<f64>; 4]) -> Self {
+        let [a, b, c, d] = m.map(rows);
+        Self { states, inputs: &plant.inputs, outputs: &plant.outputs, a, b, c, d }
+    }
 }
 
 #[derive(Serialize)]
@@ -119,28 +126,12 @@ pub fn linearize_job(src: &RigSource, args: &LinearizeArgs, out: &Path) -> Resul
                 probe_sensitivity_v_per_m: op.probe_v_per_m[k],
             })
             .collect(),
-        continuous: Model {
-            states: &lp.states,
-            inputs: &lp.inputs,
-            outputs: &lp.outputs,
-            a: rows(&lp.a),
-            b: rows(&lp.b),
-            c: rows(&lp.c),
-            d: rows(&lp.d),
-        },
+        continuous: Model::of(&lp.states, &lp, [&lp.a, &lp.b, &lp.c, &lp.d]),
         discrete: DiscreteDoc {
             dt_s: dp.dt_s,
             delay_ticks: dp.delay_ticks,
             timing: TIMING,
-            model: Model {
-                states: &dp.states,
-                inputs: &lp.inputs,
-                outputs: &lp.outputs,
-                a: rows(&dp.a),
-                b: rows(&dp.b),
-                c: rows(&dp.c),
-                d: rows(&dp.d),
-            },
+            model: Model::of(&dp.states, &lp, [&dp.a, &dp.b, &dp.c, &dp.d]),
         },
         eigenvalues: &open,
         reference_controller: ClosedDoc { spectral_radius: rho, stable: rho < 1.0, modes: &closed_modes },
@@ -160,17 +151,11 @@ pub fn linearize_job(src: &RigSource, args: &LinearizeArgs, out: &Path) -> Resul
     let roots: usize = unstable.iter().map(|m| if m.imag_rad_s > 0.0 { 2 } else { 1 }).sum();
     out!("  open loop: {roots} unstable roots (the magnets' negative stiffness):");
     for m in unstable {
-        out!("    {:+9.2} 1/s at {:7.2} Hz ({})", m.real_per_s, m.frequency_hz, whirl_name(m.whirl));
+        out!("    {:+9.2} 1/s at {:7.2} Hz ({})", m.real_per_s, m.frequency_hz, m.whirl.name());
     }
     out!("  open loop, oscillating modes:");
     for m in open.iter().filter(|m| m.frequency_hz > 0.1 && m.real_per_s <= 0.0) {
-        out!(
-            "    {:8.1} Hz  ζ {:.4}  {:<8} {}",
-            m.frequency_hz,
-            m.damping_ratio,
-            whirl_name(m.whirl),
-            m.body
-        );
+        out!("    {:8.1} Hz  ζ {:.4}  {:<8} {}", m.frequency_hz, m.damping_ratio, m.whirl.name(), m.body);
     }
     let least = closed_modes
         .iter()
@@ -183,19 +168,9 @@ pub fn linearize_job(src: &RigSource, args: &LinearizeArgs, out: &Path) -> Resul
             ", least damped mode {:.2} Hz ζ {:.2e} {}",
             m.frequency_hz,
             m.damping_ratio,
-            whirl_name(m.whirl)
+            m.whirl.name()
         ))
     );
     out!("  {}\n  {}", plant_json.display(), campbell_png.display());
     Ok(())
-}
-
-fn whirl_name(w: Whirl) -> &'static str {
-    match w {
-        Whirl::Forward => "forward",
-        Whirl::Backward => "backward",
-        Whirl::Standing => "standing",
-        Whirl::Axial => "axial",
-        Whirl::Real => "real",
-    }
 }

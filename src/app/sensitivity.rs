@@ -209,16 +209,6 @@ fn reference_prediction(params: &RigParams, cfg: &RigConfig) -> Result<linear::C
     Ok(linear::reference_loop(params, cfg, speed, cfg.command_delay_ticks)?.2)
 }
 
-fn probe_sensitivities(cfg: &RigConfig) -> [f64; amb_axis::COUNT] {
-    std::array::from_fn(|k| {
-        if k == amb_axis::AXIAL {
-            cfg.sensors.axial_probe.sensitivity_v_per_m
-        } else {
-            cfg.sensors.radial_probe.sensitivity_v_per_m
-        }
-    })
-}
-
 /// The test against the in-process rig with the reference controller, in lockstep.
 pub fn sensitivity_in_process(
     src: &RigSource,
@@ -230,16 +220,10 @@ pub fn sensitivity_in_process(
     use crate::rig::{clock::MockClock, run_loop, LoopMode, Rig};
     let (params, cfg) = config::load_rig(src.config.as_deref(), &src.set)?;
     let speed = cfg.motor.set_speed_rev_per_min;
-    let plan = plan(args, probe_sensitivities(&cfg), 0.0, speed);
+    let plan = plan(args, std::array::from_fn(|k| cfg.sensors.probe(k).sensitivity_v_per_m), 0.0, speed);
     plan.check(cfg.tick_rate_hz).map_err(anyhow::Error::msg)?;
     let closed = reference_prediction(&params, &cfg)?;
-    let offsets: [f64; amb_axis::COUNT] = std::array::from_fn(|k| {
-        if k == amb_axis::AXIAL {
-            cfg.sensors.axial_probe.offset_v
-        } else {
-            cfg.sensors.radial_probe.offset_v
-        }
-    });
+    let offsets: [f64; amb_axis::COUNT] = std::array::from_fn(|k| cfg.sensors.probe(k).offset_v);
     // Two ticks between points: the clear and the next injection.
     let per_point = 2.0 / cfg.tick_rate_hz;
     let n_points = (plan.axes.len() * plan.frequencies_hz.len()) as f64;

@@ -18,6 +18,18 @@ pub enum Whirl {
     Real,
 }
 
+impl Whirl {
+    pub fn name(self) -> &'static str {
+        match self {
+            Whirl::Forward => "forward",
+            Whirl::Backward => "backward",
+            Whirl::Standing => "standing",
+            Whirl::Axial => "axial",
+            Whirl::Real => "real",
+        }
+    }
+}
+
 /// One eigenvalue λ = σ + iω (continuous time, s⁻¹), ω ≥ 0.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Mode {

@@ -44,7 +44,7 @@ pub const TX: usize = 3;
 pub const TY: usize = 4;
 
 /// The axes' names, in the rig's order.
-pub const AXES: [&str; NA] = ["top_x", "top_y", "bottom_x", "bottom_y", "axial"];
+pub const AXES: [&str; NA] = amb_axis::NAMES;
 const BODY_NAMES: [&str; 3] = ["rotor", "motor", "flywheel"];
 const COORD_NAMES: [&str; 5] = ["x", "y", "z", "theta_x", "theta_y"];
 
@@ -155,8 +155,7 @@ pub fn operating_point(
         op.current_gain_n_per_a[k] = slopes.control_gain_n_per_a();
         op.negative_stiffness_n_per_m[k] = slopes.d_x;
         op.current_loop_rad_s[k] = std::f64::consts::TAU * a.current_loop_bandwidth_hz;
-        let probe = if axial { &cfg.sensors.axial_probe } else { &cfg.sensors.radial_probe };
-        op.probe_v_per_m[k] = probe.sensitivity_v_per_m;
+        op.probe_v_per_m[k] = cfg.sensors.probe(k).sensitivity_v_per_m;
         if op.current_gain_n_per_a[k] == 0.0 {
             return Err(LinearError::OperatingPoint {
                 axis: AXES[k],

@@ -10,13 +10,14 @@ use super::Result;
 use crate::linear::{CampbellColumn, Whirl};
 
 fn whirl_style(w: Whirl) -> (RGBColor, &'static str) {
-    match w {
-        Whirl::Forward => (RGBColor(200, 30, 30), "forward"),
-        Whirl::Backward => (RGBColor(30, 60, 200), "backward"),
-        Whirl::Standing => (RGBColor(120, 120, 120), "standing"),
-        Whirl::Axial => (RGBColor(20, 150, 60), "axial"),
-        Whirl::Real => (RGBColor(0, 0, 0), "real"),
-    }
+    let color = match w {
+        Whirl::Forward => RGBColor(200, 30, 30),
+        Whirl::Backward => RGBColor(30, 60, 200),
+        Whirl::Standing => RGBColor(120, 120, 120),
+        Whirl::Axial => RGBColor(20, 150, 60),
+        Whirl::Real => RGBColor(0, 0, 0),
+    };
+    (color, w.name())
 }
 
 /// The Campbell diagram: each mode's frequency against speed, coloured by its whirl, with the

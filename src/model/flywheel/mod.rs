@@ -69,6 +69,9 @@ pub mod amb_axis {
     /// The thrust bearing; + is +z (downward).
     pub const AXIAL: usize = 4;
     pub const COUNT: usize = 5;
+    /// The axes' names, in this order: the rig's configuration, `describe`, the fault specs and
+    /// the linear model all name them so.
+    pub const NAMES: [&str; COUNT] = ["top_x", "top_y", "bottom_x", "bottom_y", "axial"];
 }
 
 /// The magnetic bearings as actuators on the rotor: each axis a differential pair whose force

@@ -92,7 +92,7 @@ impl Rig {
             Fault::ControllerLoss => self.controller_lost = true,
             Fault::Excitation { axis, frequency_hz, amplitude_m } => {
                 let s = &self.cfg.sensors;
-                let probe = if axis.index() == amb_axis::AXIAL { &s.axial_probe } else { &s.radial_probe };
+                let probe = s.probe(axis.index());
                 let amplitude_v = probe.sensitivity_v_per_m * amplitude_m;
                 // `inject` admitted it, so its axis has a free slot.
                 let _ = self.excitation.add(axis.index(), id, frequency_hz, amplitude_v);

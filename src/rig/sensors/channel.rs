@@ -30,7 +30,7 @@ impl ProbeId {
     /// The bearing axis the probe reads, as its serde name and the description's axes say it:
     /// `top_x`, …, `axial`.
     pub fn axis_name(self) -> &'static str {
-        ["top_x", "top_y", "bottom_x", "bottom_y", "axial"][self.index()]
+        crate::model::flywheel::amb_axis::NAMES[self.index()]
     }
 }
 

@@ -369,6 +369,15 @@ pub struct SensorParams {
 }
 
 impl SensorParams {
+    /// The probe of bearing axis `k` (order of `amb_axis`): the axial one, or a radial one.
+    pub fn probe(&self, k: usize) -> &ProbeParams {
+        if k == crate::model::flywheel::amb_axis::AXIAL {
+            &self.axial_probe
+        } else {
+            &self.radial_probe
+        }
+    }
+
     /// The defaults of each part (see their docs).
     pub fn defaults() -> Self {
         Self {

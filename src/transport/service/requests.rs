@@ -252,7 +252,7 @@ pub fn describe(
             let (unit, sensitivity, offset, plane_z_m, description) = match c {
                 Channel::Probe(p) => {
                     let k = p.index();
-                    let pp = if k == amb_axis::AXIAL { &s.axial_probe } else { &s.radial_probe };
+                    let pp = s.probe(k);
                     let plane = if k == amb_axis::AXIAL { 0.0 } else { mb_planes[k / 2] };
                     let what = "proximity probe output; V per m of rotor displacement";
                     ("V", pp.sensitivity_v_per_m, pp.offset_v, plane, what)
@@ -273,7 +273,7 @@ pub fn describe(
             }
         })
         .collect();
-    let names = ["top_x", "top_y", "bottom_x", "bottom_y", "axial"];
+    let names = amb_axis::NAMES;
     let axes = names
         .iter()
         .enumerate()
