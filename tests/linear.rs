@@ -239,8 +239,8 @@ fn the_reference_controller_s_linear_law_is_its_code() {
 
 #[test]
 fn the_tick_map_matches_the_continuous_plant_between_ticks() {
-    // With the coils' current held (a huge bandwidth) and one tick of delay, the tick map's
-    // mechanical block is the zero-order hold of the continuous plant: e^(A T) by its series.
+    // The tick map's mechanical block is the continuous plant's transition over a tick, e^(A T):
+    // here against its Taylor series.
     let (params, cfg) = load(40_000.0);
     let lp = LinearPlant::new(&params, &cfg, 40_000.0).unwrap();
     let dp = DiscretePlant::new(&lp, cfg.tick_rate_hz, 1);

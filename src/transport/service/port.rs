@@ -268,9 +268,11 @@ impl Port for ZenohPort {
     }
 
     fn send_sample(&mut self, obs: &Observation, epoch: u64, repeat: bool) {
-        // Published before it goes out: its answer may come back before the send returns.
+        // Published before it goes out: its answer may come back before the send returns. Over
+        // UDP the datagram goes first (the controller waits for it); zenoh carries the sample
+        // too, for the recorder and the viewers.
+        self.shared.published.fetch_max(obs.tick, Ordering::AcqRel);
         if let Some(u) = &mut self.udp {
-            self.shared.published.fetch_max(obs.tick, Ordering::AcqRel);
             u.send(obs, epoch, repeat);
         }
         let mut sample = codec::fast_sample(&self.opts.rig_id, wall_ns(), obs, obs.keyphasor);
@@ -278,8 +280,6 @@ impl Port for ZenohPort {
             h.epoch = epoch;
         }
         codec::encode_into(&sample, &mut self.buf);
-        // Published before it goes out: its answer may come back before `put` returns.
-        self.shared.published.fetch_max(obs.tick, Ordering::AcqRel);
         let _ = self.fast.put(self.buf.clone()).wait();
     }
 
