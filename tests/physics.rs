@@ -404,48 +404,43 @@ fn friction_above_a_level_drives_the_high_speed_backward_whirl() {
     );
 }
 
-/// The paper's other danger, thin damper oil: at I-5's friction a film thin enough lets both
-/// journals pass the cut-off (ε > 0.9) and ride the housing; with no film acting the races roll
-/// and the drag through the rolling contacts keeps the backward whirl going to the end of the
-/// run, with the rotor on the magnetic bearings' stators. At Table 4's 30.5 cP the film holds the
-/// journals below the cut-off and the whirl collapses once the races roll (docs/equations.md,
-/// "The backward whirl"). Measured (ε the lower of the two dampers' largest): 5 cP 28.6 kN,
-/// PI 3 −0.100 mm, −6,190 rev/min at the end, ε 1.05; 30.5 cP 11.7 kN, PI 3 +0.074 mm,
-/// −670 rev/min, ε 0.76.
+/// The paper's danger, from both sides: high friction and thin damper oil start the high-speed
+/// backward whirl. At Table 4's 30.5 cP, I-5's friction (μd 0.3) drives the journals through the
+/// film to the cut-off (ε > 0.9) and onto their housings; with no film acting the races roll, the
+/// drag through the rolling contacts keeps the backward whirl going to the end of the run, and the
+/// rotor reaches the magnetic bearings' stators. I-4's friction (μd 0.25) does not get there. Thin
+/// oil (5 cP) lets I-3's friction (μd 0.2) do it too. Measured (ε the lower of the two dampers'
+/// largest): I-5 21.9 kN, PI 3 −0.057 mm, −8,890 rev/min at the end, ε 1.07; I-4 4.5 kN,
+/// +0.127 mm, ε 0.81; I-3 at 5 cP 34.9 kN, −0.165 mm, −12,400 rev/min, ε 1.05; I-3 0.86 kN, ε 0.50.
 #[test]
-fn thin_damper_oil_lets_the_friction_whirl_last_past_the_film_cut_off() {
-    let run = |viscosity_pa_s: f64| drop_case("I-5", |p| p.sfd.viscosity_pa_s = viscosity_pa_s);
-    let (thin, table) = (run(0.005), run(0.0305));
+fn high_friction_and_thin_damper_oil_start_the_backward_whirl() {
     let eps = |r: &flywheel_hil::sim::drop::DropResult| {
         r.extras.max_eccentricity_ratio[0].min(r.extras.max_eccentricity_ratio[1])
     };
-    eprintln!(
-        "5 cP: {:.0} N, gap {:.4} mm, final whirl {:.0}, ε {:.2}; 30.5 cP: {:.0} N, gap {:.4} mm, final whirl {:.0}, ε {:.2}",
-        thin.pis.peak_normal_force_n,
-        thin.pis.min_mb_air_gap_mm,
-        thin.pis.final_whirl_rev_per_min,
-        eps(&thin),
-        table.pis.peak_normal_force_n,
-        table.pis.min_mb_air_gap_mm,
-        table.pis.final_whirl_rev_per_min,
-        eps(&table)
-    );
-    assert!(eps(&thin) > 1.0, "both journals on their housings: ε {}", eps(&thin));
-    assert!(
-        thin.pis.min_mb_air_gap_mm < 0.0,
-        "the rotor reaches the stators: {}",
-        thin.pis.min_mb_air_gap_mm
-    );
-    assert!(
-        thin.pis.final_whirl_rev_per_min < -4000.0,
-        "the whirl lasts: {}",
-        thin.pis.final_whirl_rev_per_min
-    );
-    assert!(thin.pis.peak_normal_force_n > 2.0 * table.pis.peak_normal_force_n);
-    assert!(eps(&table) < 0.9, "30.5 cP holds the journals: ε {}", eps(&table));
-    assert!(
-        table.pis.final_whirl_rev_per_min > -2000.0,
-        "and the whirl collapses: {}",
-        table.pis.final_whirl_rev_per_min
-    );
+    let show = |name: &str, r: &flywheel_hil::sim::drop::DropResult| {
+        eprintln!(
+            "{name}: {:.0} N, gap {:.4} mm, final whirl {:.0} rev/min, ε {:.2}",
+            r.pis.peak_normal_force_n,
+            r.pis.min_mb_air_gap_mm,
+            r.pis.final_whirl_rev_per_min,
+            eps(r)
+        );
+    };
+    let whirls = |name: &str, r: &flywheel_hil::sim::drop::DropResult| {
+        show(name, r);
+        assert!(eps(r) > 1.0, "{name}: both journals on their housings: ε {}", eps(r));
+        assert!(r.pis.min_mb_air_gap_mm < 0.0, "{name}: the rotor reaches the stators: {}", r.pis.min_mb_air_gap_mm);
+        assert!(r.pis.final_whirl_rev_per_min < -4000.0, "{name}: the whirl lasts: {}", r.pis.final_whirl_rev_per_min);
+        assert!(r.pis.peak_normal_force_n > 10e3, "{name}: {} N", r.pis.peak_normal_force_n);
+    };
+    let holds = |name: &str, r: &flywheel_hil::sim::drop::DropResult| {
+        show(name, r);
+        assert!(eps(r) < 0.9, "{name}: the film holds the journals: ε {}", eps(r));
+        assert!(r.pis.min_mb_air_gap_mm > 0.1, "{name}: clear of the stators: {}", r.pis.min_mb_air_gap_mm);
+        assert!(r.pis.peak_normal_force_n < 5e3, "{name}: {} N", r.pis.peak_normal_force_n);
+    };
+    whirls("I-5", &drop_case("I-5", |_| {}));
+    holds("I-4", &drop_case("I-4", |_| {}));
+    whirls("I-3 at 5 cP", &drop_case("I-3", |p| p.sfd.viscosity_pa_s = 0.005));
+    holds("I-3", &drop_case("I-3", |_| {}));
 }

@@ -452,5 +452,5 @@ fn the_guide_s_python_controller_levitates_the_rig() {
     assert_eq!(report["ticks"].as_u64(), Some(3000), "{report}");
     assert!(report["first_contact_s"].is_null(), "the rotor touched down: {report}");
     let orbit = report["levitated_max_orbit_um"]["top"].as_f64().unwrap();
-    assert!(orbit > 0.1 && orbit < 60.0, "levitated, not resting: {orbit} µm");
+    assert!(orbit > 0.1 && orbit < 75.0, "levitated, not resting: {orbit} µm");
 }

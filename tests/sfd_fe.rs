@@ -480,7 +480,7 @@ fn invalid_inputs_are_rejected_without_panics() {
     // serde: geometry and mesh deserialise from a map and reject unknown fields.
     use serde::de::value::{Error as DeError, MapDeserializer};
     let good =
-        [("radius_m", 0.05), ("length_m", 0.025), ("clearance_m", 0.127e-3), ("supply_pressure_pa", 0.2e6)];
+        [("radius_m", 0.025), ("length_m", 0.025), ("clearance_m", 0.127e-3), ("supply_pressure_pa", 0.2e6)];
     let parsed = SfdGeometry::deserialize(MapDeserializer::<_, DeError>::new(good.into_iter())).unwrap();
     assert_eq!(parsed, g);
     let bad = [

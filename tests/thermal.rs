@@ -11,6 +11,13 @@ fn rel(a: f64, b: f64) -> f64 {
 }
 
 /// Paper defaults with a fixed film coefficient (exponent 0), so the network is linear.
+/// The geometry the worked literals of the formula tests were computed for: a 50-mm journal in a
+/// 70-mm housing. Those tests check the formulas, which hold for any geometry; the rig's own
+/// journal and housing come from `[sfd]` and `[thermal]` in the bundled config.
+fn worked_geometry() -> ThermalParams {
+    ThermalParams { journal_radius_m: 0.05, housing_outer_radius_m: 0.07, ..ThermalParams::paper_default() }
+}
+
 fn linear_params(h: f64) -> ThermalParams {
     let mut p = ThermalParams::paper_default();
     p.convection_exponent = 0.0;
@@ -141,7 +148,7 @@ fn rk4_step(
 
 #[test]
 fn resistances_follow_table1_with_both_rows_lumped() {
-    let p = ThermalParams::paper_default();
+    let p = worked_geometry();
     let net = ThermalNetwork::new(&p).unwrap();
     let r = net.resistances();
     let hd = hand(&p);
@@ -182,7 +189,7 @@ fn resistances_follow_table1_with_both_rows_lumped() {
 
 #[test]
 fn heat_capacities_match_the_bodies_by_hand() {
-    let p = ThermalParams::paper_default();
+    let p = worked_geometry();
     let c = ThermalNetwork::new(&p).unwrap().heat_capacities_j_per_k();
     let rs = 0.0085;
     let rb: f64 = 3.969e-3 / 2.0;
@@ -545,7 +552,7 @@ fn thermal_expansion_and_induced_load_worked_example() {
     // Paper-default geometry: r_s = 8.5 mm, r_i = 11.0155 mm, r_e = 14.9845 mm, r_j = 50 mm,
     // r_b = 1.9845 mm; xi_race = 12.5e-6 /K, xi_ball = 3.2e-6 /K. Rises taken from the paper's
     // reference case (dT_i 55.6, dT_Li 37.9, dT_b 29.3, dT_Le 9.3) and dT_j = 2.0 K.
-    let p = ThermalParams::paper_default();
+    let p = worked_geometry();
     // Inner ring, linear 55.6 (r_s) -> 37.9 (r_i):
     //   T_bar = [55.6 (2*8.5 + 11.0155) + 37.9 (2*11.0155 + 8.5)] / (3 (8.5 + 11.0155))
     //         = [1557.66 + 1157.12] / 58.5465 = 46.3698 K
@@ -630,7 +637,7 @@ fn ring_growth_formulas_agree_with_thick_ring_elasticity() {
     // Eqs. 18-19 checked against the thermoelastic ring solved numerically: free faces give
     // u = xi r T_bar (our default); the printed (1 + nu) factor is the plane-strain, eps_z = 0
     // solution.
-    let p = ThermalParams::paper_default();
+    let p = worked_geometry();
     let mut q = p.clone();
     q.ring_expansion_model = RingExpansionModel::AxiallyRestrained;
     let (rs, ri, re, rj) = (0.0085, 0.013 - 3.969e-3 / 2.0, 0.013 + 3.969e-3 / 2.0, 0.05);

@@ -23,9 +23,11 @@ pub struct SfdGeometry {
 }
 
 impl SfdGeometry {
-    /// Table 2 of the paper: R = 5 cm, L = 2.5 cm, c = 0.127 mm, P_a = 0.2 MPa.
+    /// Table 2 of the paper: R = 2.5 cm (its "radius of journal 5 cm" read as the diameter; the
+    /// reasoning is at `sfd.journal_radius_m` in `config/rig.toml`), L = 2.5 cm, c = 0.127 mm,
+    /// P_a = 0.2 MPa.
     pub fn paper_table2() -> Self {
-        Self { radius_m: 0.05, length_m: 0.025, clearance_m: 0.127e-3, supply_pressure_pa: 0.2e6 }
+        Self { radius_m: 0.025, length_m: 0.025, clearance_m: 0.127e-3, supply_pressure_pa: 0.2e6 }
     }
 
     pub fn validate(&self) -> Result<(), SfdError> {

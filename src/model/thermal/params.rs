@@ -100,7 +100,7 @@ pub struct ThermalParams {
     /// plus a 10-mm stub beyond the outboard face (nut / sensor target). Not in the paper.
     pub rotor_end_length_m: f64,
     // --- damper and housing geometry ---
-    /// Damper journal radius `r_j` (m); 0.050 (Table 2).
+    /// Damper journal radius `r_j` (m); 0.025 (Table 2, read as `sfd.journal_radius_m` explains).
     #[serde(skip)]
     pub journal_radius_m: f64,
     /// Damper journal axial length `L_j` (m); 0.025 (Table 2).
@@ -109,7 +109,7 @@ pub struct ThermalParams {
     /// Damper radial clearance `c_sf` (m); 0.127e-3 (Table 2). Housing bore `r_hi = r_j + c_sf`.
     #[serde(skip)]
     pub damper_clearance_m: f64,
-    /// Housing outer radius `r_h` (m); 0.070: a 20-mm wall around the 100-mm damper bore (not in
+    /// Housing outer radius `r_h` (m); 0.045: a 20-mm wall around the 50-mm damper bore (not in
     /// the paper; only the damper-housing ring is lumped, not the machine frame).
     pub housing_outer_radius_m: f64,
     /// Housing axial length `L_h` (m); 0.035: the 25-mm journal plus 5-mm o-ring lands each
@@ -216,10 +216,10 @@ impl ThermalParams {
             ball_diameter_m: 3.969e-3,
             pitch_diameter_m: 0.026,
             rotor_end_length_m: 0.020,
-            journal_radius_m: 0.050,
+            journal_radius_m: 0.025,
             journal_length_m: 0.025,
             damper_clearance_m: 0.127e-3,
-            housing_outer_radius_m: 0.070,
+            housing_outer_radius_m: 0.045,
             housing_length_m: 0.035,
             race_conductivity_w_per_m_k: 46.0,
             ball_conductivity_w_per_m_k: 30.0,
