@@ -54,14 +54,13 @@ pub enum RingLumping {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum JournalLumping {
-    /// The whole journal on its own node `T_j`, behind `R_j` (default). The 32.5-mm steel wall
-    /// has a diffusion time `(r_j - r_o)^2 / alpha` of ~90 s; in a 0.5-s drop heat reaches only
-    /// ~2.5 mm into it, so little of its mass can sit at `r_o`. Against a fine radial conduction
-    /// solution of outer ring + journal heated at `r_e` by 150 W for 0.5 s (exact: `r_e` +4.5 K,
-    /// `r_o` +1.4 K) it gives +4.9 / +2.7 K.
+    /// The whole journal on its own node `T_j`, behind `R_j` (default). Its 7.5-mm steel wall
+    /// (r_o = 17.5 mm to r_j = 25 mm) has a diffusion time `(r_j - r_o)^2 / alpha` of ~4 s; in a
+    /// 0.5-s drop heat reaches ~2.6 mm into it, so only part of its mass can follow `r_o`.
     WholeBody,
+
     /// Split onto `T_e` and `T_j` by the linear shape functions, like the thin rings; it puts
-    /// 42 % of the journal 0.027 K/W from `T_Le`. For the same check: +3.6 / +0.15 K.
+    /// 47 % of the journal 0.027 K/W from `T_Le`.
     FaceShapeFunctions,
 }
 
