@@ -34,9 +34,17 @@ fn options(
     id: &str,
     udp: Option<UdpLinkOptions>,
 ) -> (flywheel_hil::rig_params::RigParams, flywheel_hil::rig::RigConfig, ServiceOptions) {
+    options_in(id, udp, LoopMode::Lockstep)
+}
+
+fn options_in(
+    id: &str,
+    udp: Option<UdpLinkOptions>,
+    mode: LoopMode,
+) -> (flywheel_hil::rig_params::RigParams, flywheel_hil::rig::RigConfig, ServiceOptions) {
     let (p, cfg) = config::load_rig(None, &[]).unwrap();
     let p = config::with_case(&p, "I-3", &[]).unwrap();
-    let mut o = ServiceOptions::new(id, LoopMode::Lockstep, cfg.tick_rate_hz);
+    let mut o = ServiceOptions::new(id, mode, cfg.tick_rate_hz);
     o.ticks = Some(TICKS);
     o.lockstep_timeout = Duration::from_secs(2);
     o.arm_timeout = Duration::from_secs(10);
@@ -102,12 +110,29 @@ fn the_udp_link_refuses_an_address_off_this_host_without_the_flag() {
 
 #[test]
 fn hostile_datagrams_change_no_bit_of_a_lockstep_run_and_are_counted_by_reason() {
-    use rand::{Rng, SeedableRng};
     let undisturbed = zenoh_run().rig.state_digest();
+    let out = flood_a_paused_run(LoopMode::Lockstep);
+    assert_eq!(out.rig.state_digest(), undisturbed, "the flood changed the trajectory");
+    assert!(out.report.first_contact_s.is_none(), "the rotor never noticed");
+}
+
+/// The real-time loop reads the socket itself (no receiving thread): the same flood, sent while
+/// it is paused, is judged between ticks and counted the same. What the rotor does in real time
+/// depends on this machine's stalls, so only the counts are held.
+#[test]
+fn the_real_time_loop_polling_its_socket_counts_hostile_datagrams_by_reason() {
+    flood_a_paused_run(LoopMode::Realtime);
+}
+
+/// A run of `mode` over UDP, paused at tick 500 or later, flooded with hostile datagrams of every
+/// kind while paused (each chunk counted before the next goes), resumed to its end; every
+/// datagram counted once by its reason and none reaching the rig.
+fn flood_a_paused_run(mode: LoopMode) -> ServiceOutput {
+    use rand::{Rng, SeedableRng};
     let (rig, peer) = sessions();
     let (socket, udp) = udp_pair();
     let flood_from_controller = socket.try_clone().unwrap();
-    let (p, cfg, o) = options("h-rig", Some(udp));
+    let (p, cfg, o) = options_in("h-rig", Some(udp), mode);
     let keys = RigKeys::new("h-rig").unwrap();
     let status =
         peer.declare_subscriber(keys.status()).with(zenoh::handlers::RingChannel::new(64)).wait().unwrap();
@@ -211,11 +236,10 @@ fn hostile_datagrams_change_no_bit_of_a_lockstep_run_and_are_counted_by_reason()
     let out = h.join().unwrap();
     let r = &out.report;
     assert_eq!(r.run.status.ticks, TICKS);
-    assert_eq!(out.rig.state_digest(), undisturbed, "the flood changed the trajectory");
     assert_eq!(r.rejected_messages, rejected, "malformed, each counted once");
     assert_eq!(r.foreign_commands, foreign, "other controllers' and other addresses'");
     assert_eq!(r.run.status.stale_commands, stale);
     assert_eq!(r.run.status.unpublished_commands, unpublished);
     assert_eq!(r.rejected_commands, 0, "none reached the rig");
-    assert!(r.first_contact_s.is_none(), "the rotor never noticed");
+    out
 }

@@ -151,13 +151,14 @@ pub fn start(
         }
         Some(u) => {
             u.check().map_err(NodeError::Udp)?;
-            let (out, inbound) = udp::start(&u, &opts.rig_id, shared.clone(), ans_tx, clock, limit)
+            let poll = opts.mode == LoopMode::Realtime;
+            let (out, inbound) = udp::start(&u, &opts.rig_id, shared.clone(), ans_tx, clock, limit, poll)
                 .map_err(|e| NodeError::Udp(format!("binding {}: {e}", u.bind)))?;
             (None, Some((out, inbound)))
         }
     };
     let (udp_out, udp_in) = match udp {
-        Some((o, i)) => (Some(o), Some(i)),
+        Some((o, i)) => (Some(o), i),
         None => (None, None),
     };
 

@@ -284,6 +284,19 @@ impl Port for ZenohPort {
     }
 
     fn next_answer(&mut self, until_ns: u64) -> Option<Answer> {
+        if let Some(u) = self.udp.as_mut().filter(|u| u.polls()) {
+            // The real-time loop over UDP: the socket read until the answer or the deadline.
+            loop {
+                u.drain();
+                if let Ok(a) = self.answers.try_recv() {
+                    return Some(self.took(a));
+                }
+                if self.clock.now_ns() >= until_ns {
+                    return None;
+                }
+                std::hint::spin_loop();
+            }
+        }
         loop {
             match self.answers.try_recv() {
                 Ok(a) => return Some(self.took(a)),
@@ -324,6 +337,11 @@ impl Port for ZenohPort {
     ) -> Result<(), LoopError> {
         if self.stop.load(Ordering::Relaxed) {
             ctl.stop = true;
+        }
+        // A polled UDP link is read between ticks too, so what comes while the loop is idle or
+        // paused is judged and counted as it would be by a receiving thread.
+        if let Some(u) = &mut self.udp {
+            u.drain();
         }
         // What was said before the requests goes out in its own epoch.
         self.publish_events(rig, rig.ticks());

@@ -44,13 +44,24 @@ impl UdpLinkOptions {
     }
 }
 
-/// The loop's end of the link: sends samples.
+/// The loop's end of the link: sends samples and, when the loop polls, reads the commands too.
 pub(super) struct UdpOut {
     socket: UdpSocket,
     controller: SocketAddr,
     rig_hash: u64,
     buf: [u8; SAMPLE_BYTES],
     pub(super) send_errors: u64,
+    /// Set when the loop reads the socket itself (no receiving thread).
+    poll: Option<Poller>,
+}
+
+/// What the loop needs to judge datagrams itself, as the receiving thread would.
+struct Poller {
+    shared: Arc<Shared>,
+    answers: SyncSender<Answer>,
+    clock: RealClock,
+    limit_a: f64,
+    buf: [u8; 512],
 }
 
 impl UdpOut {
@@ -60,6 +71,24 @@ impl UdpOut {
             self.send_errors += 1;
         }
     }
+
+    /// Whether the loop reads the commands itself ([`UdpOut::drain`]).
+    pub(super) fn polls(&self) -> bool {
+        self.poll.is_some()
+    }
+
+    /// Judges every datagram waiting on the socket, without blocking, stamped as it is read; what
+    /// passes goes to the answer queue as the receiving thread's would. True if any came.
+    pub(super) fn drain(&mut self) -> bool {
+        let Some(p) = &mut self.poll else { return false };
+        let mut any = false;
+        while let Ok((n, from)) = self.socket.recv_from(&mut p.buf) {
+            let arrived_ns = p.clock.now_ns();
+            judge(&p.shared, &p.answers, &p.buf[..n], from, self.controller, self.rig_hash, p.limit_a, arrived_ns);
+            any = true;
+        }
+        any
+    }
 }
 
 /// The receiving thread; ends when `stop` is set (checked every 50 ms).
@@ -68,7 +97,10 @@ pub(super) struct UdpIn {
     pub(super) stop: Arc<AtomicBool>,
 }
 
-/// Binds the rig's socket and starts the receiving thread; returns both ends.
+/// Binds the rig's socket and returns the loop's end with, unless the loop polls (`poll`), the
+/// receiving thread. Polling is for the real-time loop, whose wait for the due command is short
+/// (`rig.command_wait_s`): it spends that wait reading the socket instead of waking on a thread's
+/// hand-over. Lockstep and paced waits may last seconds, which a thread waits out in the OS.
 pub(super) fn start(
     opts: &UdpLinkOptions,
     rig_id: &str,
@@ -76,14 +108,21 @@ pub(super) fn start(
     answers: SyncSender<Answer>,
     clock: RealClock,
     limit_a: f64,
-) -> std::io::Result<(UdpOut, UdpIn)> {
+    poll: bool,
+) -> std::io::Result<(UdpOut, Option<UdpIn>)> {
     let socket = UdpSocket::bind(opts.bind)?;
+    let rig_hash = udp_wire::id_hash(rig_id);
+    let controller = opts.controller;
+    let out = |socket, poll| UdpOut { socket, controller, rig_hash, buf: [0; SAMPLE_BYTES], send_errors: 0, poll };
+    if poll {
+        socket.set_nonblocking(true)?;
+        let poller = Poller { shared, answers, clock, limit_a, buf: [0; 512] };
+        return Ok((out(socket, Some(poller)), None));
+    }
     socket.set_read_timeout(Some(Duration::from_millis(50)))?;
     let rx = socket.try_clone()?;
     let stop = Arc::new(AtomicBool::new(false));
     let stop2 = stop.clone();
-    let rig_hash = udp_wire::id_hash(rig_id);
-    let controller = opts.controller;
     let thread = std::thread::Builder::new().name("rig-udp-in".into()).spawn(move || {
         let mut buf = [0u8; 512];
         while !stop2.load(Ordering::Relaxed) {
@@ -92,10 +131,7 @@ pub(super) fn start(
             judge(&shared, &answers, &buf[..n], from, controller, rig_hash, limit_a, arrived_ns);
         }
     })?;
-    Ok((
-        UdpOut { socket, controller, rig_hash, buf: [0; SAMPLE_BYTES], send_errors: 0 },
-        UdpIn { thread, stop },
-    ))
+    Ok((out(socket, None), Some(UdpIn { thread, stop })))
 }
 
 /// One datagram: refused and counted, or queued as an answer. Malformed (length, magic,
