@@ -616,3 +616,70 @@ fn the_rotor_stays_levitated_under_a_10_um_excitation_and_its_orbit_is_still_tak
         }
     }
 }
+
+/// The rig and the reference controller with the timing contract's delay, stepped in pairs: one
+/// undisturbed, one whose due commands are missed (held) where `missed(tick)` says. Returns the
+/// largest difference of the true rotor displacement at the probes between the two [m], over
+/// `ticks` ticks after `settle` ticks.
+fn held_command_deviation(settle: u64, ticks: u64, missed: &dyn Fn(u64) -> bool) -> f64 {
+    let (mut a, mut ca) = rig(&[]);
+    let (mut b, mut cb) = rig(&[]);
+    let d = a.cfg.command_delay_ticks as usize;
+    let mut qa: std::collections::VecDeque<Command> = std::collections::VecDeque::new();
+    let mut qb = qa.clone();
+    let mut worst = 0.0f64;
+    let mut ev = Vec::new();
+    for n in 1..=settle + ticks {
+        let due_a = if qa.len() >= d { qa.pop_front() } else { None };
+        let due_b = if qb.len() >= d { qb.pop_front() } else { None };
+        let due_b = due_b.filter(|_| !(n > settle && missed(n - settle)));
+        let oa = *a.tick(due_a.as_ref(), &mut ev).unwrap();
+        let ob = *b.tick(due_b.as_ref(), &mut ev).unwrap();
+        qa.push_back(ca.step(&oa));
+        qb.push_back(cb.step(&ob));
+        if n > settle {
+            let (ta, tb) = (a.ground_truth(), b.ground_truth());
+            for k in 0..amb_axis::COUNT {
+                worst = worst.max((ta.probe_true_um[k] - tb.probe_true_um[k]).abs() * 1e-6);
+            }
+        }
+        ev.clear();
+    }
+    worst
+}
+
+/// The overload policy's limits on late answers, from the plant (`[rig.overload]` in
+/// `config/rig.toml` has the derivation): a command held as long as the policy lets a run stay
+/// valid changes the rotor's motion at the probes by less than 5% of the catcher clearance,
+/// whatever the phase of the hold against the unbalance; one held twice as long does not (the
+/// limit is within a factor two of what the rotor tolerates); and late answers at the largest
+/// share the policy allows, scattered, change it by less than a fifth of that.
+#[test]
+fn a_command_held_as_long_as_the_overload_policy_allows_changes_the_orbit_by_less_than_its_bound() {
+    let (_, cfg) = load(&[]);
+    let bound_m = 0.05 * load(&[]).0.catcher.radial_clearance_m;
+    let allowed = u64::from(cfg.overload.late_in_a_row(cfg.tick_rate_hz)) - 1;
+    let worst_hold = |n: u64, phases: u64| {
+        (0..phases)
+            .map(|phase| {
+                let start = 1 + phase * 5;
+                held_command_deviation(2000, 400, &|t| t >= start && t < start + n)
+            })
+            .fold(0.0f64, f64::max)
+    };
+    let at_limit = worst_hold(allowed, 12);
+    let twice = worst_hold(2 * allowed, 6);
+    let per_mille = (cfg.overload.max_late_fraction * 1000.0).round() as u64;
+    let scattered = held_command_deviation(2000, 3000, &|t| (t.wrapping_mul(2_654_435_761) % 1000) < per_mille);
+    eprintln!(
+        "held {allowed} ticks: {:.2} µm; {} ticks: {:.2} µm; {per_mille}‰ scattered: {:.2} µm; bound {:.2} µm",
+        at_limit * 1e6,
+        2 * allowed,
+        twice * 1e6,
+        scattered * 1e6,
+        bound_m * 1e6
+    );
+    assert!(at_limit < bound_m, "a hold at the limit moves the rotor {at_limit} m");
+    assert!(twice > bound_m, "twice the limit is still harmless ({twice} m): the limit is needlessly tight");
+    assert!(scattered < 0.2 * bound_m, "scattered late answers move the rotor {scattered} m");
+}

@@ -272,21 +272,24 @@ fn the_startup_window_tolerates_overruns_and_late_answers() {
         Scripted::new(&clock, c, Box::new(|k, _| Some(if (2500..2530).contains(&k) { 10 * T } else { 0 })));
     p.cost = Box::new(|_| 10_000);
     let rep = run(&mut r, &mut p, LoopMode::Realtime, 5000).unwrap();
-    assert_eq!(rep.status.invalid_reason.as_deref(), Some("5 late commands in a row (limit 5)"));
+    assert_eq!(
+        rep.status.invalid_reason.as_deref(),
+        Some("11 late commands in a row: the command held 1.1 ms (limit 1.0 ms)")
+    );
 }
 
 #[test]
 fn late_answers_spread_out_trip_the_per_second_limit() {
     let clock = MockClock::new();
     let (mut r, c) = rig(&[]);
-    // One late answer every 50 ticks (200 a second) from 0.3 s on: never two in a row.
+    // One late answer every 20 ticks (500 a second) from 0.3 s on: never two in a row.
     let mut p =
-        Scripted::new(&clock, c, Box::new(|k, _| Some(if k >= 3000 && k % 50 == 0 { 5 * T } else { 0 })));
+        Scripted::new(&clock, c, Box::new(|k, _| Some(if k >= 3000 && k % 20 == 0 { 5 * T } else { 0 })));
     p.cost = Box::new(|_| 10_000);
     let rep = run(&mut r, &mut p, LoopMode::Realtime, 10_000).unwrap();
     let s = &rep.status;
-    assert_eq!(s.invalid_reason.as_deref(), Some("more than 10 late commands within one second"));
-    assert_eq!(s.late_commands, 11, "the eleventh within a second trips it");
+    assert_eq!(s.invalid_reason.as_deref(), Some("more than 200 late commands within one second"));
+    assert_eq!(s.late_commands, 201, "the 201st within a second (2% of the ticks) trips it");
     assert_eq!(s.max_late_streak, 1);
 }
 

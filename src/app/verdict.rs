@@ -58,7 +58,7 @@ mod tests {
             mode: "paced".into(),
             command_delay_ticks: 3,
             valid,
-            invalid_reason: (!valid).then(|| "5 late commands in a row (limit 5)".into()),
+            invalid_reason: (!valid).then(|| "11 late commands in a row: the command held 1.1 ms (limit 1.0 ms)".into()),
             commands_due: 9998,
             ..Default::default()
         };
@@ -88,7 +88,7 @@ mod tests {
         let early = verdict(&report(true, Some(0.12)), 0.3);
         assert!(early.failure.as_deref().is_some_and(|w| w.contains("at 0.1200 s, before the failure")));
         let invalid = verdict(&report(false, Some(0.3118)), 0.3);
-        assert!(invalid.failure.as_deref().is_some_and(|w| w.contains("invalid (5 late commands in a row")));
+        assert!(invalid.failure.as_deref().is_some_and(|w| w.contains("invalid (11 late commands in a row")));
         assert!(invalid.line.starts_with("verdict: NOT SHOWN"));
         let none = verdict(&report(true, None), 0.3);
         assert!(none.failure.as_deref().is_some_and(|w| w.contains("never touched")));

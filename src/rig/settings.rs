@@ -256,10 +256,12 @@ pub struct OverloadPolicy {
     pub max_consecutive_overruns: u32,
     /// Overruns within any one second of wall time that make the run invalid.
     pub max_overruns_per_s: u32,
-    /// Late answers in a row that make the run invalid.
-    pub max_consecutive_late: u32,
-    /// Late answers within any one second of wall time that make the run invalid.
-    pub max_late_per_s: u32,
+    /// The longest the rig may hold a command because its successors came late [s]: a longer
+    /// run of late answers in a row makes the run invalid.
+    pub max_late_hold_s: f64,
+    /// The largest share of the ticks within any one second of wall time whose answer may come
+    /// late.
+    pub max_late_fraction: f64,
     pub on_invalid: InvalidAction,
 }
 
@@ -269,23 +271,42 @@ impl Default for OverloadPolicy {
             startup_window_s: 0.2,
             max_consecutive_overruns: 20,
             max_overruns_per_s: 2000,
-            max_consecutive_late: 5,
-            max_late_per_s: 10,
+            max_late_hold_s: 1.0e-3,
+            max_late_fraction: 0.02,
             on_invalid: InvalidAction::Stop,
         }
     }
 }
 
 impl OverloadPolicy {
+    /// Late answers in a row that make a run at `tick_rate_hz` invalid: one more than the ticks
+    /// `max_late_hold_s` covers.
+    pub fn late_in_a_row(&self, tick_rate_hz: f64) -> u32 {
+        (self.max_late_hold_s * tick_rate_hz + 1e-9).floor() as u32 + 1
+    }
+
+    /// Late answers within one second that a run at `tick_rate_hz` may have.
+    pub fn late_per_s(&self, tick_rate_hz: f64) -> u32 {
+        ((self.max_late_fraction * tick_rate_hz).floor() as u32).max(1)
+    }
+
     pub fn validate(&self) -> Result<(), RigConfigError> {
+        if !(self.max_late_hold_s.is_finite() && self.max_late_hold_s > 0.0 && self.max_late_hold_s <= 1.0) {
+            return Err(RigConfigError::range("overload.max_late_hold_s", self.max_late_hold_s, "within (0, 1] s"));
+        }
+        if !(self.max_late_fraction.is_finite() && self.max_late_fraction > 0.0 && self.max_late_fraction <= 1.0) {
+            return Err(RigConfigError::range(
+                "overload.max_late_fraction",
+                self.max_late_fraction,
+                "within (0, 1]",
+            ));
+        }
         if !(self.startup_window_s.is_finite() && self.startup_window_s >= 0.0) {
             return Err(RigConfigError::range("overload.startup_window_s", self.startup_window_s, "≥ 0"));
         }
         for (k, v) in [
             ("max_consecutive_overruns", self.max_consecutive_overruns),
             ("max_overruns_per_s", self.max_overruns_per_s),
-            ("max_consecutive_late", self.max_consecutive_late),
-            ("max_late_per_s", self.max_late_per_s),
         ] {
             if !(1..=1_000_000).contains(&v) {
                 return Err(RigConfigError::range(

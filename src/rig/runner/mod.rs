@@ -126,7 +126,7 @@ pub fn run<C: Clock, P: Port>(
         streaks: [0; LONG_STREAK as usize + 1],
         overrun_streak: 0,
         overruns_window: PerSecond::new(o.max_overruns_per_s),
-        late_window: PerSecond::new(o.max_late_per_s),
+        late_window: PerSecond::new(o.late_per_s(cfg.tick_rate_hz)),
         armed_at_ns: 0,
         rearm_on: None,
         rtt: histogram(),
@@ -337,8 +337,11 @@ pub fn run<C: Clock, P: Port>(
                         && tick_start >= r.armed_at_ns + secs_ns(policy.startup_window_s)
                     {
                         let over = r.late_window.record(tick_start);
-                        let limit =
-                            Limit { in_a_row: policy.max_consecutive_late, per_s: policy.max_late_per_s };
+                        let limit = Limit {
+                            in_a_row: policy.late_in_a_row(rig.cfg.tick_rate_hz),
+                            per_s: policy.late_per_s(rig.cfg.tick_rate_hz),
+                            held_s: Some(1.0 / rig.cfg.tick_rate_hz),
+                        };
                         r.judge(rig.time_s(), port, "late commands", r.late_streak, over, limit);
                     }
                 }
@@ -423,6 +426,7 @@ pub fn run<C: Clock, P: Port>(
                         let limit = Limit {
                             in_a_row: policy.max_consecutive_overruns,
                             per_s: policy.max_overruns_per_s,
+                            held_s: None,
                         };
                         r.judge(rig.time_s(), port, "overruns", r.overrun_streak, over, limit);
                     }

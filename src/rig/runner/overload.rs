@@ -28,11 +28,13 @@ impl PerSecond {
 }
 
 /// One of the policy's two limits on late answers or overruns: how many in a row, how many
-/// within one second.
+/// within one second; `held_s`, the tick period when a streak holds a command (late answers),
+/// so that the reason says for how long.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Limit {
     pub(super) in_a_row: u32,
     pub(super) per_s: u32,
+    pub(super) held_s: Option<f64>,
 }
 
 impl Runner {
@@ -47,12 +49,20 @@ impl Runner {
         over_per_s: bool,
         limit: Limit,
     ) {
-        let Limit { in_a_row: max_streak, per_s: max_per_s } = limit;
+        let Limit { in_a_row: max_streak, per_s: max_per_s, held_s } = limit;
         if !self.status.valid {
             return;
         }
         if streak >= u64::from(max_streak) {
-            self.invalidate(time_s, events, format!("{streak} {what} in a row (limit {max_streak})"));
+            let reason = match held_s {
+                Some(t) => format!(
+                    "{streak} {what} in a row: the command held {:.1} ms (limit {:.1} ms)",
+                    streak as f64 * t * 1e3,
+                    f64::from(max_streak - 1) * t * 1e3
+                ),
+                None => format!("{streak} {what} in a row (limit {max_streak})"),
+            };
+            self.invalidate(time_s, events, reason);
         } else if over_per_s {
             self.invalidate(time_s, events, format!("more than {max_per_s} {what} within one second"));
         }
