@@ -77,12 +77,15 @@ impl UdpOut {
         self.poll.is_some()
     }
 
-    /// Judges every datagram waiting on the socket, without blocking, stamped as it is read; what
-    /// passes goes to the answer queue as the receiving thread's would. True if any came.
+    /// Judges the datagrams waiting on the socket, without blocking, stamped as each is read, at
+    /// most [`DRAIN_MAX`] a call (a flood must not keep the loop from its deadline: the rest wait
+    /// for the next call, or the kernel drops them, UDP's own way); what passes goes to the answer
+    /// queue as the receiving thread's would. True if any came.
     pub(super) fn drain(&mut self) -> bool {
         let Some(p) = &mut self.poll else { return false };
         let mut any = false;
-        while let Ok((n, from)) = self.socket.recv_from(&mut p.buf) {
+        for _ in 0..DRAIN_MAX {
+            let Ok((n, from)) = self.socket.recv_from(&mut p.buf) else { break };
             let arrived_ns = p.clock.now_ns();
             judge(&p.shared, &p.answers, &p.buf[..n], from, self.controller, self.rig_hash, p.limit_a, arrived_ns);
             any = true;
@@ -90,6 +93,9 @@ impl UdpOut {
         any
     }
 }
+
+/// Datagrams a polling loop judges at most per read of its socket.
+const DRAIN_MAX: usize = 64;
 
 /// The receiving thread; ends when `stop` is set (checked every 50 ms).
 pub(super) struct UdpIn {
