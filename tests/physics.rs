@@ -429,8 +429,16 @@ fn high_friction_and_thin_damper_oil_start_the_backward_whirl() {
     let whirls = |name: &str, r: &flywheel_hil::sim::drop::DropResult| {
         show(name, r);
         assert!(eps(r) > 1.0, "{name}: both journals on their housings: ε {}", eps(r));
-        assert!(r.pis.min_mb_air_gap_mm < 0.0, "{name}: the rotor reaches the stators: {}", r.pis.min_mb_air_gap_mm);
-        assert!(r.pis.final_whirl_rev_per_min < -4000.0, "{name}: the whirl lasts: {}", r.pis.final_whirl_rev_per_min);
+        assert!(
+            r.pis.min_mb_air_gap_mm < 0.0,
+            "{name}: the rotor reaches the stators: {}",
+            r.pis.min_mb_air_gap_mm
+        );
+        assert!(
+            r.pis.final_whirl_rev_per_min < -4000.0,
+            "{name}: the whirl lasts: {}",
+            r.pis.final_whirl_rev_per_min
+        );
         assert!(r.pis.peak_normal_force_n > 10e3, "{name}: {} N", r.pis.peak_normal_force_n);
     };
     let holds = |name: &str, r: &flywheel_hil::sim::drop::DropResult| {

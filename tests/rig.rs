@@ -670,7 +670,8 @@ fn a_command_held_as_long_as_the_overload_policy_allows_changes_the_orbit_by_les
     let at_limit = worst_hold(allowed, 12);
     let twice = worst_hold(2 * allowed, 6);
     let per_mille = (cfg.overload.max_late_fraction * 1000.0).round() as u64;
-    let scattered = held_command_deviation(2000, 3000, &|t| (t.wrapping_mul(2_654_435_761) % 1000) < per_mille);
+    let scattered =
+        held_command_deviation(2000, 3000, &|t| (t.wrapping_mul(2_654_435_761) % 1000) < per_mille);
     eprintln!(
         "held {allowed} ticks: {:.2} µm; {} ticks: {:.2} µm; {per_mille}‰ scattered: {:.2} µm; bound {:.2} µm",
         at_limit * 1e6,

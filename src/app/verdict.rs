@@ -58,7 +58,8 @@ mod tests {
             mode: "paced".into(),
             command_delay_ticks: 3,
             valid,
-            invalid_reason: (!valid).then(|| "11 late commands in a row: the command held 1.1 ms (limit 1.0 ms)".into()),
+            invalid_reason: (!valid)
+                .then(|| "11 late commands in a row: the command held 1.1 ms (limit 1.0 ms)".into()),
             commands_due: 9998,
             ..Default::default()
         };

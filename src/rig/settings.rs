@@ -292,9 +292,16 @@ impl OverloadPolicy {
 
     pub fn validate(&self) -> Result<(), RigConfigError> {
         if !(self.max_late_hold_s.is_finite() && self.max_late_hold_s > 0.0 && self.max_late_hold_s <= 1.0) {
-            return Err(RigConfigError::range("overload.max_late_hold_s", self.max_late_hold_s, "within (0, 1] s"));
+            return Err(RigConfigError::range(
+                "overload.max_late_hold_s",
+                self.max_late_hold_s,
+                "within (0, 1] s",
+            ));
         }
-        if !(self.max_late_fraction.is_finite() && self.max_late_fraction > 0.0 && self.max_late_fraction <= 1.0) {
+        if !(self.max_late_fraction.is_finite()
+            && self.max_late_fraction > 0.0
+            && self.max_late_fraction <= 1.0)
+        {
             return Err(RigConfigError::range(
                 "overload.max_late_fraction",
                 self.max_late_fraction,

@@ -87,7 +87,16 @@ impl UdpOut {
         for _ in 0..DRAIN_MAX {
             let Ok((n, from)) = self.socket.recv_from(&mut p.buf) else { break };
             let arrived_ns = p.clock.now_ns();
-            judge(&p.shared, &p.answers, &p.buf[..n], from, self.controller, self.rig_hash, p.limit_a, arrived_ns);
+            judge(
+                &p.shared,
+                &p.answers,
+                &p.buf[..n],
+                from,
+                self.controller,
+                self.rig_hash,
+                p.limit_a,
+                arrived_ns,
+            );
             any = true;
         }
         any
@@ -119,7 +128,8 @@ pub(super) fn start(
     let socket = UdpSocket::bind(opts.bind)?;
     let rig_hash = udp_wire::id_hash(rig_id);
     let controller = opts.controller;
-    let out = |socket, poll| UdpOut { socket, controller, rig_hash, buf: [0; SAMPLE_BYTES], send_errors: 0, poll };
+    let out =
+        |socket, poll| UdpOut { socket, controller, rig_hash, buf: [0; SAMPLE_BYTES], send_errors: 0, poll };
     if poll {
         socket.set_nonblocking(true)?;
         let poller = Poller { shared, answers, clock, limit_a, buf: [0; 512] };
