@@ -8,9 +8,11 @@
 //!   QoS as the fast path (express, real-time priority): the transport's own round trip;
 //! - the rig paced (`--paced-delay`, 3): the real-time factor, the time spent waiting for the
 //!   controller and its share of each tick;
-//! - the rig in real time at each delay of `--delays` (1,2,3): the share of due commands on time,
-//!   the late-command streaks, whether the run stayed valid under the overload policy (it runs on
-//!   to the end either way), overruns, task execution time and round trip.
+//! - the rig in real time at each delay of `--delays` (1,2,3), on each link of `--links`
+//!   (zenoh,udp: the fast path on zenoh, or the UDP datagrams with the rig polling its socket and
+//!   the controller blocking in the OS), one after the other in the same run: the share of due
+//!   commands on time, the late-command streaks, whether the run stayed valid under the overload
+//!   policy (it runs on to the end either way), overruns, task execution time and round trip.
 //!
 //! `--poll-slack-us` (150) sets how much of each wait the loop polls instead of sleeping.
 //! Reports, never asserts.
@@ -160,16 +162,34 @@ fn ping_pong(rate_hz: f64, secs: f64) -> (Histogram<u64>, u64) {
 }
 
 /// The rig at `rate_hz` in `mode` for `secs` with the reference controller in another process,
-/// at delay `d`; `set` adds config overrides (to both).
-fn rig_run(rate_hz: f64, secs: f64, mode: LoopMode, d: u32, extra: &[String]) -> service::ServiceReport {
+/// at delay `d`, its fast path on zenoh or (`udp`) on the UDP link at two free loopback ports;
+/// `set` adds config overrides (to both).
+fn rig_run(
+    rate_hz: f64,
+    secs: f64,
+    mode: LoopMode,
+    d: u32,
+    udp: bool,
+    extra: &[String],
+) -> service::ServiceReport {
     let ep = free_endpoint();
     let mut set = vec![format!("rig.tick_rate_hz={rate_hz}"), format!("rig.command_delay_ticks={d}")];
+    let free_udp = || std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let link = udp.then(|| {
+        let (bind, controller) = (free_udp(), free_udp());
+        set.push(format!("rig.udp.bind=\"{bind}\""));
+        set.push(format!("rig.udp.controller=\"{controller}\""));
+        service::UdpLinkOptions { bind, controller, allow_remote: false }
+    });
     set.extend(extra.iter().cloned());
     let (p, cfg) = config::load_rig(None, &set).unwrap();
     let p = config::with_case(&p, "I-3", &set).unwrap();
     let s = node::open(node::loopback_config(std::slice::from_ref(&ep), &[]).unwrap()).unwrap();
     let mut ctl = Command::new(env!("CARGO_BIN_EXE_flywheel-hil"));
     ctl.args(["controller", "--rig-id", "bench", "--connect", &ep]);
+    if udp {
+        ctl.args(["--link", "udp"]);
+    }
     for x in &set {
         ctl.args(["--set", x]);
     }
@@ -178,6 +198,7 @@ fn rig_run(rate_hz: f64, secs: f64, mode: LoopMode, d: u32, extra: &[String]) ->
     o.ticks = Some((secs * rate_hz) as u64);
     let slack_us: f64 = common::arg("--poll-slack-us", 150.0);
     o.poll_slack = Duration::from_secs_f64(slack_us * 1e-6);
+    o.udp = link;
     let out = service::start(p, cfg, &s, o).unwrap().join().unwrap();
     let _ = ctl.kill();
     let _ = ctl.wait();
@@ -225,6 +246,15 @@ fn main() {
     let delays: Vec<u32> =
         delays.split(',').map(|d| d.trim().parse().expect("--delays: a list of integers")).collect();
     let paced_d: u32 = common::arg("--paced-delay", 3);
+    let links: String = common::arg("--links", "zenoh,udp".to_string());
+    let links: Vec<bool> = links
+        .split(',')
+        .map(|l| match l.trim() {
+            "zenoh" => false,
+            "udp" => true,
+            other => panic!("--links: `{other}` is neither zenoh nor udp"),
+        })
+        .collect();
     println!("== {rate:.0} Hz, {secs} s a run ==");
     let (o1, o10, worst) = stall_probe(secs.min(10.0));
     println!(
@@ -237,7 +267,7 @@ fn main() {
     println!("bare zenoh ping-pong at {rate:.0} Hz: {} ; {lost} lost", pct(&h));
 
     // Paced: lockstep never ahead of the wall; what real-time factor the machine gives.
-    let r = rig_run(rate, secs, LoopMode::Paced, paced_d, &[]);
+    let r = rig_run(rate, secs, LoopMode::Paced, paced_d, false, &[]);
     println!(
         "paced, d = {paced_d}: real-time factor {:.3} ({} ticks in {:.1} s wall); late commands {}; first contact {:?}",
         r.run.realtime_factor, r.run.status.ticks, r.wall_time_s, r.run.status.late_commands, r.first_contact_s
@@ -253,13 +283,15 @@ fn main() {
     println!("  TET wall: {}; thread CPU: {}", t(&r.run.tet_wall), t(&r.run.tet_cpu));
     println!("  command round trip: {}", t(&r.run.round_trip));
 
-    // Real time at each delay, with the policy's verdict but running on to the end.
-    for &d in &delays {
-        let r = rig_run(rate, secs, LoopMode::Realtime, d, &["rig.overload.on_invalid=\"continue\"".into()]);
+    // Real time at each delay on each link, with the policy's verdict but running on to the end.
+    for (&d, &udp) in delays.iter().flat_map(|d| links.iter().map(move |l| (d, l))) {
+        let on_invalid = ["rig.overload.on_invalid=\"continue\"".to_string()];
+        let r = rig_run(rate, secs, LoopMode::Realtime, d, udp, &on_invalid);
+        let link = if udp { "udp" } else { "zenoh" };
         let due = r.run.status.commands_due.max(1) as f64;
         let on_time = (r.run.status.commands_on_time + r.run.status.commands_waited) as f64 / due;
         println!(
-            "realtime, d = {d}: on time {:.4}% ({} at the tick's start, {} within the {:.0} µs wait, {} late of {}); valid under the policy: {}{}",
+            "realtime, {link}, d = {d}: on time {:.4}% ({} at the tick's start, {} within the {:.0} µs wait, {} late of {}); valid under the policy: {}{}",
             100.0 * on_time,
             r.run.status.commands_on_time,
             r.run.status.commands_waited,
