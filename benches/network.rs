@@ -5,7 +5,9 @@
 //! process (`flywheel-hil controller`):
 //! - a spin-loop stall probe (how often this machine deschedules a busy thread);
 //! - a bare zenoh ping-pong between this process and a child process at the tick rate, on the same
-//!   QoS as the fast path (express, real-time priority): the transport's own round trip;
+//!   QoS as the fast path (express, real-time priority): the transport's own round trip; and the
+//!   same on zenoh's low-latency unicast transport (`transport/unicast/lowlatency`, QoS off on
+//!   both ends), the setting a zenoh link could take instead;
 //! - the rig paced (`--paced-delay`, 3): the real-time factor, the time spent waiting for the
 //!   controller and its share of each tick;
 //! - the rig in real time at each delay of `--delays` (1,2,3), on each link of `--links`
@@ -68,9 +70,20 @@ fn stall_probe(secs: f64) -> (u64, u64, f64) {
     (over1, over10, worst)
 }
 
+/// A loopback session's configuration, on the low-latency transport when asked (which both ends
+/// must share: it has no QoS).
+fn bench_config(listen: &[String], connect: &[String], lowlatency: bool) -> zenoh::Config {
+    let mut c = node::loopback_config(listen, connect).unwrap();
+    if lowlatency {
+        c.insert_json5("transport/unicast/lowlatency", "true").unwrap();
+        c.insert_json5("transport/unicast/qos/enabled", "false").unwrap();
+    }
+    c
+}
+
 /// The child side of the ping-pong: echoes every ping until killed.
-fn pong(ep: &str) {
-    let s = node::open(node::loopback_config(&[], &[ep.to_string()]).unwrap()).unwrap();
+fn pong(ep: &str, lowlatency: bool) {
+    let s = node::open(bench_config(&[], &[ep.to_string()], lowlatency)).unwrap();
     let p = s
         .declare_publisher("bench/pong")
         .priority(Priority::RealTime)
@@ -91,11 +104,12 @@ fn pong(ep: &str) {
 }
 
 /// Pings at `rate_hz` for `secs`; returns the round-trip histogram [ns] and lost pings.
-fn ping_pong(rate_hz: f64, secs: f64) -> (Histogram<u64>, u64) {
+fn ping_pong(rate_hz: f64, secs: f64, lowlatency: bool) -> (Histogram<u64>, u64) {
     let ep = free_endpoint();
-    let s = node::open(node::loopback_config(std::slice::from_ref(&ep), &[]).unwrap()).unwrap();
+    let s = node::open(bench_config(std::slice::from_ref(&ep), &[], lowlatency)).unwrap();
     let mut child = Command::new(std::env::current_exe().unwrap())
         .args(["--pong", &ep])
+        .args(lowlatency.then_some("--lowlatency"))
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
@@ -237,7 +251,7 @@ fn t(p: &service::Percentiles) -> String {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     if let Some(i) = args.iter().position(|a| a == "--pong") {
-        pong(&args[i + 1]);
+        pong(&args[i + 1], args.iter().any(|a| a == "--lowlatency"));
         return;
     }
     let secs: f64 = common::arg("--seconds", 60.0);
@@ -263,8 +277,10 @@ fn main() {
         o1 as f64 / secs.min(10.0),
         o10 as f64 / secs.min(10.0)
     );
-    let (h, lost) = ping_pong(rate, secs);
+    let (h, lost) = ping_pong(rate, secs, false);
     println!("bare zenoh ping-pong at {rate:.0} Hz: {} ; {lost} lost", pct(&h));
+    let (hl, lost_l) = ping_pong(rate, secs, true);
+    println!("the same on the low-latency transport (QoS off): {} ; {lost_l} lost", pct(&hl));
 
     // Paced: lockstep never ahead of the wall; what real-time factor the machine gives.
     let r = rig_run(rate, secs, LoopMode::Paced, paced_d, false, &[]);
