@@ -264,6 +264,11 @@ enum Command {
         /// liveliness token went, for its return) before it gives up [s].
         #[arg(long, default_value_t = 30.0)]
         arm_timeout: f64,
+        /// Wait for a controller without limit, alive with no tick running, however long none comes: the
+        /// arm timeout is not applied, at the start or after a controller left (a rig a campaign
+        /// uses, as `fleet` starts them, waits for the next campaign).
+        #[arg(long)]
+        wait_for_work: bool,
         /// Lockstep and paced: when the controller's liveliness token goes, wait for it to come
         /// back and arm again (`wait`), or run on through the command timeout and the watchdog
         /// (`watchdog`).
@@ -473,6 +478,7 @@ fn run() -> anyhow::Result<()> {
             duration,
             command_timeout,
             arm_timeout,
+            wait_for_work,
             on_controller_lost,
             fail_at,
             faults,
@@ -495,6 +501,7 @@ fn run() -> anyhow::Result<()> {
                 duration_s: duration,
                 command_timeout_s: command_timeout,
                 arm_timeout_s: arm_timeout,
+                wait_for_work,
                 on_controller_lost,
                 fail_at_s: fail_at,
                 faults: &faults,

@@ -49,6 +49,78 @@ fn serve(ep: &str, id: &str) -> Proc {
     Proc(c)
 }
 
+/// A rig as `fleet` starts it, waiting for work (`--wait-for-work`), with a short arm timeout.
+fn serve_waiting(ep: &str, id: &str, arm_timeout_s: &str) -> Proc {
+    let c = Command::new(BIN)
+        .args(["serve", "--client", "--connect", ep, "--rig-id", id, "--mode", "lockstep"])
+        .args(["--command-timeout", "5", "--wait-for-work", "--arm-timeout", arm_timeout_s])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    Proc(c)
+}
+
+/// Waits until `n` statuses of `rig` in a row say it is not armed (no tick runs, no controller
+/// drives it): status goes out ten times a second of the rig's own clock while it waits, so `n`
+/// of them span n / 10 s of it, whatever this process's scheduling. Bounded.
+fn unarmed_for(s: &zenoh::Session, rig: &str, n: usize) {
+    use flywheel_hil::transport::codec::Wire;
+    use zenoh::Wait as _;
+    let keys = flywheel_hil::transport::keys::RigKeys::new(rig).unwrap();
+    let status =
+        s.declare_subscriber(keys.status()).with(zenoh::handlers::RingChannel::new(256)).wait().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let mut run = 0;
+    while run < n {
+        assert!(
+            Instant::now() < deadline,
+            "`{rig}` did not wait unarmed for {n} statuses within 120 s ({run} so far)"
+        );
+        if let Ok(Some(m)) = status.recv_timeout(Duration::from_millis(500)) {
+            let st =
+                flywheel_hil::transport::pb::RigStatus::from_wire(m.payload().to_bytes().as_ref()).unwrap();
+            run = if st.armed { 0 } else { run + 1 };
+        }
+    }
+}
+
+/// Rigs that wait for work: two rigs with a 1-s arm timeout and `--wait-for-work` wait unarmed
+/// for 30 statuses each (3 s of their own clock, three times the arm timeout) and are still
+/// there; a campaign then runs on both, each taking episodes, and scores what the same campaign
+/// scores on a rig that never waited; after it both return to waiting (another 30 statuses)
+/// instead of exiting.
+#[test]
+fn rigs_that_wait_for_work_outlast_the_arm_timeout_and_serve_the_campaign_that_comes() {
+    let ep = endpoint();
+    let _router = flywheel_hil::app::fleet::router(&ep).unwrap();
+    let mut rigs = [serve_waiting(&ep, "idle-1", "1"), serve_waiting(&ep, "idle-2", "1")];
+    let s = client(&ep);
+    for id in ["idle-1", "idle-2"] {
+        unarmed_for(&s, id, 30);
+    }
+    for r in &mut rigs {
+        assert!(r.0.try_wait().unwrap().is_none(), "a waiting rig exited");
+    }
+    let eps = small(17, 8);
+    let none = || Box::new(|_: &Progress| {}) as Box<dyn FnMut(&Progress)>;
+    let both = campaign(&s, named(&["idle-1", "idle-2"]), &eps, DetectorChoice::Reference, &[], none(), None)
+        .unwrap();
+    let (a, b) = (both.rigs["idle-1"].episodes, both.rigs["idle-2"].episodes);
+    assert!(a > 0 && b > 0 && a + b == 8, "both rigs took episodes: {a} + {b}");
+    assert!(both.lost_rigs.is_empty());
+    let _fresh = serve(&ep, "fresh-1");
+    let alone =
+        campaign(&s, named(&["fresh-1"]), &eps, DetectorChoice::Reference, &[], none(), None).unwrap();
+    assert_same_scores(&both, &alone);
+    for id in ["idle-1", "idle-2"] {
+        unarmed_for(&s, id, 30);
+    }
+    for r in &mut rigs {
+        assert!(r.0.try_wait().unwrap().is_none(), "a rig whose campaign ended exited");
+    }
+}
+
 /// A small campaign: short episodes of power losses and side loads, a quarter fault-free.
 fn small(seed: u64, episodes: u32) -> Vec<Episode> {
     let text = format!(

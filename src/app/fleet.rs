@@ -35,14 +35,18 @@ pub fn router(listen: &str) -> Result<zenoh::Session> {
     Ok(crate::transport::node::open(c)?)
 }
 
-/// A rig process: `serve` as a client of the router, lockstep, controller `reference`. It is
-/// sent SIGTERM when this process dies, however it dies.
+/// A rig process: `serve` as a client of the router, lockstep, controller `reference`, waiting
+/// for work however long no campaign comes (`--wait-for-work`). It is sent SIGTERM when this
+/// process dies, however it dies.
 fn spawn_rig(src: &RigSource, listen: &str, id: &str, log: &Path) -> Result<Child> {
     let exe = std::env::current_exe().context("finding this program to start the rigs")?;
     let out = std::fs::File::create(log).with_context(|| format!("creating {}", log.display()))?;
     let mut cmd = Command::new(exe);
-    cmd.args(["serve", "--client", "--connect", listen, "--rig-id", id, "--mode", "lockstep"])
-        .args(["--command-timeout", "5"]);
+    cmd.args(["serve", "--client", "--connect", listen, "--rig-id", id, "--mode", "lockstep"]).args([
+        "--command-timeout",
+        "5",
+        "--wait-for-work",
+    ]);
     if let Some(c) = &src.config {
         cmd.arg("--config").arg(c);
     }

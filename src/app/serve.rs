@@ -53,6 +53,8 @@ pub struct ServeArgs<'a> {
     pub duration_s: Option<f64>,
     pub command_timeout_s: f64,
     pub arm_timeout_s: f64,
+    /// Arm without limit (`--wait-for-work`).
+    pub wait_for_work: bool,
     pub on_controller_lost: OnControllerLost,
     pub fail_at_s: Option<f64>,
     pub faults: &'a [String],
@@ -103,6 +105,9 @@ pub fn serve_job(src: &RigSource, z: &ZenohArgs, a: ServeArgs<'_>) -> Result<()>
     let mut o = options(a.rig_id, mode, cfg.tick_rate_hz, a.duration_s, a.fail_at_s, a.faults, a.rt)?;
     o.lockstep_timeout = Duration::from_secs_f64(positive("--command-timeout", a.command_timeout_s)?);
     o.arm_timeout = Duration::from_secs_f64(positive("--arm-timeout", a.arm_timeout_s)?);
+    if a.wait_for_work {
+        o.arm_timeout = Duration::MAX;
+    }
     o.controller_id = a.controller_id.to_string();
     o.on_controller_lost = a.on_controller_lost;
     o.speed = positive("--speed", a.speed)?;

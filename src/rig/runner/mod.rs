@@ -218,7 +218,7 @@ pub fn run<C: Clock, P: Port>(
                 }
                 Some(a) => a,
             };
-            let until = resend_at.min(now + 1_000_000).min(since + r.opts.arm_timeout_ns);
+            let until = resend_at.min(now + 1_000_000).min(since.saturating_add(r.opts.arm_timeout_ns));
             r.receive(port, until, Some(want), ctl.epoch());
             let now = clock.now_ns();
             if r.held(want) {

@@ -99,7 +99,8 @@ pub struct RunOptions {
     /// Lockstep and paced: how long a tick waits for its due answer before running without it
     /// [ns].
     pub lockstep_timeout_ns: u64,
-    /// How long arming waits for the first answer [ns].
+    /// How long arming waits for the first answer [ns]; `u64::MAX`: without limit (a rig that
+    /// waits for work).
     pub arm_timeout_ns: u64,
     /// How often an unanswered sample is sent again while it is waited for [ns].
     pub resend_ns: u64,

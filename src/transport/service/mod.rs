@@ -232,7 +232,7 @@ pub fn start(
             run.ticks = opts.ticks;
             run.speed = opts.speed;
             run.lockstep_timeout_ns = opts.lockstep_timeout.as_nanos() as u64;
-            run.arm_timeout_ns = opts.arm_timeout.as_nanos() as u64;
+            run.arm_timeout_ns = u64::try_from(opts.arm_timeout.as_nanos()).unwrap_or(u64::MAX);
             run.resend_ns = RESEND.as_nanos() as u64;
             run.status_every_ticks = opts.status_every_ticks;
             let command_path = match &opts.udp {

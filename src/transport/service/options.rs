@@ -33,7 +33,7 @@ pub struct ServiceOptions {
     /// Lockstep and paced: how long a tick waits for its due answer before running without it.
     pub lockstep_timeout: Duration,
     /// How long arming waits for the controller's first answer (a controller takes a moment to
-    /// find the rig).
+    /// find the rig); `Duration::MAX`: without limit.
     pub arm_timeout: Duration,
     /// Paced: simulated seconds per wall second.
     pub speed: f64,
