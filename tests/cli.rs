@@ -235,7 +235,7 @@ fn rig_run_writes_truth_events_summary_and_the_drop() {
         assert!(rig.get(k).is_some(), "rig.json lacks {k}");
     }
     assert_eq!(rig["ticks"], 800);
-    // ≈ 60 µm: the flywheel's unbalance through its hub (config/rig.toml [flywheel.hub]), well inside
+    // ≈ 46 µm: the flywheel's unbalance through its hub (config/rig.toml [flywheel.hub]), well inside
     // the 254 µm catcher clearance.
     assert!(rig["levitated_max_orbit_um"]["top"].as_f64().unwrap() < 75.0);
     let first = rig["first_contact_s"].as_f64().unwrap();

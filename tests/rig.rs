@@ -54,7 +54,7 @@ fn reference_controller_levitates_at_speed_for_two_seconds() {
     eprintln!("levitated orbit top {:.2} µm, bottom {:.2} µm", orbit[0] * 1e6, orbit[1] * 1e6);
     assert!(r.first_contact_s().is_none(), "touched down at {:?}", r.first_contact_s());
     let clearance = r.model.p.catcher.radial_clearance_m;
-    // ≈ 60 µm: the flywheel's unbalance through its hub (config/rig.toml [flywheel.hub]).
+    // ≈ 46 µm: the flywheel's unbalance through its hub (config/rig.toml [flywheel.hub]).
     assert!(
         orbit[0] < 0.3 * clearance && orbit[1] < 0.3 * clearance,
         "orbit {orbit:?} vs clearance {clearance}"
@@ -413,7 +413,7 @@ fn the_reference_controller_holds_the_rotor_a_tick_either_side_of_the_default_de
         run(&mut r, &mut c, 0.5);
         let o = r.levitated_max_orbit_m();
         assert!(r.first_contact_s().is_none(), "d = {d}: touched down");
-        // ≈ 60 µm at d = 3 (the flywheel's unbalance through its hub); a tick either side
+        // ≈ 46 µm at d = 3 (the flywheel's unbalance through its hub); a tick either side
         // must not grow it by more than a quarter.
         assert!(o[0] < 75e-6 && o[1] < 75e-6, "d = {d}: orbit {o:?} m");
     }

@@ -77,7 +77,7 @@ fn reference_controller_levitates_the_rig_across_processes_reproducibly() {
     // once both are up, and the rotor must stay levitated.
     assert_eq!(a["missed_commands"], 0, "{a}");
     assert!(a["first_contact_s"].is_null(), "{a}");
-    // ≈ 60 µm: the flywheel's unbalance through its hub; the catcher clearance is 254 µm.
+    // ≈ 46 µm: the flywheel's unbalance through its hub; the catcher clearance is 254 µm.
     assert!(a["levitated_max_orbit_um"]["top"].as_f64().unwrap() < 75.0);
     let (_, sb) = run(dir.path(), "b");
     assert_eq!(sa, sb, "two cross-process lockstep runs end in the same state, bit for bit");

@@ -97,7 +97,7 @@ fn reference_controller_levitates_the_rig_through_zenoh_in_lockstep() {
     assert!(r.run.round_trip.count > 3000 - d, "a round trip per answer");
     assert!(r.first_contact_s.is_none(), "levitated through the network");
     let o = r.levitated_max_orbit_um;
-    // ≈ 60 µm: the flywheel's unbalance through its hub; the catcher clearance is 254 µm.
+    // ≈ 46 µm: the flywheel's unbalance through its hub; the catcher clearance is 254 µm.
     assert!(o.top < 75.0 && o.bottom < 75.0, "{o:?}");
 }
 
