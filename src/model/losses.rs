@@ -23,14 +23,29 @@ pub fn viscous_drag_torque_n_m(p: &LossParams, pitch_diameter_m: f64, speed_rad_
 }
 
 /// Load-dependent drag torque of one bearing, Eq. 13 (Eq. 22 once the thermally induced load is
-/// added to `equivalent_load_n`) [N m]. f1 = z (P0/C0)^y with P0 taken as the equivalent load.
-pub fn load_drag_torque_n_m(p: &LossParams, pitch_diameter_m: f64, equivalent_load_n: f64) -> f64 {
+/// added to both loads) [N m]: `f1 F_β d_m` with Palmgren's load factor f1 = z (P0/C0)^y set by
+/// the static equivalent load `static_load_n` (P0) and the torque carried by the equivalent load
+/// `equivalent_load_n` (F_β). Harris & Kotzalas define f1 on P0, the load of the static rating,
+/// not on F_β: for an angular-contact row F_β = 0.9 F_a cot α is 7.3 times P0 = 0.46 F_a at 15°.
+pub fn load_drag_torque_n_m(
+    p: &LossParams,
+    pitch_diameter_m: f64,
+    static_load_n: f64,
+    equivalent_load_n: f64,
+) -> f64 {
     let f = equivalent_load_n.max(0.0);
-    if f == 0.0 {
+    let p0 = static_load_n.max(0.0);
+    if f == 0.0 || p0 == 0.0 {
         return 0.0;
     }
-    let f1 = p.f1_z * pow_positive(f / p.static_load_rating_n, p.f1_y);
+    let f1 = p.f1_z * pow_positive(p0 / p.static_load_rating_n, p.f1_y);
     f1 * f * pitch_diameter_m * 1e3 * 1e-3
+}
+
+/// Static equivalent load P0 of one angular-contact ball-bearing row, max(0.5 F_r + Y0 F_a, F_r)
+/// (ISO 76), with Y0 = `axial_factor`.
+pub fn angular_contact_static_load_n(axial_n: f64, radial_n: f64, axial_factor: f64) -> f64 {
+    (0.5 * radial_n.abs() + axial_factor * axial_n.max(0.0)).max(radial_n.abs())
 }
 
 /// Palmgren's equivalent load F_β of an angular-contact ball bearing:
@@ -101,6 +116,7 @@ pub fn duplex_load_drag_torque_n_m(
         load_drag_torque_n_m(
             p,
             pitch_diameter_m,
+            angular_contact_static_load_n(fa, fr, p.static_axial_factor) + induced_n,
             angular_contact_equivalent_load_n(fa, fr, cot_contact_angle) + induced_n,
         )
     };
@@ -135,6 +151,7 @@ mod tests {
             f1_z: 0.001,
             f1_y: 0.33,
             static_load_rating_n: 3000.0,
+            static_axial_factor: 0.46,
             regularisation_speed_rad_s: 1.0,
         }
     }
@@ -166,18 +183,24 @@ mod tests {
     }
 
     /// Eq. 13 for the preloaded angular-contact row: F_β = 0.9 · 88.96 · cot 15° = 298.8 N,
-    /// f1 = 0.001 (298.8/3000)^0.33 = 4.671e-4, T_l = f1 F_β d_m = 4.671e-4 · 298.8 · 26 = 3.629 N mm.
+    /// P0 = 0.46 · 88.96 = 40.92 N, f1 = 0.001 (40.92/3000)^0.33 = 2.424e-4,
+    /// T_l = f1 F_β d_m = 2.424e-4 · 298.8 · 26 = 1.883 N mm.
     #[test]
     fn load_drag_of_a_preloaded_row() {
         let p = lp();
         let cot = 1.0 / 15f64.to_radians().tan();
         let f = angular_contact_equivalent_load_n(88.96, 0.0, cot);
         assert!((f - 298.8).abs() < 0.05, "{f}");
-        let t = load_drag_torque_n_m(&p, 26e-3, f);
-        assert!((t - 3.629e-3).abs() < 0.002e-3, "{t}");
-        // A radial load above the axial term takes over: F_β = F_r.
+        let p0 = angular_contact_static_load_n(88.96, 0.0, p.static_axial_factor);
+        assert!((p0 - 40.92).abs() < 0.005, "{p0}");
+        let t = load_drag_torque_n_m(&p, 26e-3, p0, f);
+        assert!((t - 1.883e-3).abs() < 0.001e-3, "{t}");
+        // A radial load above the axial term takes over: F_β = F_r, and P0 = F_r too.
         assert_eq!(angular_contact_equivalent_load_n(0.0, 500.0, cot), 500.0);
-        assert_eq!(load_drag_torque_n_m(&p, 26e-3, 0.0), 0.0);
+        assert_eq!(angular_contact_static_load_n(0.0, 500.0, 0.46), 500.0);
+        assert_eq!(angular_contact_static_load_n(100.0, 500.0, 0.46), 500.0);
+        assert_eq!(angular_contact_static_load_n(1000.0, 500.0, 0.46), 710.0);
+        assert_eq!(load_drag_torque_n_m(&p, 26e-3, p0, 0.0), 0.0);
     }
 
     /// The DB pair's rows under thrust: the loads satisfy the Hertzian compatibility they are
@@ -206,7 +229,7 @@ mod tests {
 
     /// Eq. 13 with the preload in each row's load: the pair's drag rises with preload at a given
     /// speed, radial load and thrust (the trend of the paper's preload study), by f1 F ∝ F^1.33
-    /// while the axial term governs: 4× the preload is 4^1.33 = 6.3× the load torque. Past the
+    /// while the axial terms of both P0 and F_β govern: 4× the preload is 4^1.33 = 6.3× the load torque. Past the
     /// thrust that unloads a row (2^1.5 F_a) the loaded row carries it all, whatever the preload.
     #[test]
     fn pair_drag_rises_with_preload() {
@@ -221,7 +244,7 @@ mod tests {
             }
         }
         let t1 = duplex_load_drag_torque_n_m(&p, 26e-3, cot, 88.96, 0.0, 0.0, 0.0);
-        assert!((t1 - 2.0 * 3.629e-3).abs() < 0.004e-3, "{t1}");
+        assert!((t1 - 2.0 * 1.883e-3).abs() < 0.002e-3, "{t1}");
         let t4 = duplex_load_drag_torque_n_m(&p, 26e-3, cot, 4.0 * 88.96, 0.0, 0.0, 0.0);
         assert!((t4 / t1 - 4f64.powf(1.33)).abs() < 1e-9, "{}", t4 / t1);
         let past = |preload: f64| duplex_load_drag_torque_n_m(&p, 26e-3, cot, preload, 900.0, 800.0, 0.0);

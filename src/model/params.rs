@@ -336,6 +336,9 @@ pub struct LossParams {
     pub f1_y: f64,
     /// Basic static load rating C0 of one bearing [N].
     pub static_load_rating_n: f64,
+    /// Axial factor Y0 of the static equivalent load P0 = max(X0 F_r + Y0 F_a, F_r) that sets
+    /// Palmgren's f1 (ISO 76; X0 = 0.5 for single-row angular-contact ball bearings).
+    pub static_axial_factor: f64,
     /// Speed below which the drag torque is faded smoothly to zero (regularised Coulomb) [rad/s].
     pub regularisation_speed_rad_s: f64,
 }
@@ -590,6 +593,7 @@ impl LossParams {
         c.non_negative("f1_z", l.f1_z)?;
         c.non_negative("f1_y", l.f1_y)?;
         c.positive("static_load_rating_n", l.static_load_rating_n)?;
+        c.positive("static_axial_factor", l.static_axial_factor)?;
         c.positive("regularisation_speed_rad_s", l.regularisation_speed_rad_s)?;
         Ok(())
     }
