@@ -305,9 +305,11 @@ enum Command {
         cfg: ConfigArgs,
     },
     /// Soak-test a fault detector: a campaign of episodes with injected faults on the rig
-    /// service, scored against the ground truth (soak.json, soak.md, latency.png).
+    /// service, scored against the ground truth (soak.json, episodes.json, soak.md, latency.png;
+    /// journal.jsonl as it goes, which --resume finishes after a kill).
     Soak {
-        /// Campaign file (TOML); the bundled config/campaign.toml when absent.
+        /// Campaign file (TOML); the bundled config/campaign.toml when absent (on --resume: the
+        /// journal's campaign).
         #[arg(long)]
         campaign: Option<PathBuf>,
         /// Override the campaign's number of episodes.
@@ -316,12 +318,14 @@ enum Command {
         /// Override the campaign's seed.
         #[arg(long)]
         seed: Option<u64>,
-        /// lockstep | paced | realtime (free is refused: it never waits for the controller).
-        #[arg(long, value_parser = parse_mode, default_value = "lockstep")]
-        mode: LoopMode,
-        /// reference | none | external (any detector publishing on the alarm key).
-        #[arg(long, default_value = "reference")]
-        detector: String,
+        /// lockstep | paced | realtime (free is refused: it never waits for the controller);
+        /// lockstep when absent (on --resume: the journal's).
+        #[arg(long, value_parser = parse_mode)]
+        mode: Option<LoopMode>,
+        /// reference | none | external (any detector publishing on the alarm key); reference when
+        /// absent (on --resume: the journal's).
+        #[arg(long)]
+        detector: Option<String>,
         /// An external detector's id to wait for at each episode's end (repeatable); others are
         /// scored from when they first appear.
         #[arg(long = "detector-id")]
@@ -339,6 +343,12 @@ enum Command {
         for_minutes: Option<f64>,
         #[arg(long, default_value = "out/soak")]
         out: PathBuf,
+        /// Finish the campaign journaled in DIR (its process killed, say): run only the episodes
+        /// its journal.jsonl has not scored and write the reports an uninterrupted campaign
+        /// writes. Options given must agree with the journal's (seed, episodes, campaign,
+        /// detector, mode, rig config); the rest come from it.
+        #[arg(long, value_name = "DIR", conflicts_with = "out")]
+        resume: Option<PathBuf>,
         #[command(flatten)]
         zenoh: ZenohArgs,
         #[command(flatten)]
@@ -575,9 +585,12 @@ fn run() -> anyhow::Result<()> {
             fleet,
             for_minutes,
             out,
+            resume,
             zenoh,
             cfg,
         } => {
+            let resuming = resume.is_some();
+            let out = resume.unwrap_or(out);
             let place = match (fleet, rigs.is_empty()) {
                 (true, _) => app::soak::Rigs::Fleet,
                 (false, false) => app::soak::Rigs::Named(rigs),
@@ -590,10 +603,12 @@ fn run() -> anyhow::Result<()> {
                 episodes,
                 seed,
                 mode,
-                detector: &detector,
+                detector: detector.as_deref(),
                 expect: &detector_ids,
                 out: &out,
                 progress: true,
+                resume: resuming,
+                stop_after: None,
             };
             let r = app::soak::soak_job(&cfg.source(), &zenoh, a)?;
             println!(

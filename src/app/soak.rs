@@ -1,5 +1,7 @@
 //! `flywheel-hil soak`: a campaign of episodes on the rig service, scored; writes `soak.json`,
-//! `soak.md` and `latency.png`.
+//! `episodes.json`, `soak.md` and `latency.png` at its end, and `journal.jsonl` as it goes (each
+//! episode synced as it is scored), from which `soak --resume` finishes a campaign whose process
+//! was killed.
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -13,7 +15,8 @@ use super::RigSource;
 use crate::config;
 use crate::rig::LoopMode;
 use crate::soak::campaign::Campaign;
-use crate::soak::{self, DetectorChoice, SoakOptions, SoakReport};
+use crate::soak::journal::{self, Header, HeaderInput, Writer};
+use crate::soak::{self, DetectorChoice, Journaling, SoakOptions, SoakReport};
 
 /// Which rigs run the campaign.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -31,15 +34,25 @@ pub struct SoakArgs<'a> {
     pub rigs: Rigs,
     /// Stop after this many minutes of wall time.
     pub for_minutes: Option<f64>,
+    /// The campaign file (none: the bundled one, or on a resume the journal's).
     pub campaign: Option<&'a Path>,
     pub episodes: Option<u32>,
     pub seed: Option<u64>,
-    pub mode: LoopMode,
-    pub detector: &'a str,
-    /// External detectors' ids to wait for at each episode's end.
+    /// The loop mode (none: lockstep, or on a resume the journal's).
+    pub mode: Option<LoopMode>,
+    /// `reference`, `none` or `external` (none: reference, or on a resume the journal's).
+    pub detector: Option<&'a str>,
+    /// External detectors' ids to wait for at each episode's end (empty on a resume: the
+    /// journal's).
     pub expect: &'a [String],
     pub out: &'a Path,
     pub progress: bool,
+    /// Resume the campaign journaled in `out`: run only the episodes it has not scored; options
+    /// given must agree with its header.
+    pub resume: bool,
+    /// Stop after this many episodes scored by this run, leaving the journal and no report, as
+    /// if the process had been killed there.
+    pub stop_after: Option<u64>,
 }
 
 /// Opens the runner's session and the controllers' and reference detectors'. With the rig here:
@@ -54,9 +67,25 @@ fn sessions(z: &ZenohArgs, rigs: &Rigs) -> Result<[zenoh::Session; 2]> {
     Ok([rig.open()?, peer.open()?])
 }
 
-/// Runs the campaign and writes the reports; returns the report.
+/// Runs the campaign (or on a resume what its journal has not scored), journaling each episode,
+/// and writes the reports; returns the report.
 pub fn soak_job(src: &RigSource, z: &ZenohArgs, a: SoakArgs<'_>) -> Result<SoakReport> {
-    let mut c = Campaign::load(a.campaign)?;
+    let journal_path = journal::path_in(a.out);
+    let earlier = if a.resume {
+        if !journal_path.exists() {
+            bail!("--resume {}: no {} there, so nothing to resume", a.out.display(), journal::FILE);
+        }
+        Some(journal::read(&journal_path)?)
+    } else {
+        refuse_unfinished(&journal_path, a.out)?;
+        None
+    };
+    let head = earlier.as_ref().map(|j| &j.header);
+    // On a resume, what is not given comes from the journal's header.
+    let mut c = match (a.campaign, head) {
+        (None, Some(h)) => h.campaign().context("the journal's header")?,
+        (path, _) => Campaign::load(path)?,
+    };
     if let Some(n) = a.episodes {
         c.episodes = n;
     }
@@ -64,15 +93,21 @@ pub fn soak_job(src: &RigSource, z: &ZenohArgs, a: SoakArgs<'_>) -> Result<SoakR
         c.seed = s;
     }
     c.validate().map_err(|m| anyhow::anyhow!("campaign: {m}"))?;
-    let detector = match a.detector {
+    let detector_name = a.detector.or(head.map(|h| h.detector.as_str())).unwrap_or("reference");
+    let detector = match detector_name {
         "reference" => DetectorChoice::Reference,
         "none" => DetectorChoice::None,
         "external" => DetectorChoice::External,
         other => anyhow::bail!("--detector `{other}`: expected reference, none or external"),
     };
+    let expect: Vec<String> = match head {
+        Some(h) if a.expect.is_empty() => h.detector_ids.clone(),
+        _ => a.expect.to_vec(),
+    };
+    let mode = a.mode.or(head.map(|h| h.mode)).unwrap_or(LoopMode::Lockstep);
     let (params, cfg) = config::load_rig(src.config.as_deref(), &src.set)?;
     let params = config::with_case(&params, "I-3", &src.set)?;
-    if a.mode == LoopMode::Free {
+    if mode == LoopMode::Free {
         bail!(
             "--mode free: the rig would not wait for the controller's answers, so an episode's rotor \
              drops on late commands instead of on its fault and the detector's touchdown alarms would \
@@ -98,6 +133,48 @@ pub fn soak_job(src: &RigSource, z: &ZenohArgs, a: SoakArgs<'_>) -> Result<SoakR
     };
     std::fs::create_dir_all(a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let schedule = c.schedule();
+    let header = Header::new(&HeaderInput {
+        campaign: &c,
+        schedule: &schedule,
+        params: &params,
+        cfg: &cfg,
+        detector: detector_name,
+        detector_ids: &expect,
+        mode,
+        rig_config: src.config.as_deref(),
+        rig_set: &src.set,
+    })?;
+    let mut journaling = match &earlier {
+        None => Journaling {
+            writer: Writer::create(&journal_path, &header)?,
+            scored: Vec::new(),
+            lost: Vec::new(),
+            stop_after: a.stop_after,
+        },
+        Some(j) => {
+            let differences = j.header.differences(&header);
+            if !differences.is_empty() {
+                let path = journal_path.display().to_string();
+                return Err(journal::JournalError::Mismatch { path, differences }.into());
+            }
+            if let Some(t) = &j.torn {
+                tracing::warn!(
+                    "{}: line {} is torn ({} bytes: {}), as a process killed while writing it leaves it; \
+                     dropped, its episode runs again",
+                    journal_path.display(),
+                    t.line,
+                    t.bytes,
+                    t.reason
+                );
+            }
+            Journaling {
+                writer: Writer::append(j)?,
+                scored: j.scored.clone(),
+                lost: j.lost.clone(),
+                stop_after: a.stop_after,
+            }
+        }
+    };
     let bar = if a.progress { ProgressBar::new(schedule.len() as u64) } else { ProgressBar::hidden() };
     bar.set_style(
         ProgressStyle::with_template("{bar:30} {pos}/{len} episodes · {msg} · {elapsed}, ends in ~{eta}")
@@ -105,11 +182,11 @@ pub fn soak_job(src: &RigSource, z: &ZenohArgs, a: SoakArgs<'_>) -> Result<SoakR
     );
     let b2 = bar.clone();
     let opts = SoakOptions {
-        mode: a.mode,
+        mode,
         rig: place,
         detector,
-        detector_wait: Duration::from_secs(if a.detector == "external" { 3 } else { 20 }),
-        expect: a.expect.to_vec(),
+        detector_wait: Duration::from_secs(if detector_name == "external" { 3 } else { 20 }),
+        expect,
         until,
         progress: Box::new(move |p| {
             b2.set_position(p.done);
@@ -119,11 +196,16 @@ pub fn soak_job(src: &RigSource, z: &ZenohArgs, a: SoakArgs<'_>) -> Result<SoakR
             ));
         }),
     };
-    let result = soak::run(&params, &cfg, &schedule, c.seed, sessions(z, &a.rigs)?, opts);
+    bar.set_position(journaling.scored.len() as u64);
+    let sessions = sessions(z, &a.rigs)?;
+    let result = soak::run_journaled(&params, &cfg, &schedule, c.seed, sessions, opts, Some(&mut journaling));
     bar.finish_and_clear();
     match result {
+        // Stopped on purpose before its end: the journal holds what it scored, as after a kill.
+        Ok(report) if a.stop_after.is_some() && report.episodes < report.planned_episodes => Ok(report),
         Ok(report) => {
             write_reports(a.out, &schedule, &report)?;
+            journaling.writer.write(&journal::Line::End { episodes: report.episodes })?;
             Ok(report)
         }
         // What was scored before the last rig went is written, then the error said.
@@ -135,6 +217,21 @@ pub fn soak_job(src: &RigSource, z: &ZenohArgs, a: SoakArgs<'_>) -> Result<SoakR
         }
         Err(e) => Err(e.into()),
     }
+}
+
+/// Refuses to start a campaign afresh over the journal of one that did not finish (its process
+/// killed, say): that would throw its episodes away.
+fn refuse_unfinished(path: &Path, out: &Path) -> Result<()> {
+    if !path.exists() {
+        return Ok(());
+    }
+    let (what, done) = match journal::read(path) {
+        Ok(j) if j.ended => return Ok(()),
+        Ok(j) => (format!("an unfinished campaign ({} of {} episodes scored)", j.scored.len(), j.header.episodes), true),
+        Err(e) => (format!("a journal that cannot be read ({e})"), false),
+    };
+    let how = if done { format!("resume it with `soak --resume {}`, or ", out.display()) } else { String::new() };
+    bail!("{} holds {what}: {how}remove it to start the campaign afresh", path.display())
 }
 
 /// Writes `soak.json`, `episodes.json`, `soak.md` and `latency.png`.

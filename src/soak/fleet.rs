@@ -213,7 +213,7 @@ struct Done {
 }
 
 /// A rig dropped from the campaign.
-#[derive(Debug, Clone, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RigLoss {
     pub rig_id: String,
     /// The episode it was running.
@@ -244,19 +244,30 @@ pub(super) struct FleetRun {
     pub no_rig_left: bool,
 }
 
-/// Runs `episodes` on `links` (one worker each) until all have run, the deadline `until` has
-/// passed (the episodes in flight finish), or no rig is left. `on_outcome` is called on this
-/// thread for each outcome, in the order they come, with the dispatcher's counts.
+/// What the dispatcher tells its caller, on its own thread, as it happens.
+pub(super) enum Event<'a> {
+    /// Episode `pos` ran; `busy` rigs are running one now, `alive` are still in the campaign.
+    Ran { pos: usize, outcome: &'a Outcome, busy: usize, alive: usize },
+    /// A rig was dropped (its episode runs again).
+    Lost(&'a RigLoss),
+}
+
+/// Runs the episodes of `episodes` without an outcome in `outcomes` (one per episode: those
+/// with one ran before and are not run again) on `links` (one worker each) until all have run,
+/// the deadline `until` has passed or `on_event` asked to stop (the episodes in flight finish),
+/// or no rig is left. `on_event` is called on this thread for each outcome and each rig lost, in
+/// the order they come; returning false stops the campaign.
 pub(super) fn dispatch(
     s: &zenoh::Session,
     links: Vec<RigLink>,
     episodes: &[Episode],
+    mut outcomes: Vec<Option<Outcome>>,
     ctx: &EpisodeCtx,
     until: Option<Instant>,
-    mut on_outcome: impl FnMut(usize, &Outcome, usize, usize),
+    mut on_event: impl FnMut(Event<'_>) -> bool,
 ) -> FleetRun {
     let n = links.len();
-    let mut outcomes: Vec<Option<Outcome>> = vec![None; episodes.len()];
+    outcomes.resize(episodes.len(), None);
     let mut losses = Vec::new();
     let ids: Vec<String> = links.iter().map(|l| l.id.clone()).collect();
     let (done_tx, done_rx) = mpsc::channel::<Done>();
@@ -280,11 +291,13 @@ pub(super) fn dispatch(
             if let Err(e) = spawned {
                 jobs[r] = None;
                 let reason = format!("its worker thread could not start: {e}");
-                losses.push(RigLoss { rig_id: ids[r].clone(), episode: 0, reason, rerun_on: None });
+                let loss = RigLoss { rig_id: ids[r].clone(), episode: 0, reason, rerun_on: None };
+                on_event(Event::Lost(&loss));
+                losses.push(loss);
             }
         }
         drop(done_tx);
-        let mut queue: VecDeque<usize> = (0..episodes.len()).collect();
+        let mut queue: VecDeque<usize> = (0..episodes.len()).filter(|&p| outcomes[p].is_none()).collect();
         // Free rigs, lowest index first.
         let mut free: Vec<usize> = (0..n).rev().filter(|&r| jobs[r].is_some()).collect();
         let (mut busy, mut stopping) = (0usize, false);
@@ -298,12 +311,10 @@ pub(super) fn dispatch(
                         queue.push_front(pos);
                         jobs[r] = None;
                         let reason = "its worker thread ended".to_string();
-                        losses.push(RigLoss {
-                            rig_id: ids[r].clone(),
-                            episode: episodes[pos].index,
-                            reason,
-                            rerun_on: None,
-                        });
+                        let episode = episodes[pos].index;
+                        let loss = RigLoss { rig_id: ids[r].clone(), episode, reason, rerun_on: None };
+                        stopping |= !on_event(Event::Lost(&loss));
+                        losses.push(loss);
                     }
                 }
             }
@@ -317,9 +328,9 @@ pub(super) fn dispatch(
                     free.push(d.rig);
                     free.sort_unstable_by(|a, b| b.cmp(a));
                     let alive = jobs.iter().filter(|j| j.is_some()).count();
-                    on_outcome(d.pos, &o, busy, alive);
+                    let go_on = on_event(Event::Ran { pos: d.pos, outcome: &o, busy, alive });
                     outcomes[d.pos] = Some(o);
-                    stopping = until.is_some_and(|t| Instant::now() >= t);
+                    stopping |= !go_on || until.is_some_and(|t| Instant::now() >= t);
                 }
                 Err(e) => {
                     queue.push_front(d.pos);
@@ -328,16 +339,14 @@ pub(super) fn dispatch(
                     tracing::warn!(rig = %ids[d.rig], episode = episodes[d.pos].index, "rig dropped: {e}");
                     let episode = episodes[d.pos].index;
                     let reason = e.to_string();
-                    losses.push(RigLoss { rig_id: ids[d.rig].clone(), episode, reason, rerun_on: None });
+                    let loss = RigLoss { rig_id: ids[d.rig].clone(), episode, reason, rerun_on: None };
+                    stopping |= !on_event(Event::Lost(&loss));
+                    losses.push(loss);
                 }
             }
         }
         drop(jobs);
         !queue.is_empty() && !stopping
     });
-    for l in &mut losses {
-        let ran = episodes.iter().zip(&outcomes).find(|(e, o)| e.index == l.episode && o.is_some());
-        l.rerun_on = ran.and_then(|(_, o)| o.as_ref()).map(|o| o.rig.clone());
-    }
     FleetRun { outcomes, losses, no_rig_left }
 }

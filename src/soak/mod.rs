@@ -12,13 +12,14 @@ pub mod campaign;
 pub mod detector;
 mod fleet;
 pub mod health;
+pub mod journal;
 pub mod score;
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use crate::transport::codec::Wire;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use zenoh::Wait;
 
 use crate::rig::controller::ReferenceController;
@@ -137,10 +138,27 @@ pub fn rss_mb_of(pid: &str) -> f64 {
 }
 
 /// What the runner heard from one detector in one episode.
-#[derive(Debug, Clone, Default)]
-struct Heard {
-    alarms: Vec<AlarmRecord>,
-    last_heartbeat: u64,
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Heard {
+    /// Its alarms (raised and cleared), in the order they came.
+    pub alarms: Vec<AlarmRecord>,
+    /// The tick of its last heartbeat.
+    pub last_heartbeat: u64,
+}
+
+/// A campaign's journal as the runner keeps it (see [`journal`]).
+pub struct Journaling {
+    /// Where each episode scored and each rig lost is appended, synced, as it happens.
+    pub writer: journal::Writer,
+    /// What earlier runs of the campaign scored (none for a fresh campaign): those episodes are
+    /// not run again, and the report covers them as if they had run now.
+    pub scored: Vec<journal::Scored>,
+    /// The rigs earlier runs lost.
+    pub lost: Vec<RigLoss>,
+    /// Stop after this many episodes scored by this run (the episodes in flight finish): the
+    /// journal holds them, as if the process had been killed there.
+    pub stop_after: Option<u64>,
 }
 
 /// How long a rig's status may be silent (it comes ten times a second, paused or not) before the
@@ -161,8 +179,33 @@ pub fn run(
     episodes: &[Episode],
     seed: u64,
     sessions: [zenoh::Session; 2],
-    mut opts: SoakOptions,
+    opts: SoakOptions,
 ) -> Result<SoakReport> {
+    run_journaled(params, cfg, episodes, seed, sessions, opts, None)
+}
+
+/// [`run`], journaling each episode as it is scored, and running only the episodes `journal`'s
+/// earlier runs did not score: the report is the one an uninterrupted campaign gives (but for
+/// its wall time and memory).
+pub fn run_journaled(
+    params: &RigParams,
+    cfg: &RigConfig,
+    episodes: &[Episode],
+    seed: u64,
+    sessions: [zenoh::Session; 2],
+    mut opts: SoakOptions,
+    mut journal: Option<&mut Journaling>,
+) -> Result<SoakReport> {
+    // What earlier runs scored, checked against the schedule before anything starts.
+    let mut prior: Vec<Option<fleet::Outcome>> = vec![None; episodes.len()];
+    let mut prior_lost = Vec::new();
+    if let Some(j) = journal.as_deref() {
+        for sc in &j.scored {
+            let o = prior_outcome(sc, episodes, cfg.tick_rate_hz, j.writer.path())?;
+            prior[sc.episode] = Some(o);
+        }
+        prior_lost = j.lost.clone();
+    }
     let rss_start = rss_mb();
     let start = Instant::now();
     let [rig_s, peer_s] = sessions;
@@ -215,16 +258,25 @@ pub fn run(
     if opts.detector == DetectorChoice::Reference && !expect.iter().any(|d| d == "reference") {
         expect.insert(0, "reference".into());
     }
+    // Detectors earlier runs heard are waited for from the first episode on, as they would have
+    // been had the campaign not stopped.
+    let mut wait_for = expect.clone();
+    for o in prior.iter().flatten() {
+        for d in o.heard.keys() {
+            if !wait_for.contains(d) {
+                wait_for.push(d.clone());
+            }
+        }
+    }
     let ctx = fleet::EpisodeCtx {
         tick_rate_hz: cfg.tick_rate_hz,
         detector_wait: opts.detector_wait,
-        expect: expect.clone(),
+        expect: wait_for,
         silence: RIG_SILENCE,
     };
     let mut p = Progress { planned: episodes.len() as u64, ..Progress::default() };
-    let progress = &mut opts.progress;
-    let run = fleet::dispatch(&runner_s, links, episodes, &ctx, opts.until, |pos, o, busy, alive| {
-        let rec = base_record(&episodes[pos], o, cfg.tick_rate_hz);
+    let count = |p: &mut Progress, e: &Episode, o: &fleet::Outcome| {
+        let rec = base_record(e, o, cfg.tick_rate_hz);
         p.faults += rec.label.is_some() as u64;
         let primary = expect.first().or_else(|| o.heard.keys().next());
         if let Some(h) = primary.and_then(|d| o.heard.get(d)) {
@@ -234,8 +286,41 @@ pub fn run(
             p.false_alarms += s.false_alarms;
         }
         p.done += 1;
-        (p.rigs_busy, p.rigs) = (busy, alive);
-        progress(&p);
+    };
+    for (e, o) in episodes.iter().zip(&prior) {
+        if let Some(o) = o {
+            count(&mut p, e, o);
+        }
+    }
+    let progress = &mut opts.progress;
+    let (mut ran_now, mut journal_error) = (0u64, None);
+    let stop_after = journal.as_deref().and_then(|j| j.stop_after);
+    let run = fleet::dispatch(&runner_s, links, episodes, prior, &ctx, opts.until, |ev| {
+        let line = match ev {
+            fleet::Event::Ran { pos, outcome: o, busy, alive } => {
+                count(&mut p, &episodes[pos], o);
+                (p.rigs_busy, p.rigs) = (busy, alive);
+                progress(&p);
+                ran_now += 1;
+                journal::Line::Episode(journal::Scored {
+                    episode: pos,
+                    rig: o.rig.clone(),
+                    record: base_record(&episodes[pos], o, cfg.tick_rate_hz),
+                    first_contact_s: o.first_contact_s,
+                    heard: o.heard.clone(),
+                    line: 0,
+                })
+            }
+            fleet::Event::Lost(l) => journal::Line::Lost(l.clone()),
+        };
+        if let Some(j) = journal.as_deref_mut() {
+            if let Err(e) = j.writer.write(&line) {
+                // A campaign whose journal cannot be written would not survive its process.
+                journal_error.get_or_insert(e);
+                return false;
+            }
+        }
+        stop_after.is_none_or(|k| ran_now < k)
     });
     // A paused loop still checks the stop flag.
     if let Some(handle) = handle {
@@ -243,6 +328,9 @@ pub fn run(
         handle.join()?;
     }
     drop((controllers, detectors));
+    if let Some(e) = journal_error {
+        return Err(e.into());
+    }
 
     // Scored in episode order, whichever rig ran which.
     let ran: Vec<(&Episode, &fleet::Outcome)> =
@@ -288,7 +376,11 @@ pub fn run(
     for (_, o) in &ran {
         rigs.entry(o.rig.clone()).or_default().episodes += 1;
     }
-    for l in &run.losses {
+    let mut lost_rigs = prior_lost;
+    lost_rigs.extend(run.losses);
+    for l in &mut lost_rigs {
+        let ran = episodes.iter().zip(&run.outcomes).find(|(e, o)| e.index == l.episode && o.is_some());
+        l.rerun_on = ran.and_then(|(_, o)| o.as_ref()).map(|o| o.rig.clone());
         rigs.entry(l.rig_id.clone()).or_default().dropped = Some(l.reason.clone());
     }
     let report = SoakReport {
@@ -308,7 +400,7 @@ pub fn run(
         rss_end_mb: rss_mb(),
         detectors,
         rigs,
-        lost_rigs: run.losses,
+        lost_rigs,
         ran_on: ran.iter().map(|(_, o)| o.rig.clone()).collect(),
         records,
         digests: ran.iter().map(|(_, o)| o.state_digest).collect(),
@@ -317,6 +409,51 @@ pub fn run(
         return Err(SoakError::NoRigLeft { report: Box::new(report) });
     }
     Ok(report)
+}
+
+/// The outcome a journaled episode stands for, checked against the schedule.
+fn prior_outcome(
+    sc: &journal::Scored,
+    episodes: &[Episode],
+    tick_rate_hz: f64,
+    path: &std::path::Path,
+) -> Result<fleet::Outcome> {
+    let corrupt = |reason: String| journal::JournalError::Corrupt {
+        path: path.display().to_string(),
+        line: sc.line,
+        reason,
+    };
+    let e = episodes
+        .get(sc.episode)
+        .ok_or_else(|| corrupt(format!("episode {}, but the campaign has {}", sc.episode, episodes.len())))?;
+    let o = fleet::Outcome {
+        rig: sc.rig.clone(),
+        ticks: sc.record.ticks,
+        state_digest: sc.record.state_digest,
+        first_contact_s: sc.first_contact_s,
+        heard: sc.heard.clone(),
+    };
+    let expected = base_record(e, &o, tick_rate_hz);
+    let same_label = match (&expected.label, &sc.record.label) {
+        (Some(a), Some(b)) => (&a.class, &a.location, a.onset_tick) == (&b.class, &b.location, b.onset_tick),
+        (None, None) => true,
+        _ => false,
+    };
+    if expected.index != sc.record.index || sc.record.ticks != episode_ticks(e, tick_rate_hz) || !same_label {
+        return Err(corrupt(format!(
+            "episode {} does not match the campaign's schedule (index {}, {} ticks, label {:?}; the \
+             schedule's: index {}, {} ticks, label {:?})",
+            sc.episode,
+            sc.record.index,
+            sc.record.ticks,
+            sc.record.label,
+            expected.index,
+            episode_ticks(e, tick_rate_hz),
+            expected.label
+        ))
+        .into());
+    }
+    Ok(o)
 }
 
 /// The tick of an episode's last heartbeat.
@@ -409,6 +546,8 @@ pub enum SoakError {
     Silent { rig_id: String, silent_s: f64 },
     #[error("no rig left after {} of {} episodes ({})", .report.episodes, .report.planned_episodes, losses(&.report.lost_rigs))]
     NoRigLeft { report: Box<SoakReport> },
+    #[error("the campaign's journal: {0}")]
+    Journal(#[from] journal::JournalError),
     #[error("episode {index}: the rig did not reach tick {ticks} within an hour")]
     Stalled { index: u32, ticks: u64 },
     #[error("episode {index}: the rig paused at epoch {epoch} tick {tick}, expected {expected_epoch}/{expected_tick}")]

@@ -14,10 +14,10 @@
 
 use std::collections::BTreeMap;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The truth of one episode, as the scorer needs it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Label {
     pub class: String,
     pub location: String,
@@ -28,7 +28,7 @@ pub struct Label {
 }
 
 /// One alarm as scored.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AlarmRecord {
     pub tick: u64,
     pub class: String,
@@ -37,7 +37,7 @@ pub struct AlarmRecord {
 }
 
 /// What one detector did in one episode.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeRecord {
     pub index: u32,
     pub ticks: u64,
