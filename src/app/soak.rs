@@ -227,10 +227,14 @@ fn refuse_unfinished(path: &Path, out: &Path) -> Result<()> {
     }
     let (what, done) = match journal::read(path) {
         Ok(j) if j.ended => return Ok(()),
-        Ok(j) => (format!("an unfinished campaign ({} of {} episodes scored)", j.scored.len(), j.header.episodes), true),
+        Ok(j) => (
+            format!("an unfinished campaign ({} of {} episodes scored)", j.scored.len(), j.header.episodes),
+            true,
+        ),
         Err(e) => (format!("a journal that cannot be read ({e})"), false),
     };
-    let how = if done { format!("resume it with `soak --resume {}`, or ", out.display()) } else { String::new() };
+    let how =
+        if done { format!("resume it with `soak --resume {}`, or ", out.display()) } else { String::new() };
     bail!("{} holds {what}: {how}remove it to start the campaign afresh", path.display())
 }
 

@@ -101,8 +101,11 @@ pub fn digest(bytes: &[u8]) -> String {
 }
 
 fn json_digest<T: Serialize>(v: &T, what: &'static str) -> Result<String> {
-    let s = serde_json::to_string(v)
-        .map_err(|e| JournalError::Encode { path: FILE.into(), what, reason: e.to_string() })?;
+    let s = serde_json::to_string(v).map_err(|e| JournalError::Encode {
+        path: FILE.into(),
+        what,
+        reason: e.to_string(),
+    })?;
     Ok(digest(s.as_bytes()))
 }
 
@@ -148,14 +151,19 @@ impl Header {
         differ("seed (--seed)", self.seed.to_string(), here.seed.to_string());
         differ("episodes (--episodes)", self.episodes.to_string(), here.episodes.to_string());
         differ("detector (--detector)", self.detector.clone(), here.detector.clone());
-        differ("detector ids (--detector-id)", format!("{:?}", self.detector_ids), format!("{:?}", here.detector_ids));
+        differ(
+            "detector ids (--detector-id)",
+            format!("{:?}", self.detector_ids),
+            format!("{:?}", here.detector_ids),
+        );
         differ("loop mode (--mode)", format!("{:?}", self.mode), format!("{:?}", here.mode));
         if self.campaign_digest != here.campaign_digest {
             // Name the campaign's keys that differ (seed and episodes are named above).
             let keys = match (self.campaign(), here.campaign()) {
                 (Ok(a), Ok(b)) => {
                     let (a, b) = (serde_json::to_value(&a).ok(), serde_json::to_value(&b).ok());
-                    let (a, b) = (a.as_ref().and_then(|v| v.as_object()), b.as_ref().and_then(|v| v.as_object()));
+                    let (a, b) =
+                        (a.as_ref().and_then(|v| v.as_object()), b.as_ref().and_then(|v| v.as_object()));
                     match (a, b) {
                         (Some(a), Some(b)) => a
                             .iter()
@@ -291,8 +299,11 @@ pub fn path_in(dir: &Path) -> PathBuf {
 /// the line.
 pub fn read(path: &Path) -> Result<Journal> {
     let p = path.display().to_string();
-    let bytes = std::fs::read(path)
-        .map_err(|source| JournalError::Io { path: p.clone(), what: "reading the journal", source })?;
+    let bytes = std::fs::read(path).map_err(|source| JournalError::Io {
+        path: p.clone(),
+        what: "reading the journal",
+        source,
+    })?;
     // (start, end without the newline, has its newline)
     let mut lines: Vec<(usize, usize, bool)> = Vec::new();
     let mut start = 0;
@@ -388,15 +399,20 @@ impl Writer {
     /// Creates (or empties) the journal at `path` and writes its header.
     pub fn create(path: &Path, header: &Header) -> Result<Writer> {
         let p = path.display().to_string();
-        let file = File::create(path)
-            .map_err(|source| JournalError::Io { path: p.clone(), what: "creating the journal", source })?;
+        let file = File::create(path).map_err(|source| JournalError::Io {
+            path: p.clone(),
+            what: "creating the journal",
+            source,
+        })?;
         let mut w = Writer { file, path: path.to_path_buf() };
         w.write(&Line::Header(header.clone()))?;
         // The new file's directory entry, so that the journal outlives a crash of the host too.
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            File::open(dir)
-                .and_then(|d| d.sync_all())
-                .map_err(|source| JournalError::Io { path: p, what: "syncing the journal's directory", source })?;
+            File::open(dir).and_then(|d| d.sync_all()).map_err(|source| JournalError::Io {
+                path: p,
+                what: "syncing the journal's directory",
+                source,
+            })?;
         }
         Ok(w)
     }
