@@ -1,7 +1,7 @@
 //! The shipped mutual-TLS configurations do what they say. A CA and the participants'
 //! certificates are made here, the shipped `config/zenoh/mtls-*.json5` files are loaded and only
-//! their certificate paths and endpoints changed, and a rig runs on them: a participant without
-//! a certificate of the lab's CA, or on plain TCP, sees nothing; a certificate's common name is
+//! their certificate paths and endpoints changed, and a rig runs on them over QUIC as they do: a
+//! participant without a certificate of the lab's CA, or on plain TCP, sees nothing; a certificate's common name is
 //! its role (`controller` drives, `operator` reads, `injector` injects and controls), and a role
 //! that may not do something is refused by the rig's access control, which the rig's own report
 //! shows. Loopback only, multicast scouting off, every wait bounded.
@@ -64,10 +64,16 @@ impl Ca {
 struct Pki {
     dir: tempfile::TempDir,
     port: u16,
+    /// zenoh's link: `quic`, the shipped configs' (mutual TLS 1.3 inside QUIC), or `tls`.
+    proto: &'static str,
 }
 
 impl Pki {
     fn new() -> Pki {
+        Pki::over("quic")
+    }
+
+    fn over(proto: &'static str) -> Pki {
         let dir = tempfile::tempdir().unwrap();
         let ca = Ca::new("flywheel lab CA");
         std::fs::write(dir.path().join("ca.pem"), ca.cert.pem()).unwrap();
@@ -76,7 +82,7 @@ impl Pki {
         }
         Ca::new("someone else's CA").issue(dir.path(), "forged-controller", "controller");
         let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-        Pki { dir, port }
+        Pki { dir, port, proto }
     }
 
     fn path(&self, file: &str) -> String {
@@ -84,7 +90,7 @@ impl Pki {
     }
 
     fn endpoint(&self) -> String {
-        format!("[\"tls/127.0.0.1:{}\"]", self.port)
+        format!("[\"{}/127.0.0.1:{}\"]", self.proto, self.port)
     }
 
     /// The shipped `mtls-rig.json5` with this PKI's files and port.
@@ -182,7 +188,7 @@ fn every_shipped_mtls_config_parses() {
         let c = zenoh::Config::from_file(shipped(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
         let endpoints =
             c.get_json(if f == "mtls-rig.json5" { "listen/endpoints" } else { "connect/endpoints" });
-        assert!(endpoints.unwrap().contains("tls/127.0.0.1:"), "{f}: a TLS endpoint");
+        assert!(endpoints.unwrap().contains("[\"quic/127.0.0.1:"), "{f}: a QUIC endpoint alone");
     }
 }
 
@@ -288,11 +294,6 @@ fn an_operator_reads_but_its_commands_faults_and_controls_never_reach_the_rig() 
 }
 
 #[test]
-#[ignore = "intermittent under mTLS with access control and CPU load: with two busy loops beside it, \
-3 runs in 16 saw two consecutive ticks wait out the 30 s command timeout (the rig resending the \
-sample every 20 ms, no answer reaching it, no link outage, armings 1); 0 in 10 with the rig's \
-access control off, 0 in 12 with the operator's session replaced by a second controller's, 0 in 13 \
-on an idle machine; cause not found yet"]
 fn a_controller_certificate_arms_and_drives_the_rig() {
     let pki = Pki::new();
     let (_rig, h) = start_rig(&pki, "mtls-drive", LoopMode::Lockstep, Some(300));
@@ -367,4 +368,44 @@ fn only_the_injector_may_inject_faults_and_control_the_rig() {
     let r = h.join().unwrap().report;
     assert_eq!(r.fault_requests, 2, "the injector's list and inject, and nobody else's");
     assert_eq!(r.control_requests, 1, "the injector's query, and nobody else's");
+}
+
+/// The reproduction of why the shipped configs use `quic/` and not zenoh's `tls/` link: zenoh's TLS
+/// link reads and writes one rustls connection from two threads at once (eclipse-zenoh/zenoh#2557;
+/// rustls does not support it), so under load a link breaks (the controller's liveliness token is
+/// withdrawn and comes back as the link is re-established: the rig pauses and arms again) or the
+/// process aborts on corrupted memory, or a tick waits out the command timeout. With two busy
+/// loops beside it, the drive test above failed 4 runs in 20 over `tls/` and 0 in 20 over `quic/`
+/// (`docs/threat-model.md`).
+#[test]
+#[ignore = "reproduces a data race in zenoh's TLS link (upstream eclipse-zenoh/zenoh#2557): it fails \
+about 1 run in 10 under CPU load and may abort the whole test process; the shipped configs use QUIC, \
+which this suite tests; run by hand as docs/threat-model.md says"]
+fn zenoh_tls_link_keeps_the_controller_token_under_load() {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    use std::sync::Arc;
+    let pki = Pki::over("tls");
+    let (rig, h) = start_rig(&pki, "tls-race", LoopMode::Lockstep, Some(300));
+    let keys = RigKeys::new("tls-race").unwrap();
+    let withdrawn = Arc::new(AtomicU64::new(0));
+    let w = withdrawn.clone();
+    let _seen = rig
+        .liveliness()
+        .declare_subscriber(keys.alive_controllers())
+        .callback(move |s| {
+            if s.kind() == zenoh::sample::SampleKind::Delete {
+                w.fetch_add(1, Ordering::SeqCst);
+            }
+        })
+        .wait()
+        .unwrap();
+    let controller = pki.open("controller");
+    let operator = pki.open("operator");
+    let truth = keys.truth();
+    let _reads = operator.declare_subscriber(truth.as_str()).wait().unwrap();
+    let _ctl = node::serve_controller(&controller, "tls-race", "reference", reference_controller()).unwrap();
+    let r = h.join().unwrap().report;
+    assert_eq!(withdrawn.load(Ordering::SeqCst), 0, "the controller's token was withdrawn while it ran");
+    assert_eq!(r.run.status.armings, 1);
+    assert_eq!(r.run.status.ticks, 300);
 }
