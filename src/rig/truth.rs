@@ -23,14 +23,12 @@ pub struct GroundTruth {
     pub motor_tripped: bool,
 }
 
-/// FNV-1a over the bits of a state vector.
+/// FNV-1a (64 bit) over the bits of a state vector, little-endian.
 pub fn state_digest(y: &[f64]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    use std::hash::Hasher;
+    let mut h = fnv::FnvHasher::default();
     for v in y {
-        for b in v.to_bits().to_le_bytes() {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
+        h.write(&v.to_bits().to_le_bytes());
     }
-    h
+    h.finish()
 }

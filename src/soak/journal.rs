@@ -92,12 +92,10 @@ pub struct HeaderInput<'a> {
 
 /// FNV-1a (64 bit) of `bytes`, as 16 hex digits: stable across builds and platforms.
 pub fn digest(bytes: &[u8]) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    format!("{h:016x}")
+    use std::hash::Hasher;
+    let mut h = fnv::FnvHasher::default();
+    h.write(bytes);
+    format!("{:016x}", h.finish())
 }
 
 fn json_digest<T: Serialize>(v: &T, what: &'static str) -> Result<String> {
