@@ -11,8 +11,9 @@
 //! - the rig paced (`--paced-delay`, 3): the real-time factor, the time spent waiting for the
 //!   controller and its share of each tick;
 //! - the rig in real time at each delay of `--delays` (1,2,3), on each link of `--links`
-//!   (zenoh,udp: the fast path on zenoh, or the UDP datagrams with the rig polling its socket and
-//!   the controller blocking in the OS), one after the other in the same run: the share of due
+//!   (zenoh,udp; zenoh-unix too on request: the fast path on zenoh over TCP, the UDP datagrams
+//!   with the rig polling its socket and the controller blocking in the OS, or zenoh over a unix
+//!   socket), one after the other in the same run: the share of due
 //!   commands on time, the late-command streaks, whether the run stayed valid under the overload
 //!   policy (it runs on to the end either way), overruns, task execution time and round trip.
 //!
@@ -103,9 +104,19 @@ fn pong(ep: &str, lowlatency: bool) {
     }
 }
 
-/// Pings at `rate_hz` for `secs`; returns the round-trip histogram [ns] and lost pings.
-fn ping_pong(rate_hz: f64, secs: f64, lowlatency: bool) -> (Histogram<u64>, u64) {
-    let ep = free_endpoint();
+/// A unix-socket endpoint in the temporary directory, unique to this process and call.
+fn unix_endpoint() -> String {
+    static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let path = std::env::temp_dir().join(format!("flywheel-bench-{}-{n}.sock", std::process::id()));
+    let _ = std::fs::remove_file(&path);
+    format!("unixsock-stream/{}", path.display())
+}
+
+/// Pings at `rate_hz` for `secs` over TCP on loopback, or over a unix socket; returns the
+/// round-trip histogram [ns] and lost pings.
+fn ping_pong(rate_hz: f64, secs: f64, lowlatency: bool, unix: bool) -> (Histogram<u64>, u64) {
+    let ep = if unix { unix_endpoint() } else { free_endpoint() };
     let s = node::open(bench_config(std::slice::from_ref(&ep), &[], lowlatency)).unwrap();
     let mut child = Command::new(std::env::current_exe().unwrap())
         .args(["--pong", &ep])
@@ -175,18 +186,39 @@ fn ping_pong(rate_hz: f64, secs: f64, lowlatency: bool) -> (Histogram<u64>, u64)
     (h, lost)
 }
 
+/// The link a rig run's fast path takes.
+#[derive(Clone, Copy, PartialEq)]
+enum Link {
+    /// zenoh over TCP on loopback.
+    Zenoh,
+    /// zenoh over a unix socket.
+    ZenohUnix,
+    /// The UDP datagrams at two free loopback ports.
+    Udp,
+}
+
+impl Link {
+    fn name(self) -> &'static str {
+        match self {
+            Link::Zenoh => "zenoh",
+            Link::ZenohUnix => "zenoh-unix",
+            Link::Udp => "udp",
+        }
+    }
+}
+
 /// The rig at `rate_hz` in `mode` for `secs` with the reference controller in another process,
-/// at delay `d`, its fast path on zenoh or (`udp`) on the UDP link at two free loopback ports;
-/// `set` adds config overrides (to both).
+/// at delay `d`, its fast path on `link`; `set` adds config overrides (to both).
 fn rig_run(
     rate_hz: f64,
     secs: f64,
     mode: LoopMode,
     d: u32,
-    udp: bool,
+    link_kind: Link,
     extra: &[String],
 ) -> service::ServiceReport {
-    let ep = free_endpoint();
+    let udp = link_kind == Link::Udp;
+    let ep = if link_kind == Link::ZenohUnix { unix_endpoint() } else { free_endpoint() };
     let mut set = vec![format!("rig.tick_rate_hz={rate_hz}"), format!("rig.command_delay_ticks={d}")];
     let free_udp = || std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
     let link = udp.then(|| {
@@ -261,12 +293,13 @@ fn main() {
         delays.split(',').map(|d| d.trim().parse().expect("--delays: a list of integers")).collect();
     let paced_d: u32 = common::arg("--paced-delay", 3);
     let links: String = common::arg("--links", "zenoh,udp".to_string());
-    let links: Vec<bool> = links
+    let links: Vec<Link> = links
         .split(',')
         .map(|l| match l.trim() {
-            "zenoh" => false,
-            "udp" => true,
-            other => panic!("--links: `{other}` is neither zenoh nor udp"),
+            "zenoh" => Link::Zenoh,
+            "zenoh-unix" => Link::ZenohUnix,
+            "udp" => Link::Udp,
+            other => panic!("--links: `{other}` is none of zenoh, zenoh-unix, udp"),
         })
         .collect();
     println!("== {rate:.0} Hz, {secs} s a run ==");
@@ -277,13 +310,17 @@ fn main() {
         o1 as f64 / secs.min(10.0),
         o10 as f64 / secs.min(10.0)
     );
-    let (h, lost) = ping_pong(rate, secs, false);
+    let (h, lost) = ping_pong(rate, secs, false, false);
     println!("bare zenoh ping-pong at {rate:.0} Hz: {} ; {lost} lost", pct(&h));
-    let (hl, lost_l) = ping_pong(rate, secs, true);
+    let (hl, lost_l) = ping_pong(rate, secs, true, false);
     println!("the same on the low-latency transport (QoS off): {} ; {lost_l} lost", pct(&hl));
+    let (hu, lost_u) = ping_pong(rate, secs, false, true);
+    println!("the same over a unix socket (the rig's settings): {} ; {lost_u} lost", pct(&hu));
+    let (hul, lost_ul) = ping_pong(rate, secs, true, true);
+    println!("over a unix socket on the low-latency transport: {} ; {lost_ul} lost", pct(&hul));
 
     // Paced: lockstep never ahead of the wall; what real-time factor the machine gives.
-    let r = rig_run(rate, secs, LoopMode::Paced, paced_d, false, &[]);
+    let r = rig_run(rate, secs, LoopMode::Paced, paced_d, Link::Zenoh, &[]);
     println!(
         "paced, d = {paced_d}: real-time factor {:.3} ({} ticks in {:.1} s wall); late commands {}; first contact {:?}",
         r.run.realtime_factor, r.run.status.ticks, r.wall_time_s, r.run.status.late_commands, r.first_contact_s
@@ -300,10 +337,10 @@ fn main() {
     println!("  command round trip: {}", t(&r.run.round_trip));
 
     // Real time at each delay on each link, with the policy's verdict but running on to the end.
-    for (&d, &udp) in delays.iter().flat_map(|d| links.iter().map(move |l| (d, l))) {
+    for (&d, &kind) in delays.iter().flat_map(|d| links.iter().map(move |l| (d, l))) {
         let on_invalid = ["rig.overload.on_invalid=\"continue\"".to_string()];
-        let r = rig_run(rate, secs, LoopMode::Realtime, d, udp, &on_invalid);
-        let link = if udp { "udp" } else { "zenoh" };
+        let r = rig_run(rate, secs, LoopMode::Realtime, d, kind, &on_invalid);
+        let link = kind.name();
         let due = r.run.status.commands_due.max(1) as f64;
         let on_time = (r.run.status.commands_on_time + r.run.status.commands_waited) as f64 / due;
         println!(
