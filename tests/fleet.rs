@@ -1,7 +1,9 @@
 //! Soak campaigns across a fleet of rigs, each a `serve` process of its own, all clients of one
 //! zenoh router: the same scores bit for bit on one rig and on two, a rig killed mid-campaign
 //! dropped and its episode run again elsewhere, the last rig's loss stopping the campaign with
-//! what it scored, and a detector serving one rig of two scored absent on the other only.
+//! what it scored, a rig started again under its id taken back into the campaign, a rig that
+//! appears during a fleet's campaign taking episodes, and a detector serving one rig of two
+//! scored absent on the other only.
 //! Loopback only, multicast scouting off, every wait bounded.
 
 use std::process::{Child, Command, Stdio};
@@ -167,6 +169,8 @@ fn scores(r: &SoakReport) -> serde_json::Value {
     for k in ["wall_time_s", "rss_start_mb", "rss_end_mb", "rigs", "lost_rigs"] {
         assert!(v.as_object_mut().unwrap().remove(k).is_some(), "soak.json has `{k}`");
     }
+    // Only there when rigs joined after the start.
+    v.as_object_mut().unwrap().remove("joined_rigs");
     v
 }
 
@@ -376,4 +380,116 @@ fn the_soak_command_whose_last_rig_dies_says_so_and_writes_what_it_scored() {
     let md = std::fs::read_to_string(out.path().join("soak.md")).unwrap();
     assert!(md.contains(&format!("{ran} of the campaign's 400 episodes ran")), "{md}");
     assert!(md.contains("the campaign ended before the episode ran again"), "{md}");
+}
+
+/// Waits until `s` sees rig `id`'s liveliness token (`up`) or no longer sees it. Bounded.
+fn token(s: &zenoh::Session, id: &str, up: bool) {
+    use zenoh::Wait as _;
+    let keys = flywheel_hil::transport::keys::RigKeys::new(id).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    loop {
+        let replies =
+            s.liveliness().get(keys.alive_rig()).timeout(Duration::from_millis(500)).wait().unwrap();
+        if replies.recv().is_ok_and(|r| r.result().is_ok()) == up {
+            return;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "`{id}`'s token did not {} within 120 s",
+            if up { "come" } else { "go" }
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// Two rigs; two episodes in, the second is stopped and a new `serve` under its id is started;
+/// once its token is up the first is stopped for good, so the campaign can end only on the rig
+/// that came back. It is checked, takes the episodes left (the ones both lost held included),
+/// and the report says it was dropped and came back; the scores are those of the first rig alone.
+#[test]
+fn a_rig_started_again_under_its_id_is_taken_back_and_runs_the_rest_with_the_same_scores() {
+    let ep = endpoint();
+    let _router = flywheel_hil::app::fleet::router(&ep).unwrap();
+    let first = Arc::new(Mutex::new(Some(serve(&ep, "back-1"))));
+    let second = Arc::new(Mutex::new(Some(serve(&ep, "back-2"))));
+    let returned = Arc::new(Mutex::new(None));
+    let s = client(&ep);
+    let eps = small(19, 12);
+    let none = Box::new(|_: &Progress| {}) as Box<dyn FnMut(&Progress)>;
+    let calm = campaign(&s, named(&["back-1"]), &eps, DetectorChoice::Reference, &[], none, None).unwrap();
+    let (f, sc, r2, e2, s2) = (first.clone(), second.clone(), returned.clone(), ep.clone(), s.clone());
+    let mut once = false;
+    let progress = Box::new(move |p: &Progress| {
+        if p.done >= 2 && !once {
+            once = true;
+            drop(sc.lock().unwrap().take());
+            token(&s2, "back-2", false);
+            *r2.lock().unwrap() = Some(serve(&e2, "back-2"));
+            token(&s2, "back-2", true);
+            drop(f.lock().unwrap().take());
+        }
+    });
+    let hit =
+        campaign(&s, named(&["back-1", "back-2"]), &eps, DetectorChoice::Reference, &[], progress, None)
+            .unwrap();
+    eprintln!(
+        "rigs: {}\nlost: {:?}\njoined: {:?}",
+        serde_json::to_string(&hit.rigs).unwrap(),
+        hit.lost_rigs,
+        hit.joined_rigs
+    );
+    assert_eq!(hit.episodes, 12);
+    assert_same_scores(&calm, &hit);
+    let back = hit.lost_rigs.iter().find(|l| l.rig_id == "back-2").expect("back-2 was dropped");
+    let from = back.rejoined_at_episode.expect("back-2 came back");
+    assert!(hit.joined_rigs.iter().any(|j| j.rig_id == "back-2" && j.returned && j.first_episode == from));
+    assert_eq!(hit.rigs["back-2"].rejoins, 1);
+    let gone = hit.lost_rigs.iter().find(|l| l.rig_id == "back-1").expect("back-1 was dropped");
+    assert_eq!(gone.rerun_on.as_deref(), Some("back-2"), "its episode ran on the rig that came back");
+    assert!(gone.rejoined_at_episode.is_none());
+    let pos = eps.iter().position(|e| e.index == from).unwrap();
+    assert_eq!(hit.ran_on[pos], "back-2");
+    let after = hit.ran_on[pos..].iter().filter(|r| *r == "back-2").count();
+    assert!(after >= 1 && hit.rigs["back-2"].episodes >= after as u64, "{after} episodes after its return");
+    let json = serde_json::to_value(&hit).unwrap();
+    assert_eq!(json["joined_rigs"][0]["rig_id"], "back-2");
+}
+
+/// A fleet campaign found one rig at its start; two episodes in a second rig starts, and once
+/// its token is up the first is stopped. The newcomer is checked, joins, and runs the rest, with
+/// the scores of the first rig alone.
+#[test]
+fn a_rig_that_appears_during_a_fleet_campaign_joins_it_and_takes_episodes() {
+    let ep = endpoint();
+    let _router = flywheel_hil::app::fleet::router(&ep).unwrap();
+    let first = Arc::new(Mutex::new(Some(serve(&ep, "join-1"))));
+    let newcomer = Arc::new(Mutex::new(None));
+    let s = client(&ep);
+    token(&s, "join-1", true);
+    let eps = small(23, 10);
+    let none = Box::new(|_: &Progress| {}) as Box<dyn FnMut(&Progress)>;
+    let calm = campaign(&s, named(&["join-1"]), &eps, DetectorChoice::Reference, &[], none, None).unwrap();
+    let (f, n2, e2, s2) = (first.clone(), newcomer.clone(), ep.clone(), s.clone());
+    let mut once = false;
+    let joined = Arc::new(Mutex::new(0u64));
+    let j2 = joined.clone();
+    let progress = Box::new(move |p: &Progress| {
+        *j2.lock().unwrap() = p.joined;
+        if p.done >= 2 && !once {
+            once = true;
+            *n2.lock().unwrap() = Some(serve(&e2, "join-2"));
+            token(&s2, "join-2", true);
+            drop(f.lock().unwrap().take());
+        }
+    });
+    let fleet = RigPlace::Fleet { wait: Duration::from_secs(30) };
+    let hit = campaign(&s, fleet, &eps, DetectorChoice::Reference, &[], progress, None).unwrap();
+    eprintln!("rigs: {}\njoined: {:?}", serde_json::to_string(&hit.rigs).unwrap(), hit.joined_rigs);
+    assert_eq!(hit.episodes, 10);
+    assert_same_scores(&calm, &hit);
+    assert!(hit.rigs["join-2"].episodes > 0, "the newcomer took episodes");
+    let j = hit.joined_rigs.iter().find(|j| j.rig_id == "join-2").expect("join-2 joined");
+    assert!(!j.returned, "new to the campaign");
+    assert_eq!(*joined.lock().unwrap(), 1, "the progress saw it join");
+    assert!(hit.lost_rigs.iter().any(|l| l.rig_id == "join-1" && l.rerun_on.as_deref() == Some("join-2")));
 }

@@ -149,6 +149,7 @@ pub fn soak_job(src: &RigSource, z: &ZenohArgs, a: SoakArgs<'_>) -> Result<SoakR
             writer: Writer::create(&journal_path, &header)?,
             scored: Vec::new(),
             lost: Vec::new(),
+            joined: Vec::new(),
             stop_after: a.stop_after,
         },
         Some(j) => {
@@ -171,6 +172,7 @@ pub fn soak_job(src: &RigSource, z: &ZenohArgs, a: SoakArgs<'_>) -> Result<SoakR
                 writer: Writer::append(j)?,
                 scored: j.scored.clone(),
                 lost: j.lost.clone(),
+                joined: j.joined.clone(),
                 stop_after: a.stop_after,
             }
         }
@@ -265,7 +267,7 @@ pub fn markdown(r: &SoakReport) -> String {
         r.rss_start_mb,
         r.rss_end_mb
     );
-    if r.rigs.len() > 1 || !r.lost_rigs.is_empty() {
+    if r.rigs.len() > 1 || !r.lost_rigs.is_empty() || !r.joined_rigs.is_empty() {
         let each: Vec<String> = r.rigs.iter().map(|(id, t)| format!("`{id}` {}", t.episodes)).collect();
         s += &format!("Episodes per rig: {}.\n\n", each.join(", "));
         for l in &r.lost_rigs {
@@ -277,6 +279,12 @@ pub fn markdown(r: &SoakReport) -> String {
                 "Rig `{}` was dropped in episode {} ({}); {then}.\n\n",
                 l.rig_id, l.episode, l.reason
             );
+            if let Some(e) = l.rejoined_at_episode {
+                s += &format!("Rig `{}` came back and took episodes again from episode {e}.\n\n", l.rig_id);
+            }
+        }
+        for j in r.joined_rigs.iter().filter(|j| !j.returned) {
+            s += &format!("Rig `{}` joined the campaign at episode {}.\n\n", j.rig_id, j.first_episode);
         }
     }
     if r.episodes < r.planned_episodes {

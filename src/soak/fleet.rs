@@ -2,11 +2,12 @@
 //! a time on it (a `reset_to` request, the rig's `paused` event, a state query, the detectors'
 //! alarms to the end); the dispatcher gives each free rig the lowest episode not yet run, keeps
 //! every outcome under its episode's index, and re-queues the episode of a rig that died or fell
-//! silent so that another rig runs it from the same start. Which rig ran what never reaches a
-//! score: an episode's start is a pure function of the campaign's seed, and the scorer reads the
-//! outcomes in index order.
+//! silent so that another rig runs it from the same start. Rigs whose liveliness token comes
+//! (back) while the campaign runs are checked and take episodes too: a dropped rig that returns,
+//! and with a fleet any new rig. Which rig ran what never reaches a score: an episode's start is
+//! a pure function of the campaign's seed, and the scorer reads the outcomes in index order.
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
@@ -37,6 +38,9 @@ pub(super) struct RigLink {
     gone: Arc<AtomicBool>,
     _status: zenoh::pubsub::Subscriber<()>,
     _alive: zenoh::pubsub::Subscriber<()>,
+    /// What serves this rig for the campaign (its controller, its detector): they stop with the
+    /// link, when the rig is dropped or the campaign ends.
+    serving: Vec<Box<dyn Send>>,
 }
 
 impl RigLink {
@@ -78,7 +82,13 @@ impl RigLink {
             gone,
             _status: status,
             _alive: alive,
+            serving: Vec::new(),
         })
+    }
+
+    /// Keeps `guard` (a participant serving this rig) alive as long as the link.
+    pub fn keep(&mut self, guard: Box<dyn Send>) {
+        self.serving.push(guard);
     }
 
     /// How long since the rig's last status (since the link opened if none came yet).
@@ -117,6 +127,11 @@ fn run_episode(
     ctx: &EpisodeCtx,
     known: &mut Vec<String>,
 ) -> Result<Outcome> {
+    // A rig whose token went may have been started again under its id: that is another rig, to
+    // be checked before it takes an episode, not this link's.
+    if link.gone.load(Ordering::Relaxed) {
+        return Err(SoakError::Gone { rig_id: link.id.clone() });
+    }
     let ticks = episode_ticks(e, ctx.tick_rate_hz);
     let r = pb::ResetTo {
         start: Some(e.start.clone()),
@@ -155,6 +170,11 @@ fn run_episode(
         }
     }
     let reply = control(s, &link.keys, pb::rig_control::Action::Query(true))?;
+    // A token gone during the episode: what answered may be another process started under the
+    // rig's id; the episode runs again (on this rig once it is checked again, or another).
+    if link.gone.load(Ordering::Relaxed) {
+        return Err(SoakError::Gone { rig_id: link.id.clone() });
+    }
     if reply.epoch != epoch || reply.tick != ticks {
         return Err(SoakError::PausedElsewhere {
             index: e.index,
@@ -205,11 +225,24 @@ fn run_episode(
     Ok(Outcome { rig: link.id.clone(), ticks, state_digest: reply.state_digest, first_contact_s, heard })
 }
 
-/// What the dispatcher hears from a worker.
-struct Done {
-    rig: usize,
-    pos: usize,
-    result: Result<Outcome>,
+/// What the dispatcher hears: from a worker, from the liveliness watch and from the joiner.
+enum Msg {
+    /// A worker ran (or failed to run) the episode at position `pos` on the rig of slot `rig`.
+    Done { rig: usize, pos: usize, result: Result<Outcome> },
+    /// A rig's liveliness token came.
+    Appeared(String),
+    /// A rig checked: taken in (its link), or why not.
+    Admitted(String, Result<RigLink>),
+    /// The rigs whose token is alive now.
+    Swept(Vec<String>),
+}
+
+/// What the joiner is asked.
+enum Ask {
+    /// Check this rig and take it in.
+    Check(String),
+    /// List the rigs alive now.
+    Sweep,
 }
 
 /// A rig dropped from the campaign.
@@ -221,6 +254,21 @@ pub struct RigLoss {
     pub reason: String,
     /// The rig that ran that episode again (none: the campaign ended first).
     pub rerun_on: Option<String>,
+    /// The rig came back after this loss, was checked, and took episodes again from this one
+    /// on (none: it did not, or the campaign ended first).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rejoined_at_episode: Option<u32>,
+}
+
+/// A rig taken into the campaign after its start: one dropped that came back, or (with a
+/// fleet) one that appeared.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RigJoin {
+    pub rig_id: String,
+    /// The first episode it ran once taken in.
+    pub first_episode: u32,
+    /// It had been in the campaign and was dropped (false: new to the campaign).
+    pub returned: bool,
 }
 
 /// The dispatcher's state as the progress callback sees it.
@@ -234,12 +282,15 @@ pub struct Progress {
     /// Rigs running an episode now, and rigs still in the campaign.
     pub rigs_busy: usize,
     pub rigs: usize,
+    /// Rigs taken in after the campaign's start (returned or new), so far.
+    pub joined: u64,
 }
 
 /// Everything the dispatcher ran: per episode position, its outcome if it ran.
 pub(super) struct FleetRun {
     pub outcomes: Vec<Option<Outcome>>,
     pub losses: Vec<RigLoss>,
+    pub joins: Vec<RigJoin>,
     /// Set when episodes were left and no rig was.
     pub no_rig_left: bool,
 }
@@ -250,13 +301,35 @@ pub(super) enum Event<'a> {
     Ran { pos: usize, outcome: &'a Outcome, busy: usize, alive: usize },
     /// A rig was dropped (its episode runs again).
     Lost(&'a RigLoss),
+    /// A rig taken in after the start got its first episode; `alive` are in the campaign now.
+    Joined { join: &'a RigJoin, alive: usize },
 }
 
+/// How rigs join a running campaign: every liveliness token under `flywheel/v1/*/alive/rig`
+/// that comes is a candidate if `allowed` lets it (a dropped rig whose token comes back, or a
+/// new one), and so is every rig alive when one is lost (it may have come back before its loss
+/// was seen). A candidate is checked by `admit` (its description, then a pause) on a thread of
+/// its own before it takes an episode.
+pub(super) struct Joining<'a> {
+    /// Checks rig `id` and takes it in: its link (with the participants serving it), or why not.
+    pub admit: &'a (dyn Fn(&str) -> Result<RigLink> + Sync),
+    /// The rigs that may join: `None`, any (a fleet); else these (`--rigs`).
+    pub allowed: Option<BTreeSet<String>>,
+}
+
+/// How long a rig's token is looked for before a rig is checked.
+const ALIVE_WAIT: Duration = Duration::from_millis(1000);
+/// How long a rig taken in is left before its first episode, for the subscriptions of its
+/// participants to reach it.
+const SETTLE: Duration = Duration::from_millis(300);
+
 /// Runs the episodes of `episodes` without an outcome in `outcomes` (one per episode: those
-/// with one ran before and are not run again) on `links` (one worker each) until all have run,
-/// the deadline `until` has passed or `on_event` asked to stop (the episodes in flight finish),
-/// or no rig is left. `on_event` is called on this thread for each outcome and each rig lost, in
-/// the order they come; returning false stops the campaign.
+/// with one ran before and are not run again) on `links` (one worker each), and on the rigs
+/// `joining` takes in as the campaign runs, until all have run, the deadline `until` has passed
+/// or `on_event` asked to stop (the episodes in flight finish), or no rig is left (and none is
+/// being checked). `on_event` is called on this thread for each outcome, each rig lost and each
+/// rig joined, in the order they come; returning false stops the campaign.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn dispatch(
     s: &zenoh::Session,
     links: Vec<RigLink>,
@@ -264,89 +337,270 @@ pub(super) fn dispatch(
     mut outcomes: Vec<Option<Outcome>>,
     ctx: &EpisodeCtx,
     until: Option<Instant>,
+    joining: Option<Joining<'_>>,
     mut on_event: impl FnMut(Event<'_>) -> bool,
 ) -> FleetRun {
-    let n = links.len();
     outcomes.resize(episodes.len(), None);
-    let mut losses = Vec::new();
-    let ids: Vec<String> = links.iter().map(|l| l.id.clone()).collect();
-    let (done_tx, done_rx) = mpsc::channel::<Done>();
+    let (mut losses, mut joins) = (Vec::new(), Vec::new());
+    let mut ids: Vec<String> = links.iter().map(|l| l.id.clone()).collect();
+    let (msg_tx, msg_rx) = mpsc::channel::<Msg>();
+    // Tokens that come, for the whole campaign.
+    let watch = joining.as_ref().and_then(|_| {
+        let tx = msg_tx.clone();
+        let key = format!("{}/*/alive/rig", crate::transport::keys::PREFIX);
+        let sub = s
+            .liveliness()
+            .declare_subscriber(key)
+            .callback(move |t| {
+                if t.kind() == zenoh::sample::SampleKind::Put {
+                    if let Some(id) = rig_of_token(t.key_expr().as_str()) {
+                        let _ = tx.send(Msg::Appeared(id));
+                    }
+                }
+            })
+            .wait();
+        match sub {
+            Ok(sub) => Some(sub),
+            Err(e) => {
+                tracing::warn!("rigs cannot join this campaign: watching their tokens failed: {e}");
+                None
+            }
+        }
+    });
     let no_rig_left = std::thread::scope(|scope| {
-        let mut jobs: Vec<Option<mpsc::Sender<usize>>> = Vec::with_capacity(n);
-        for (r, link) in links.into_iter().enumerate() {
+        let spawn = |r: usize, link: RigLink| -> std::io::Result<mpsc::Sender<usize>> {
             let (tx, rx) = mpsc::channel::<usize>();
-            jobs.push(Some(tx));
-            let done = done_tx.clone();
+            let done = msg_tx.clone();
             let mut known = ctx.expect.clone();
             let thread = std::thread::Builder::new().name(format!("soak-{}", link.id));
-            let spawned = thread.spawn_scoped(scope, move || {
+            thread.spawn_scoped(scope, move || {
                 for pos in rx {
                     let result = run_episode(s, &link, &episodes[pos], ctx, &mut known);
                     let failed = result.is_err();
-                    if done.send(Done { rig: r, pos, result }).is_err() || failed {
+                    if done.send(Msg::Done { rig: r, pos, result }).is_err() || failed {
+                        break;
+                    }
+                }
+            })?;
+            Ok(tx)
+        };
+        // The joiner: checks candidates one at a time, off the dispatcher's thread.
+        let (ask_tx, ask_rx) = mpsc::channel::<Ask>();
+        if let Some(j) = &joining {
+            let (admit, answer) = (j.admit, msg_tx.clone());
+            let thread = std::thread::Builder::new().name("soak-joiner".into());
+            let spawned = thread.spawn_scoped(scope, move || {
+                for ask in ask_rx {
+                    let m = match ask {
+                        Ask::Sweep => Msg::Swept(alive_rigs(s).unwrap_or_default()),
+                        Ask::Check(id) => {
+                            let r = if alive_rigs(s).is_ok_and(|a| a.contains(&id)) {
+                                admit(&id).inspect(|_| std::thread::sleep(SETTLE))
+                            } else {
+                                Err(SoakError::Gone { rig_id: id.clone() })
+                            };
+                            Msg::Admitted(id, r)
+                        }
+                    };
+                    if answer.send(m).is_err() {
                         break;
                     }
                 }
             });
             if let Err(e) = spawned {
-                jobs[r] = None;
-                let reason = format!("its worker thread could not start: {e}");
-                let loss = RigLoss { rig_id: ids[r].clone(), episode: 0, reason, rerun_on: None };
-                on_event(Event::Lost(&loss));
-                losses.push(loss);
+                tracing::warn!("rigs cannot join this campaign: its joiner thread could not start: {e}");
             }
         }
-        drop(done_tx);
+        let mut jobs: Vec<Option<mpsc::Sender<usize>>> = Vec::with_capacity(links.len());
+        for (r, link) in links.into_iter().enumerate() {
+            match spawn(r, link) {
+                Ok(tx) => jobs.push(Some(tx)),
+                Err(e) => {
+                    jobs.push(None);
+                    let reason = format!("its worker thread could not start: {e}");
+                    let loss = RigLoss {
+                        rig_id: ids[r].clone(),
+                        episode: 0,
+                        reason,
+                        rerun_on: None,
+                        rejoined_at_episode: None,
+                    };
+                    on_event(Event::Lost(&loss));
+                    losses.push(loss);
+                }
+            }
+        }
         let mut queue: VecDeque<usize> = (0..episodes.len()).filter(|&p| outcomes[p].is_none()).collect();
         // Free rigs, lowest index first.
-        let mut free: Vec<usize> = (0..n).rev().filter(|&r| jobs[r].is_some()).collect();
+        let mut free: Vec<usize> = (0..jobs.len()).rev().filter(|&r| jobs[r].is_some()).collect();
+        // Rigs taken in that have not had an episode yet: whether each had been dropped.
+        let mut fresh: BTreeMap<usize, bool> = BTreeMap::new();
+        // Candidates being checked, and sweeps asked for.
+        let (mut checking, mut sweeps) = (BTreeSet::<String>::new(), 0usize);
         let (mut busy, mut stopping) = (0usize, false);
+        let allowed =
+            |id: &str| joining.as_ref().is_some_and(|j| j.allowed.as_ref().is_none_or(|a| a.contains(id)));
         loop {
             while !stopping && !queue.is_empty() {
                 let Some(r) = free.pop() else { break };
                 let pos = queue.pop_front().expect("not empty");
                 match jobs[r].as_ref().map(|tx| tx.send(pos)) {
-                    Some(Ok(())) => busy += 1,
+                    Some(Ok(())) => {
+                        busy += 1;
+                        if let Some(returned) = fresh.remove(&r) {
+                            let join = RigJoin {
+                                rig_id: ids[r].clone(),
+                                first_episode: episodes[pos].index,
+                                returned,
+                            };
+                            let alive = jobs.iter().filter(|j| j.is_some()).count();
+                            stopping |= !on_event(Event::Joined { join: &join, alive });
+                            joins.push(join);
+                        }
+                    }
                     _ => {
                         queue.push_front(pos);
                         jobs[r] = None;
                         let reason = "its worker thread ended".to_string();
                         let episode = episodes[pos].index;
-                        let loss = RigLoss { rig_id: ids[r].clone(), episode, reason, rerun_on: None };
+                        let loss = RigLoss {
+                            rig_id: ids[r].clone(),
+                            episode,
+                            reason,
+                            rerun_on: None,
+                            rejoined_at_episode: None,
+                        };
                         stopping |= !on_event(Event::Lost(&loss));
                         losses.push(loss);
                     }
                 }
             }
             if busy == 0 {
-                break;
+                // Done, stopped, or no rig free: then only a rig being checked can go on.
+                let waiting = !checking.is_empty() || sweeps > 0;
+                if queue.is_empty() || stopping || !waiting {
+                    break;
+                }
             }
-            let Ok(d) = done_rx.recv() else { break };
-            busy -= 1;
-            match d.result {
-                Ok(o) => {
-                    free.push(d.rig);
+            let Ok(m) = msg_rx.recv() else { break };
+            // Is `id` a rig that may join now (allowed, not in the campaign, not being checked)?
+            let candidate = |id: &str, checking: &BTreeSet<String>, jobs: &[Option<mpsc::Sender<usize>>]| {
+                allowed(id)
+                    && !checking.contains(id)
+                    && !ids.iter().zip(jobs).any(|(i, j)| i == id && j.is_some())
+            };
+            match m {
+                Msg::Done { rig, pos, result: Ok(o) } => {
+                    busy -= 1;
+                    free.push(rig);
                     free.sort_unstable_by(|a, b| b.cmp(a));
                     let alive = jobs.iter().filter(|j| j.is_some()).count();
-                    let go_on = on_event(Event::Ran { pos: d.pos, outcome: &o, busy, alive });
-                    outcomes[d.pos] = Some(o);
+                    let go_on = on_event(Event::Ran { pos, outcome: &o, busy, alive });
+                    outcomes[pos] = Some(o);
                     stopping |= !go_on || until.is_some_and(|t| Instant::now() >= t);
                 }
-                Err(e) => {
-                    queue.push_front(d.pos);
+                Msg::Done { rig, pos, result: Err(e) } => {
+                    busy -= 1;
+                    queue.push_front(pos);
                     queue.make_contiguous().sort_unstable();
-                    jobs[d.rig] = None;
-                    tracing::warn!(rig = %ids[d.rig], episode = episodes[d.pos].index, "rig dropped: {e}");
-                    let episode = episodes[d.pos].index;
+                    jobs[rig] = None;
+                    tracing::warn!(rig = %ids[rig], episode = episodes[pos].index, "rig dropped: {e}");
+                    let episode = episodes[pos].index;
                     let reason = e.to_string();
-                    let loss = RigLoss { rig_id: ids[d.rig].clone(), episode, reason, rerun_on: None };
+                    let loss = RigLoss {
+                        rig_id: ids[rig].clone(),
+                        episode,
+                        reason,
+                        rerun_on: None,
+                        rejoined_at_episode: None,
+                    };
                     stopping |= !on_event(Event::Lost(&loss));
                     losses.push(loss);
+                    // It, or another, may be back already: its token's return may have come
+                    // before its loss was seen.
+                    if joining.is_some() && ask_tx.send(Ask::Sweep).is_ok() {
+                        sweeps += 1;
+                    }
+                }
+                Msg::Appeared(id) => {
+                    if !stopping
+                        && candidate(&id, &checking, &jobs)
+                        && ask_tx.send(Ask::Check(id.clone())).is_ok()
+                    {
+                        checking.insert(id);
+                    }
+                }
+                Msg::Swept(alive) => {
+                    sweeps -= 1;
+                    for id in alive {
+                        if !stopping
+                            && candidate(&id, &checking, &jobs)
+                            && ask_tx.send(Ask::Check(id.clone())).is_ok()
+                        {
+                            checking.insert(id);
+                        }
+                    }
+                }
+                Msg::Admitted(id, Err(e)) => {
+                    checking.remove(&id);
+                    match e {
+                        // Its token went again before it was checked: its return is awaited.
+                        SoakError::Gone { .. } => {}
+                        e => tracing::warn!(rig = %id, "rig not taken into the campaign: {e}"),
+                    }
+                }
+                Msg::Admitted(id, Ok(link)) => {
+                    checking.remove(&id);
+                    // A dropped rig takes its place again; a new one comes after the others.
+                    let slot = ids.iter().position(|i| *i == id);
+                    let r = slot.unwrap_or(ids.len());
+                    match spawn(r, link) {
+                        Ok(tx) => {
+                            if slot.is_none() {
+                                ids.push(id.clone());
+                                jobs.push(None);
+                            }
+                            jobs[r] = Some(tx);
+                            tracing::info!(rig = %id, "rig taken into the campaign");
+                            fresh.insert(r, slot.is_some());
+                            free.push(r);
+                            free.sort_unstable_by(|a, b| b.cmp(a));
+                        }
+                        Err(e) => {
+                            tracing::warn!(rig = %id, "rig not taken into the campaign: its worker thread could not start: {e}")
+                        }
+                    }
                 }
             }
         }
         drop(jobs);
+        drop(ask_tx);
         !queue.is_empty() && !stopping
     });
-    FleetRun { outcomes, losses, no_rig_left }
+    drop(watch);
+    FleetRun { outcomes, losses, joins, no_rig_left }
+}
+
+/// The rig id of a liveliness token's key (`flywheel/v1/<id>/alive/rig`), if it is one.
+pub(super) fn rig_of_token(key: &str) -> Option<String> {
+    let rest = key.strip_prefix(crate::transport::keys::PREFIX)?.strip_prefix('/')?;
+    let id = rest.strip_suffix("/alive/rig")?;
+    crate::transport::keys::check_id(id).ok().map(|()| id.to_string())
+}
+
+/// The ids of every rig whose liveliness token is alive now, sorted.
+pub(super) fn alive_rigs(s: &zenoh::Session) -> Result<Vec<String>> {
+    let key = format!("{}/*/alive/rig", crate::transport::keys::PREFIX);
+    let replies = s
+        .liveliness()
+        .get(&key)
+        .timeout(ALIVE_WAIT)
+        .wait()
+        .map_err(|e| SoakError::Zenoh { what: "looking for rigs", reason: e.to_string() })?;
+    let mut ids: Vec<String> = std::iter::from_fn(|| replies.recv().ok())
+        .filter_map(|r| r.result().ok().and_then(|s| rig_of_token(s.key_expr().as_str())))
+        .collect();
+    ids.sort();
+    ids.dedup();
+    Ok(ids)
 }

@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::campaign::{Campaign, Episode};
-use super::fleet::RigLoss;
+use super::fleet::{RigJoin, RigLoss};
 use super::score::EpisodeRecord;
 use super::Heard;
 use crate::rig::{LoopMode, RigConfig};
@@ -258,6 +258,8 @@ pub enum Line {
     Episode(Scored),
     /// A rig dropped mid-episode (its episode runs again).
     Lost(RigLoss),
+    /// A rig taken in after the campaign's start got its first episode.
+    Joined(RigJoin),
     /// A run wrote its reports after scoring this many episodes.
     End { episodes: u64 },
 }
@@ -270,6 +272,7 @@ pub struct Journal {
     /// The episodes scored, in the order they were written.
     pub scored: Vec<Scored>,
     pub lost: Vec<RigLoss>,
+    pub joined: Vec<RigJoin>,
     /// The last line is an end: the run that wrote it finished and wrote its reports.
     pub ended: bool,
     /// The torn last line dropped, if there was one.
@@ -356,6 +359,7 @@ pub fn read(path: &Path) -> Result<Journal> {
         header,
         scored: Vec::new(),
         lost: Vec::new(),
+        joined: Vec::new(),
         ended: false,
         torn,
         valid_len,
@@ -381,6 +385,7 @@ pub fn read(path: &Path) -> Result<Journal> {
                 j.scored.push(s);
             }
             Line::Lost(l) => j.lost.push(l),
+            Line::Joined(r) => j.joined.push(r),
             Line::End { .. } => {}
         }
     }

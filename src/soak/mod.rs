@@ -29,7 +29,7 @@ use crate::transport::keys::RigKeys;
 use crate::transport::service::{self, ServiceOptions};
 use crate::transport::{node, pb};
 use campaign::Episode;
-pub use fleet::{Progress, RigLoss};
+pub use fleet::{Progress, RigJoin, RigLoss};
 use score::{AlarmRecord, EpisodeRecord, Label, Score};
 
 /// Which detector the runner scores.
@@ -54,7 +54,7 @@ pub enum RigPlace {
     /// queries alone, each free rig taking the next episode, and left paused at the campaign's end.
     Remote(Vec<String>),
     /// Every rig whose liveliness token is seen under the prefix (waiting up to `wait` for the
-    /// first), as [`RigPlace::Remote`].
+    /// first), as [`RigPlace::Remote`]; a rig that appears while the campaign runs joins it.
     Fleet { wait: Duration },
 }
 
@@ -80,9 +80,16 @@ pub struct SoakOptions {
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct RigTally {
     pub episodes: u64,
-    /// Why it was dropped, if it was.
+    /// Why it was dropped, if it was (the last time, if it came back and was dropped again).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dropped: Option<String>,
+    /// How often it came back after being dropped and took episodes again.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub rejoins: u64,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 /// The campaign's result (`soak.json`).
@@ -109,8 +116,12 @@ pub struct SoakReport {
     pub detectors: BTreeMap<String, Score>,
     /// Per rig: episodes run, and why it was dropped if it was.
     pub rigs: BTreeMap<String, RigTally>,
-    /// Rigs dropped mid-episode; each one's episode ran again on another rig.
+    /// Rigs dropped mid-episode; each one's episode ran again on another rig (or on the same
+    /// one, come back).
     pub lost_rigs: Vec<RigLoss>,
+    /// Rigs taken in after the campaign's start: dropped ones that came back, and new ones.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub joined_rigs: Vec<RigJoin>,
     /// Per episode run, in order: the rig that ran it.
     #[serde(skip)]
     pub ran_on: Vec<String>,
@@ -156,6 +167,8 @@ pub struct Journaling {
     pub scored: Vec<journal::Scored>,
     /// The rigs earlier runs lost.
     pub lost: Vec<RigLoss>,
+    /// The rigs earlier runs took in after their start.
+    pub joined: Vec<RigJoin>,
     /// Stop after this many episodes scored by this run (the episodes in flight finish): the
     /// journal holds them, as if the process had been killed there.
     pub stop_after: Option<u64>,
@@ -198,13 +211,14 @@ pub fn run_journaled(
 ) -> Result<SoakReport> {
     // What earlier runs scored, checked against the schedule before anything starts.
     let mut prior: Vec<Option<fleet::Outcome>> = vec![None; episodes.len()];
-    let mut prior_lost = Vec::new();
+    let (mut prior_lost, mut prior_joined) = (Vec::new(), Vec::new());
     if let Some(j) = journal.as_deref() {
         for sc in &j.scored {
             let o = prior_outcome(sc, episodes, cfg.tick_rate_hz, j.writer.path())?;
             prior[sc.episode] = Some(o);
         }
         prior_lost = j.lost.clone();
+        prior_joined = j.joined.clone();
     }
     let rss_start = rss_mb();
     let start = Instant::now();
@@ -225,19 +239,7 @@ pub fn run_journaled(
     if rig_ids.is_empty() {
         return Err(SoakError::NoRig { rig_id: "(any)".into(), waited_s: 0.0 });
     }
-    let mut controllers = Vec::with_capacity(rig_ids.len());
-    let mut detectors = Vec::new();
-    let mut links = Vec::with_capacity(rig_ids.len());
-    for id in &rig_ids {
-        let c = ReferenceController::new(cfg.controller.clone(), cfg.tick_rate_hz);
-        controllers.push(node::serve_controller(&peer_s, id, "reference", c)?);
-        if opts.detector == DetectorChoice::Reference {
-            let d = detector::ReferenceDetector::new(detector::ReferenceParams::from_config(params, cfg));
-            detectors.push(detector::serve_detector(&peer_s, id, "reference", d)?);
-        }
-        links.push(fleet::RigLink::open(&runner_s, id)?);
-    }
-    // A rig of its own starts once its controller and detector are there.
+    // A rig of its own starts first: it waits for its controller, as a rig elsewhere does.
     let handle = match &opts.rig {
         RigPlace::Here => {
             let mut so = ServiceOptions::new("soak", opts.mode, cfg.tick_rate_hz);
@@ -247,12 +249,46 @@ pub fn run_journaled(
         }
         _ => None,
     };
-    // Pause every rig until its first episode is set up (it started on its configured start).
+    // Every rig, at the start or joining later, is checked the same way: it describes itself as
+    // a rig of the campaign's configuration, driven from `reference`; then the controller (and
+    // the reference detector) serving it start, and it is paused until its first episode.
+    let expected = service::describe("", "reference", params, cfg);
+    let detector_choice = opts.detector.clone();
+    let admit = |id: &str| -> Result<fleet::RigLink> {
+        let keys = RigKeys::new(id)?;
+        check_description(&runner_s, &keys, id, &expected)?;
+        let mut link = fleet::RigLink::open(&runner_s, id)?;
+        let c = ReferenceController::new(cfg.controller.clone(), cfg.tick_rate_hz);
+        link.keep(Box::new(node::serve_controller(&peer_s, id, "reference", c)?));
+        if detector_choice == DetectorChoice::Reference {
+            let d = detector::ReferenceDetector::new(detector::ReferenceParams::from_config(params, cfg));
+            link.keep(Box::new(detector::serve_detector(&peer_s, id, "reference", d)?));
+        }
+        control(&runner_s, &keys, pb::rig_control::Action::Pause(true))?;
+        Ok(link)
+    };
+    let mut links = Vec::with_capacity(rig_ids.len());
     for id in &rig_ids {
-        control(&runner_s, &RigKeys::new(id)?, pb::rig_control::Action::Pause(true))?;
+        match admit(id) {
+            Ok(link) => links.push(link),
+            Err(e) => {
+                if let Some(h) = handle {
+                    h.stop();
+                    let _ = h.join();
+                }
+                return Err(e);
+            }
+        }
     }
     // Let the participants' subscriptions propagate before the first episode.
     std::thread::sleep(Duration::from_millis(300));
+    let joining = match &opts.rig {
+        RigPlace::Here => None,
+        RigPlace::Remote(ids) => {
+            Some(fleet::Joining { admit: &admit, allowed: Some(ids.iter().cloned().collect()) })
+        }
+        RigPlace::Fleet { .. } => Some(fleet::Joining { admit: &admit, allowed: None }),
+    };
 
     let mut expect: Vec<String> = opts.expect.clone();
     if opts.detector == DetectorChoice::Reference && !expect.iter().any(|d| d == "reference") {
@@ -295,7 +331,7 @@ pub fn run_journaled(
     let progress = &mut opts.progress;
     let (mut ran_now, mut journal_error) = (0u64, None);
     let stop_after = journal.as_deref().and_then(|j| j.stop_after);
-    let run = fleet::dispatch(&runner_s, links, episodes, prior, &ctx, opts.until, |ev| {
+    let run = fleet::dispatch(&runner_s, links, episodes, prior, &ctx, opts.until, joining, |ev| {
         let line = match ev {
             fleet::Event::Ran { pos, outcome: o, busy, alive } => {
                 count(&mut p, &episodes[pos], o);
@@ -312,6 +348,12 @@ pub fn run_journaled(
                 })
             }
             fleet::Event::Lost(l) => journal::Line::Lost(l.clone()),
+            fleet::Event::Joined { join, alive } => {
+                p.rigs = alive;
+                p.joined += 1;
+                progress(&p);
+                journal::Line::Joined(join.clone())
+            }
         };
         if let Some(j) = journal.as_deref_mut() {
             if let Err(e) = j.writer.write(&line) {
@@ -327,7 +369,6 @@ pub fn run_journaled(
         handle.stop();
         handle.join()?;
     }
-    drop((controllers, detectors));
     if let Some(e) = journal_error {
         return Err(e.into());
     }
@@ -378,10 +419,23 @@ pub fn run_journaled(
     }
     let mut lost_rigs = prior_lost;
     lost_rigs.extend(run.losses);
+    let mut joined_rigs = prior_joined;
+    joined_rigs.extend(run.joins);
     for l in &mut lost_rigs {
         let ran = episodes.iter().zip(&run.outcomes).find(|(e, o)| e.index == l.episode && o.is_some());
         l.rerun_on = ran.and_then(|(_, o)| o.as_ref()).map(|o| o.rig.clone());
+        l.rejoined_at_episode = None;
         rigs.entry(l.rig_id.clone()).or_default().dropped = Some(l.reason.clone());
+    }
+    // Each return follows its rig's earliest loss not yet followed by one.
+    for j in joined_rigs.iter().filter(|j| j.returned) {
+        let t = rigs.entry(j.rig_id.clone()).or_default();
+        t.rejoins += 1;
+        if let Some(l) =
+            lost_rigs.iter_mut().find(|l| l.rig_id == j.rig_id && l.rejoined_at_episode.is_none())
+        {
+            l.rejoined_at_episode = Some(j.first_episode);
+        }
     }
     let report = SoakReport {
         episodes: ran.len() as u64,
@@ -401,6 +455,7 @@ pub fn run_journaled(
         detectors,
         rigs,
         lost_rigs,
+        joined_rigs,
         ran_on: ran.iter().map(|(_, o)| o.rig.clone()).collect(),
         records,
         digests: ran.iter().map(|(_, o)| o.state_digest).collect(),
@@ -484,24 +539,8 @@ fn base_record(e: &Episode, o: &fleet::Outcome, tick_rate_hz: f64) -> EpisodeRec
 /// `wait` for the first.
 fn discover(s: &zenoh::Session, wait: Duration) -> Result<Vec<String>> {
     let start = Instant::now();
-    let key = format!("{}/*/alive/rig", crate::transport::keys::PREFIX);
     loop {
-        let replies = s
-            .liveliness()
-            .get(&key)
-            .timeout(Duration::from_millis(1000))
-            .wait()
-            .map_err(|e| SoakError::Zenoh { what: "looking for rigs", reason: e.to_string() })?;
-        let mut ids: Vec<String> = std::iter::from_fn(|| replies.recv().ok())
-            .filter_map(|r| r.result().ok().map(|s| s.key_expr().as_str().to_string()))
-            .filter_map(|k| {
-                let rest = k.strip_prefix(crate::transport::keys::PREFIX)?.strip_prefix('/')?;
-                rest.strip_suffix("/alive/rig").map(str::to_string)
-            })
-            .filter(|id| crate::transport::keys::check_id(id).is_ok())
-            .collect();
-        ids.sort();
-        ids.dedup();
+        let ids = fleet::alive_rigs(s)?;
         if !ids.is_empty() {
             return Ok(ids);
         }
@@ -510,6 +549,45 @@ fn discover(s: &zenoh::Session, wait: Duration) -> Result<Vec<String>> {
         }
         std::thread::sleep(Duration::from_millis(200));
     }
+}
+
+/// Checks that rig `id` describes itself as a rig the campaign can use: its id, the campaign's
+/// tick rate and configuration (the runner's own, whose digest the journal holds), driven from
+/// the controller id `reference` the runner serves.
+fn check_description(
+    s: &zenoh::Session,
+    keys: &RigKeys,
+    id: &str,
+    expected: &pb::RigDescription,
+) -> Result<()> {
+    let mismatch = |what: String| SoakError::Mismatch { rig_id: id.to_string(), what };
+    let bytes = node::ask(s, &keys.describe(), None, Duration::from_secs(10))
+        .map_err(|e| mismatch(format!("its description could not be had ({e})")))?;
+    let d = pb::RigDescription::from_wire(&bytes).map_err(|e| mismatch(format!("its description: {e}")))?;
+    if d.rig_id != id {
+        return Err(mismatch(format!("it describes itself as `{}`", d.rig_id)));
+    }
+    if d.controller_id != "reference" {
+        return Err(mismatch(format!(
+            "it drives from controller `{}`, the campaign's is `reference`",
+            d.controller_id
+        )));
+    }
+    if d.tick_rate_hz.to_bits() != expected.tick_rate_hz.to_bits() {
+        return Err(mismatch(format!(
+            "it ticks at {} Hz, the campaign at {} Hz",
+            d.tick_rate_hz, expected.tick_rate_hz
+        )));
+    }
+    if d.config_toml != expected.config_toml {
+        let first = d.config_toml.lines().zip(expected.config_toml.lines()).find(|(a, b)| a != b);
+        let what = match first {
+            Some((theirs, ours)) => format!("its configuration differs: `{theirs}`, the campaign's `{ours}`"),
+            None => "its configuration differs in length from the campaign's".to_string(),
+        };
+        return Err(mismatch(what));
+    }
+    Ok(())
 }
 
 /// An episode's record as one detector saw it: present if it reported to the end.
@@ -542,6 +620,8 @@ pub enum SoakError {
     Refused(String),
     #[error("rig `{rig_id}` is gone: its liveliness token went (stopped, crashed or out of reach)")]
     Gone { rig_id: String },
+    #[error("rig `{rig_id}` cannot serve this campaign: {what}")]
+    Mismatch { rig_id: String, what: String },
     #[error("rig `{rig_id}` fell silent: no status for {silent_s:.1} s")]
     Silent { rig_id: String, silent_s: f64 },
     #[error("no rig left after {} of {} episodes ({})", .report.episodes, .report.planned_episodes, losses(&.report.lost_rigs))]
