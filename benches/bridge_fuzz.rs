@@ -28,7 +28,7 @@ use flywheel_hil::view::viewer::Viewer;
 static PANICS: AtomicU64 = AtomicU64::new(0);
 
 fn state(s: &zenoh::Session, keys: &RigKeys) -> (pb::ControlReply, pb::FaultReply) {
-    let q = pb::RigControl { action: Some(pb::rig_control::Action::Query(true)) };
+    let q = pb::RigControl { action: Some(pb::rig_control::Action::Query(true)), ..Default::default() };
     let c = node::ask(s, &keys.control(), Some(q.to_wire()), Duration::from_secs(10)).expect("control query");
     let l = pb::FaultRequest { action: Some(pb::fault_request::Action::List(true)) };
     let f = node::ask(s, &keys.fault(), Some(l.to_wire()), Duration::from_secs(10)).expect("fault list");

@@ -97,6 +97,7 @@ fn measure(rigs: usize, episodes: u32) -> Measured {
         detector_wait: Duration::from_secs(20),
         expect: Vec::new(),
         until: None,
+        lease: Default::default(),
         progress: Box::new(|_| {}),
     };
     soak::run(

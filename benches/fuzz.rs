@@ -55,7 +55,7 @@ fn run(per_target: u64) -> (ServiceOutput, Option<fuzz::FloodReport>) {
         let b = node::ask(
             &peer,
             &keys.control(),
-            Some(pb::RigControl { action: Some(a) }.to_wire()),
+            Some(pb::RigControl { action: Some(a), ..Default::default() }.to_wire()),
             Duration::from_secs(20),
         )
         .unwrap();

@@ -63,6 +63,7 @@ fn main() {
         detector_wait: Duration::from_secs(20),
         expect: Vec::new(),
         until: Some(Instant::now() + Duration::from_secs_f64(minutes * 60.0)),
+        lease: Default::default(),
         progress: Box::new(move |p: &soak::Progress| {
             let done = p.done;
             if Instant::now() < next {

@@ -42,6 +42,7 @@ fn main() {
         detector_wait: Duration::from_secs(20),
         expect: Vec::new(),
         until: None,
+        lease: Default::default(),
         progress: Box::new(move |p: &soak::Progress| {
             let done = p.done;
             if done == tenth {

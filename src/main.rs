@@ -349,6 +349,11 @@ enum Command {
         /// detector, mode, rig config); the rest come from it.
         #[arg(long, value_name = "DIR", conflicts_with = "out")]
         resume: Option<PathBuf>,
+        /// How long the campaign's lease on each rig lasts [s] (renewed six times as often,
+        /// released at its end): other campaigns are refused the rig meanwhile, and a campaign
+        /// killed holds its rigs this long.
+        #[arg(long, value_name = "SECONDS", default_value_t = 30.0)]
+        lease: f64,
         #[command(flatten)]
         zenoh: ZenohArgs,
         #[command(flatten)]
@@ -586,6 +591,7 @@ fn run() -> anyhow::Result<()> {
             for_minutes,
             out,
             resume,
+            lease,
             zenoh,
             cfg,
         } => {
@@ -609,6 +615,7 @@ fn run() -> anyhow::Result<()> {
                 progress: true,
                 resume: resuming,
                 stop_after: None,
+                lease_s: Some(lease),
             };
             let r = app::soak::soak_job(&cfg.source(), &zenoh, a)?;
             println!(

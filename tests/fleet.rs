@@ -3,7 +3,8 @@
 //! dropped and its episode run again elsewhere, the last rig's loss stopping the campaign with
 //! what it scored, a rig started again under its id taken back into the campaign, a rig that
 //! appears during a fleet's campaign taking episodes, and a detector serving one rig of two
-//! scored absent on the other only.
+//! scored absent on the other only; a rig leased to one campaign refusing another, naming the
+//! holder, and free again once the lease is released or has run out on the rig's clock.
 //! Loopback only, multicast scouting off, every wait bounded.
 
 use std::process::{Child, Command, Stdio};
@@ -13,7 +14,9 @@ use std::time::{Duration, Instant};
 use flywheel_hil::config;
 use flywheel_hil::rig::LoopMode;
 use flywheel_hil::soak::campaign::{Campaign, Episode};
-use flywheel_hil::soak::{self, DetectorChoice, Progress, RigPlace, SoakError, SoakOptions, SoakReport};
+use flywheel_hil::soak::{
+    self, DetectorChoice, LeaseOptions, Progress, RigPlace, SoakError, SoakOptions, SoakReport,
+};
 use flywheel_hil::transport::node;
 
 const BIN: &str = env!("CARGO_BIN_EXE_flywheel-hil");
@@ -144,6 +147,21 @@ fn campaign(
     progress: Box<dyn FnMut(&Progress)>,
     until: Option<Instant>,
 ) -> Result<SoakReport, SoakError> {
+    campaign_leased(s, rig, eps, detector, expect, progress, until, LeaseOptions::default())
+}
+
+/// [`campaign`] under `lease`.
+#[allow(clippy::too_many_arguments)]
+fn campaign_leased(
+    s: &zenoh::Session,
+    rig: RigPlace,
+    eps: &[Episode],
+    detector: DetectorChoice,
+    expect: &[&str],
+    progress: Box<dyn FnMut(&Progress)>,
+    until: Option<Instant>,
+    lease: LeaseOptions,
+) -> Result<SoakReport, SoakError> {
     let (p, cfg) = config::load_rig(None, &[]).unwrap();
     let p = config::with_case(&p, "I-3", &[]).unwrap();
     let opts = SoakOptions {
@@ -154,6 +172,7 @@ fn campaign(
         expect: expect.iter().map(|d| d.to_string()).collect(),
         until,
         progress,
+        lease,
     };
     soak::run(&p, &cfg, eps, 7, [s.clone(), s.clone()], opts)
 }
@@ -348,7 +367,7 @@ fn the_soak_command_whose_last_rig_dies_says_so_and_writes_what_it_scored() {
     let query = {
         use flywheel_hil::transport::codec::Wire;
         use flywheel_hil::transport::pb;
-        pb::RigControl { action: Some(pb::rig_control::Action::Query(true)) }.to_wire()
+        pb::RigControl { action: Some(pb::rig_control::Action::Query(true)), ..Default::default() }.to_wire()
     };
     let deadline = Instant::now() + Duration::from_secs(120);
     loop {
@@ -492,4 +511,209 @@ fn a_rig_that_appears_during_a_fleet_campaign_joins_it_and_takes_episodes() {
     assert!(!j.returned, "new to the campaign");
     assert_eq!(*joined.lock().unwrap(), 1, "the progress saw it join");
     assert!(hit.lost_rigs.iter().any(|l| l.rig_id == "join-1" && l.rerun_on.as_deref() == Some("join-2")));
+}
+
+/// Waits until a status of `rig` satisfies `ok` (the rig sends ten a second, paused or not, on
+/// its own clock). Bounded.
+fn status_until(
+    s: &zenoh::Session,
+    rig: &str,
+    what: &str,
+    ok: impl Fn(&flywheel_hil::transport::pb::RigStatus) -> bool,
+) {
+    use flywheel_hil::transport::codec::Wire;
+    use zenoh::Wait as _;
+    let keys = flywheel_hil::transport::keys::RigKeys::new(rig).unwrap();
+    let status =
+        s.declare_subscriber(keys.status()).with(zenoh::handlers::RingChannel::new(64)).wait().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    loop {
+        assert!(Instant::now() < deadline, "`{rig}`'s status did not say {what} within 120 s");
+        if let Ok(Some(m)) = status.recv_timeout(Duration::from_millis(500)) {
+            let st =
+                flywheel_hil::transport::pb::RigStatus::from_wire(m.payload().to_bytes().as_ref()).unwrap();
+            if ok(&st) {
+                return;
+            }
+        }
+    }
+}
+
+/// The lease on the rig itself: claimed by one campaign, every request that drives the rig from
+/// another (or from none) is refused naming the holder and when its lease expires, a query is
+/// not, and the status says who holds it; malformed leases get a reason and change nothing; the
+/// holder releases it, and a short lease runs out on the rig's own clock, after which another
+/// campaign claims the rig.
+#[test]
+fn a_leased_rig_refuses_other_campaigns_naming_the_holder_until_released_or_expired() {
+    use flywheel_hil::transport::codec::Wire;
+    use flywheel_hil::transport::pb::{self, rig_control::Action};
+    let ep = endpoint();
+    let _router = flywheel_hil::app::fleet::router(&ep).unwrap();
+    let _rig = serve_waiting(&ep, "lease-r", "30");
+    let s = client(&ep);
+    token(&s, "lease-r", true);
+    let keys = flywheel_hil::transport::keys::RigKeys::new("lease-r").unwrap();
+    let ask_bytes = |bytes: Vec<u8>| {
+        let b = node::ask(&s, &keys.control(), Some(bytes), Duration::from_secs(30)).unwrap();
+        pb::ControlReply::from_wire(b.as_slice()).unwrap()
+    };
+    let ask = |campaign: &str, a: Action| {
+        ask_bytes(pb::RigControl { action: Some(a), campaign_id: campaign.into() }.to_wire())
+    };
+    let lease = |holder: &str, d: f64| Action::Lease(pb::Lease { holder: holder.into(), duration_s: d });
+    let r = ask("camp-a", lease("first campaign", 300.0));
+    assert!(r.error.is_empty(), "{}", r.error);
+    assert_eq!(r.lease_holder, "first campaign");
+    assert!(r.lease_expires_in_s > 0.0 && r.lease_expires_in_s <= 300.0, "{}", r.lease_expires_in_s);
+    status_until(&s, "lease-r", "the lease", |st| {
+        st.lease_holder == "first campaign" && st.lease_expires_in_s > 0.0
+    });
+    let others = [
+        ("camp-b", Action::Pause(true)),
+        ("", Action::ResetTo(pb::ResetTo::default())),
+        ("camp-b", Action::SetSpeedRevPerMin(1000.0)),
+        ("camp-b", Action::TakeOver("intruder".into())),
+        ("", Action::Resume(true)),
+        ("camp-b", lease("second campaign", 5.0)),
+        ("camp-b", Action::ReleaseLease(true)),
+    ];
+    for (who, a) in others {
+        let what = format!("{a:?} from `{who}`");
+        let e = ask(who, a).error;
+        assert!(e.contains("leased to `first campaign`") && e.contains("expires in"), "{what}: {e}");
+    }
+    let q = ask("camp-b", Action::Query(true));
+    assert!(q.error.is_empty() && q.lease_holder == "first campaign", "a query is answered: {q:?}");
+    assert!(ask("camp-a", Action::Pause(true)).error.is_empty(), "the holder drives the rig");
+    // Malformed: a reason each, and the lease as it was.
+    let bad = [
+        ("", lease("h", 5.0), "campaign_id must not be empty"),
+        ("camp-a", lease("", 5.0), "holder must not be empty"),
+        ("camp-a", lease("two\nlines", 5.0), "printable"),
+        ("camp-a", lease("h", f64::NAN), "duration_s = NaN"),
+        ("camp-a", lease("h", -3.0), "more than 0"),
+        ("camp-a", lease("h", 1e12), "at most 3600"),
+        (&*"c".repeat(500), lease("h", 5.0), "at most 128"),
+        ("camp-a", Action::ReleaseLease(false), "must be `true`"),
+    ];
+    for (who, a, said) in bad {
+        let e = ask(who, a).error;
+        assert!(e.contains(said), "expected `{said}`: {e}");
+    }
+    let e = ask_bytes(vec![0x42, 0xff, 0x07]).error;
+    assert!(e.contains("not a RigControl"), "{e}");
+    let q = ask("camp-a", Action::Query(true));
+    assert!(q.error.is_empty() && q.lease_holder == "first campaign", "still held, still answering: {q:?}");
+    // Released by its holder: free.
+    let r = ask("camp-a", Action::ReleaseLease(true));
+    assert!(r.error.is_empty() && r.lease_holder.is_empty(), "{r:?}");
+    // A short lease runs out by the rig's own clock; then another campaign claims the rig.
+    assert!(ask("camp-b", lease("short campaign", 0.5)).error.is_empty());
+    status_until(&s, "lease-r", "no lease", |st| st.lease_holder.is_empty());
+    let r = ask("camp-a", lease("first campaign", 5.0));
+    assert!(r.error.is_empty() && r.lease_holder == "first campaign", "{r:?}");
+}
+
+/// Two campaigns on one rig: while the first runs (held after its first episode), a second is
+/// refused with an error naming the rig and the first's holder; once the first has ended (and
+/// released its lease) a third runs on the rig, with the first's scores.
+#[test]
+fn a_second_campaign_is_refused_a_leased_rig_naming_its_holder_and_gets_it_once_the_first_ends() {
+    let ep = endpoint();
+    let _router = flywheel_hil::app::fleet::router(&ep).unwrap();
+    let _rig = serve_waiting(&ep, "own-1", "30");
+    let s = client(&ep);
+    let eps = small(29, 4);
+    let (at_tx, at_rx) = std::sync::mpsc::channel::<()>();
+    let (go_tx, go_rx) = std::sync::mpsc::channel::<()>();
+    let first = {
+        let (s, eps) = (s.clone(), eps.clone());
+        std::thread::spawn(move || {
+            let mut once = false;
+            let progress = Box::new(move |p: &Progress| {
+                if p.done == 1 && !once {
+                    once = true;
+                    at_tx.send(()).unwrap();
+                    let _ = go_rx.recv_timeout(Duration::from_secs(300));
+                }
+            });
+            let lease = LeaseOptions::new("first campaign");
+            campaign_leased(
+                &s,
+                named(&["own-1"]),
+                &eps,
+                DetectorChoice::Reference,
+                &[],
+                progress,
+                None,
+                lease,
+            )
+        })
+    };
+    at_rx.recv_timeout(Duration::from_secs(180)).expect("the first campaign ran an episode");
+    let none = || Box::new(|_: &Progress| {}) as Box<dyn FnMut(&Progress)>;
+    let second = LeaseOptions::new("second campaign");
+    let err =
+        campaign_leased(&s, named(&["own-1"]), &eps, DetectorChoice::Reference, &[], none(), None, second);
+    let Err(e @ SoakError::AllLeased { .. }) = err else { panic!("expected every rig leased: {err:?}") };
+    let said = e.to_string();
+    eprintln!("{said}");
+    assert!(
+        said.contains("`own-1`")
+            && said.contains("leased to `first campaign`")
+            && said.contains("expires in"),
+        "{said}"
+    );
+    go_tx.send(()).unwrap();
+    let one = first.join().unwrap().unwrap();
+    assert_eq!(one.episodes, 4);
+    let third = LeaseOptions::new("third campaign");
+    let again =
+        campaign_leased(&s, named(&["own-1"]), &eps, DetectorChoice::Reference, &[], none(), None, third)
+            .unwrap();
+    assert_same_scores(&one, &again);
+}
+
+/// `soak --lease 2` killed mid-campaign: its rig stays leased to it (the status names the soak
+/// process's holder) until the lease runs out on the rig's clock; then a campaign claims the rig
+/// and runs.
+#[test]
+fn a_killed_campaign_s_lease_runs_out_and_its_rig_can_be_claimed() {
+    let ep = endpoint();
+    let _router = flywheel_hil::app::fleet::router(&ep).unwrap();
+    let _rig = serve_waiting(&ep, "orphan-1", "30");
+    let s = client(&ep);
+    token(&s, "orphan-1", true);
+    let out = tempfile::tempdir().unwrap();
+    let soak = Command::new(BIN)
+        .args([
+            "soak",
+            "--rigs",
+            "orphan-1",
+            "--client",
+            "--connect",
+            &ep,
+            "--episodes",
+            "400",
+            "--lease",
+            "2",
+        ])
+        .arg("--out")
+        .arg(out.path())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let soak = Proc(soak);
+    let holder = format!("out {}", out.path().display());
+    status_until(&s, "orphan-1", "the soak's lease", |st| {
+        st.lease_holder.starts_with("soak on ") && st.lease_holder.ends_with(&holder)
+    });
+    drop(soak);
+    status_until(&s, "orphan-1", "no lease", |st| st.lease_holder.is_empty());
+    let none = Box::new(|_: &Progress| {}) as Box<dyn FnMut(&Progress)>;
+    let r = campaign(&s, named(&["orphan-1"]), &small(31, 2), DetectorChoice::Reference, &[], none, None)
+        .unwrap();
+    assert_eq!(r.episodes, 2);
 }

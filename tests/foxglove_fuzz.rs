@@ -63,7 +63,7 @@ fn count_panics() -> &'static std::sync::atomic::AtomicU64 {
 /// The rig's state and fault table, asked on zenoh directly (not through the bridge).
 fn rig_state(s: &zenoh::Session, id: &str) -> (pb::ControlReply, pb::FaultReply) {
     let keys = flywheel_hil::transport::keys::RigKeys::new(id).unwrap();
-    let q = pb::RigControl { action: Some(pb::rig_control::Action::Query(true)) };
+    let q = pb::RigControl { action: Some(pb::rig_control::Action::Query(true)), ..Default::default() };
     let c = node::ask(s, &keys.control(), Some(q.to_wire()), Duration::from_secs(10)).unwrap();
     let l = pb::FaultRequest { action: Some(pb::fault_request::Action::List(true)) };
     let f = node::ask(s, &keys.fault(), Some(l.to_wire()), Duration::from_secs(10)).unwrap();

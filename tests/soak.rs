@@ -175,6 +175,7 @@ fn run(episodes: &[Episode], detector: DetectorChoice, expect: &[&str], n: Net) 
         detector_wait: Duration::from_secs(10),
         expect: expect.iter().map(|s| s.to_string()).collect(),
         until: None,
+        lease: Default::default(),
         progress: Box::new(|_| {}),
     };
     soak::run(&p, &cfg, episodes, 7, n.sessions, opts).unwrap()
@@ -287,6 +288,7 @@ fn a_soak_campaign_keeps_its_queues_shallow_and_drops_nothing_as_the_health_moni
         detector_wait: Duration::from_secs(10),
         expect: Vec::new(),
         until: None,
+        lease: Default::default(),
         progress: Box::new(move |p: &soak::Progress| {
             let done = p.done;
             m2.borrow_mut().sample(done);
@@ -333,6 +335,7 @@ fn a_campaign_against_a_rig_serving_elsewhere_scores_the_same_bit_for_bit() {
         detector_wait: Duration::from_secs(10),
         expect: Vec::new(),
         until: None,
+        lease: Default::default(),
         progress: Box::new(|_| {}),
     };
     let there = soak::run(&p, &cfg, &eps, 7, [s.clone(), s], opts).unwrap();

@@ -48,6 +48,7 @@ fn soak(out: &Path, o: Opts<'_>) -> anyhow::Result<SoakReport> {
         progress: false,
         resume: o.resume,
         stop_after: o.stop_after,
+        lease_s: None,
     };
     // No endpoint, no config file: a peer on loopback with multicast scouting off.
     soak_job(&src, &ZenohArgs::default(), a)

@@ -142,7 +142,7 @@ fn flood_a_paused_run(mode: LoopMode) -> ServiceOutput {
         let b = node::ask(
             &peer,
             &keys.control(),
-            Some(pb::RigControl { action: Some(a) }.to_wire()),
+            Some(pb::RigControl { action: Some(a), ..Default::default() }.to_wire()),
             Duration::from_secs(10),
         )
         .unwrap();

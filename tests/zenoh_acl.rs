@@ -86,7 +86,7 @@ fn fault_list() -> Vec<u8> {
 }
 
 fn control_query() -> Vec<u8> {
-    pb::RigControl { action: Some(pb::rig_control::Action::Query(true)) }.to_wire()
+    pb::RigControl { action: Some(pb::rig_control::Action::Query(true)), ..Default::default() }.to_wire()
 }
 
 /// The reply's bytes to a query on `key`, retried for up to `wait`; `None` when nothing answers.

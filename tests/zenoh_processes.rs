@@ -225,7 +225,7 @@ fn a_fault_from_the_injector_is_acknowledged_reaches_the_rig_and_shows_in_truth(
     // the injector's next session is up.
     let control = |a: flywheel_hil::transport::pb::rig_control::Action| {
         use flywheel_hil::transport::codec::Wire;
-        let req = flywheel_hil::transport::pb::RigControl { action: Some(a) }.to_wire();
+        let req = flywheel_hil::transport::pb::RigControl { action: Some(a), ..Default::default() }.to_wire();
         flywheel_hil::transport::node::ask(
             &s,
             "flywheel/v1/inj-rig/control",

@@ -241,7 +241,7 @@ fn hostile_commands_change_no_bit_of_a_lockstep_run_and_are_counted_by_reason_an
     let paused: pb::ControlReply = ask(
         &n.peer,
         &keys.control(),
-        pb::RigControl { action: Some(pb::rig_control::Action::Pause(true)) }.to_wire(),
+        pb::RigControl { action: Some(pb::rig_control::Action::Pause(true)), ..Default::default() }.to_wire(),
     );
     assert!(paused.error.is_empty() && paused.tick >= 500 && paused.tick < TICKS, "{paused:?}");
 
@@ -312,7 +312,8 @@ fn hostile_commands_change_no_bit_of_a_lockstep_run_and_are_counted_by_reason_an
     let resumed: pb::ControlReply = ask(
         &n.peer,
         &keys.control(),
-        pb::RigControl { action: Some(pb::rig_control::Action::Resume(true)) }.to_wire(),
+        pb::RigControl { action: Some(pb::rig_control::Action::Resume(true)), ..Default::default() }
+            .to_wire(),
     );
     assert_eq!(resumed.tick, paused.tick, "nothing ran while paused");
     let out = h.join().unwrap();
@@ -385,7 +386,7 @@ fn a_takeover_request_hands_the_magnets_to_another_controller_and_the_run_goes_o
     });
     assert_eq!(before.controller_id, "reference");
     let control = |a: Action| -> pb::ControlReply {
-        ask(&n.peer, &keys.control(), pb::RigControl { action: Some(a) }.to_wire())
+        ask(&n.peer, &keys.control(), pb::RigControl { action: Some(a), ..Default::default() }.to_wire())
     };
     let bad = control(Action::TakeOver("no/such id".into()));
     assert!(bad.error.starts_with("take_over:") && bad.controller_id == "reference", "{bad:?}");
@@ -474,7 +475,7 @@ fn faults_are_acknowledged_activated_and_shown_in_truth_and_control_requests_act
     // Rig control: pause stops the ticks, resume restarts them, a bad speed is refused.
     use pb::rig_control::Action as C;
     let control = |a: C| -> pb::ControlReply {
-        ask(&n.peer, &keys.control(), pb::RigControl { action: Some(a) }.to_wire())
+        ask(&n.peer, &keys.control(), pb::RigControl { action: Some(a), ..Default::default() }.to_wire())
     };
     let p = control(C::Pause(true));
     assert!(p.paused && p.error.is_empty());
@@ -645,7 +646,7 @@ fn fuzzed_run(per_target: u64) -> (ServiceOutput, Option<flywheel_hil::transport
     }
     status_until(&status, "a running loop", |m| m.header.as_ref().is_some_and(|h| h.tick >= 500));
     let control = |a| -> pb::ControlReply {
-        ask(&n.peer, &keys.control(), pb::RigControl { action: Some(a) }.to_wire())
+        ask(&n.peer, &keys.control(), pb::RigControl { action: Some(a), ..Default::default() }.to_wire())
     };
     let paused = control(pb::rig_control::Action::Pause(true));
     assert!(paused.error.is_empty() && paused.tick < 2000, "paused before the failure: {paused:?}");

@@ -77,7 +77,7 @@ pub fn control_job(
 ) -> Result<pb::ControlReply> {
     let keys = RigKeys::new(rig_id)?;
     let session = z.open()?;
-    let req = pb::RigControl { action: Some(action) };
+    let req = pb::RigControl { action: Some(action), ..Default::default() };
     let timeout = Duration::from_secs_f64(positive("--timeout", timeout_s)?);
     let bytes = node::ask(&session, &keys.control(), Some(req.to_wire()), timeout)?;
     let reply =

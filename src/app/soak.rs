@@ -53,6 +53,9 @@ pub struct SoakArgs<'a> {
     /// Stop after this many episodes scored by this run, leaving the journal and no report, as
     /// if the process had been killed there.
     pub stop_after: Option<u64>,
+    /// How long each rig's lease lasts [s] (renewed six times as often; 30 s when absent): a
+    /// campaign killed holds its rigs this long.
+    pub lease_s: Option<f64>,
 }
 
 /// Opens the runner's session and the controllers' and reference detectors'. With the rig here:
@@ -131,6 +134,12 @@ pub fn soak_job(src: &RigSource, z: &ZenohArgs, a: SoakArgs<'_>) -> Result<SoakR
         }
         Rigs::Fleet => soak::RigPlace::Fleet { wait: Duration::from_secs(30) },
     };
+    let lease_s = a.lease_s.unwrap_or(30.0);
+    if !(1.0..=crate::transport::service::MAX_LEASE_S).contains(&lease_s) {
+        bail!("--lease {lease_s}: expected 1 to {} seconds", crate::transport::service::MAX_LEASE_S);
+    }
+    let mut lease = soak::LeaseOptions::new(&format!("{}, out {}", soak::default_holder(), a.out.display()));
+    lease.duration = Duration::from_secs_f64(lease_s);
     std::fs::create_dir_all(a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let schedule = c.schedule();
     let header = Header::new(&HeaderInput {
@@ -190,6 +199,7 @@ pub fn soak_job(src: &RigSource, z: &ZenohArgs, a: SoakArgs<'_>) -> Result<SoakR
         detector_wait: Duration::from_secs(if detector_name == "external" { 3 } else { 20 }),
         expect,
         until,
+        lease,
         progress: Box::new(move |p| {
             b2.set_position(p.done);
             b2.set_message(format!(

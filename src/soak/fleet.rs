@@ -106,6 +106,8 @@ pub(super) struct EpisodeCtx {
     pub expect: Vec<String>,
     /// A rig whose status has not come for this long is taken for dead.
     pub silence: Duration,
+    /// The campaign's id, which its control requests carry (the rig's lease admits them).
+    pub campaign_id: String,
 }
 
 /// One episode as run on one rig.
@@ -140,7 +142,7 @@ fn run_episode(
         run_ticks: ticks,
         fault_specs: e.fault.iter().map(|f| f.spec.clone()).collect(),
     };
-    let epoch = control(s, &link.keys, pb::rig_control::Action::ResetTo(r))?.epoch;
+    let epoch = control(s, &link.keys, &ctx.campaign_id, pb::rig_control::Action::ResetTo(r))?.epoch;
     let epoch_start = Instant::now();
     // The rig pauses itself at the episode's end and says so; its first contact comes as an event
     // of the same epoch.
@@ -169,7 +171,7 @@ fn run_episode(
             _ => {}
         }
     }
-    let reply = control(s, &link.keys, pb::rig_control::Action::Query(true))?;
+    let reply = control(s, &link.keys, &ctx.campaign_id, pb::rig_control::Action::Query(true))?;
     // A token gone during the episode: what answered may be another process started under the
     // rig's id; the episode runs again (on this rig once it is checked again, or another).
     if link.gone.load(Ordering::Relaxed) {
@@ -232,7 +234,7 @@ enum Msg {
     /// A rig's liveliness token came.
     Appeared(String),
     /// A rig checked: taken in (its link), or why not.
-    Admitted(String, Result<RigLink>),
+    Admitted(String, Result<Box<RigLink>>),
     /// The rigs whose token is alive now.
     Swept(Vec<String>),
 }
@@ -315,6 +317,9 @@ pub(super) struct Joining<'a> {
     pub admit: &'a (dyn Fn(&str) -> Result<RigLink> + Sync),
     /// The rigs that may join: `None`, any (a fleet); else these (`--rigs`).
     pub allowed: Option<BTreeSet<String>>,
+    /// Rigs another campaign holds: checked again every `retry` (their lease may end).
+    pub leased: BTreeSet<String>,
+    pub retry: Duration,
 }
 
 /// How long a rig's token is looked for before a rig is checked.
@@ -395,7 +400,7 @@ pub(super) fn dispatch(
                         Ask::Sweep => Msg::Swept(alive_rigs(s).unwrap_or_default()),
                         Ask::Check(id) => {
                             let r = if alive_rigs(s).is_ok_and(|a| a.contains(&id)) {
-                                admit(&id).inspect(|_| std::thread::sleep(SETTLE))
+                                admit(&id).map(Box::new).inspect(|_| std::thread::sleep(SETTLE))
                             } else {
                                 Err(SoakError::Gone { rig_id: id.clone() })
                             };
@@ -438,6 +443,9 @@ pub(super) fn dispatch(
         // Candidates being checked, and sweeps asked for.
         let (mut checking, mut sweeps) = (BTreeSet::<String>::new(), 0usize);
         let (mut busy, mut stopping) = (0usize, false);
+        let mut leased = joining.as_ref().map(|j| j.leased.clone()).unwrap_or_default();
+        let retry = joining.as_ref().map_or(Duration::from_secs(5), |j| j.retry);
+        let mut next_retry = Instant::now() + retry;
         let allowed =
             |id: &str| joining.as_ref().is_some_and(|j| j.allowed.as_ref().is_none_or(|a| a.contains(id)));
         loop {
@@ -482,7 +490,20 @@ pub(super) fn dispatch(
                     break;
                 }
             }
-            let Ok(m) = msg_rx.recv() else { break };
+            if Instant::now() >= next_retry {
+                next_retry = Instant::now() + retry;
+                // Rigs held by another campaign, looked at again.
+                for id in std::mem::take(&mut leased) {
+                    if !stopping && ask_tx.send(Ask::Check(id.clone())).is_ok() {
+                        checking.insert(id);
+                    }
+                }
+            }
+            let m = match msg_rx.recv_timeout(next_retry.saturating_duration_since(Instant::now())) {
+                Ok(m) => m,
+                Err(mpsc::RecvTimeoutError::Timeout) => continue,
+                Err(mpsc::RecvTimeoutError::Disconnected) => break,
+            };
             // Is `id` a rig that may join now (allowed, not in the campaign, not being checked)?
             let candidate = |id: &str, checking: &BTreeSet<String>, jobs: &[Option<mpsc::Sender<usize>>]| {
                 allowed(id)
@@ -546,6 +567,10 @@ pub(super) fn dispatch(
                     match e {
                         // Its token went again before it was checked: its return is awaited.
                         SoakError::Gone { .. } => {}
+                        SoakError::Leased { .. } => {
+                            tracing::debug!(rig = %id, "{e}");
+                            leased.insert(id);
+                        }
                         e => tracing::warn!(rig = %id, "rig not taken into the campaign: {e}"),
                     }
                 }
@@ -554,7 +579,7 @@ pub(super) fn dispatch(
                     // A dropped rig takes its place again; a new one comes after the others.
                     let slot = ids.iter().position(|i| *i == id);
                     let r = slot.unwrap_or(ids.len());
-                    match spawn(r, link) {
+                    match spawn(r, *link) {
                         Ok(tx) => {
                             if slot.is_none() {
                                 ids.push(id.clone());

@@ -74,6 +74,54 @@ pub struct SoakOptions {
     /// Stop after the episode in progress once this instant has passed; the report covers the
     /// episodes run (a campaign bounded by wall time rather than by its count).
     pub until: Option<Instant>,
+    /// The campaign's claim on each rig it uses.
+    pub lease: LeaseOptions,
+}
+
+/// How a campaign claims its rigs: a lease under its id, renewed while it runs and released at
+/// its end, refusing other campaigns' requests on the rig meanwhile; one whose campaign died
+/// expires after `duration` on the rig's clock.
+#[derive(Debug, Clone)]
+pub struct LeaseOptions {
+    /// Tells this campaign from every other (random, 64 bits in hex by default).
+    pub campaign_id: String,
+    /// Who holds the rigs, for people: said in other campaigns' refusals and in the rig's status.
+    pub holder: String,
+    pub duration: Duration,
+}
+
+impl LeaseOptions {
+    /// A lease for `holder` under a fresh random campaign id, for 30 s at a time.
+    pub fn new(holder: &str) -> LeaseOptions {
+        LeaseOptions {
+            campaign_id: format!("{:016x}", rand::random::<u64>()),
+            holder: holder.to_string(),
+            duration: Duration::from_secs(30),
+        }
+    }
+
+    /// How often the lease is renewed: six times per duration, so that a few renewals lost on
+    /// the way do not lose the rig.
+    fn renew_every(&self) -> Duration {
+        (self.duration / 6).max(Duration::from_millis(100))
+    }
+}
+
+impl Default for LeaseOptions {
+    /// `soak on <host> (pid <pid>)`.
+    fn default() -> LeaseOptions {
+        LeaseOptions::new(&default_holder())
+    }
+}
+
+/// `soak on <host> (pid <pid>)`: who a campaign of this process is, for people.
+pub fn default_holder() -> String {
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|h| h.trim().to_string())
+        .ok()
+        .filter(|h| !h.is_empty())
+        .unwrap_or_else(|| "an unnamed host".into());
+    format!("soak on {host} (pid {})", std::process::id())
 }
 
 /// One rig's share of a campaign.
@@ -254,9 +302,28 @@ pub fn run_journaled(
     // the reference detector) serving it start, and it is paused until its first episode.
     let expected = service::describe("", "reference", params, cfg);
     let detector_choice = opts.detector.clone();
+    let lease = opts.lease.clone();
+    // The rigs whose lease this campaign renews (those in it), and every rig it claimed (released
+    // at its end).
+    let held = std::sync::Mutex::new(std::collections::BTreeSet::<String>::new());
+    let claimed = std::sync::Mutex::new(std::collections::BTreeSet::<String>::new());
+    let lock = |m: &'_ std::sync::Mutex<std::collections::BTreeSet<String>>| {
+        m.lock().map(|g| g.clone()).unwrap_or_else(|e| e.into_inner().clone())
+    };
+    let insert = |m: &std::sync::Mutex<std::collections::BTreeSet<String>>, id: &str| {
+        m.lock().unwrap_or_else(|e| e.into_inner()).insert(id.to_string());
+    };
+    let cid = lease.campaign_id.as_str();
     let admit = |id: &str| -> Result<fleet::RigLink> {
         let keys = RigKeys::new(id)?;
         check_description(&runner_s, &keys, id, &expected)?;
+        // Claimed before anything serves it: a rig another campaign holds is left alone.
+        claim(&runner_s, &keys, &lease, CONTROL_TIMEOUT).map_err(|e| match e {
+            SoakError::Refused(reason) => SoakError::Leased { rig_id: id.to_string(), reason },
+            e => e,
+        })?;
+        insert(&claimed, id);
+        insert(&held, id);
         let mut link = fleet::RigLink::open(&runner_s, id)?;
         let c = ReferenceController::new(cfg.controller.clone(), cfg.tick_rate_hz);
         link.keep(Box::new(node::serve_controller(&peer_s, id, "reference", c)?));
@@ -264,14 +331,30 @@ pub fn run_journaled(
             let d = detector::ReferenceDetector::new(detector::ReferenceParams::from_config(params, cfg));
             link.keep(Box::new(detector::serve_detector(&peer_s, id, "reference", d)?));
         }
-        control(&runner_s, &keys, pb::rig_control::Action::Pause(true))?;
+        control(&runner_s, &keys, cid, pb::rig_control::Action::Pause(true))?;
         Ok(link)
     };
+    let release_all = || {
+        for id in lock(&claimed) {
+            let Ok(keys) = RigKeys::new(&id) else { continue };
+            let a = pb::rig_control::Action::ReleaseLease(true);
+            if let Err(e) = control_for(&runner_s, &keys, cid, a, Duration::from_secs(2)) {
+                tracing::debug!(rig = %id, "releasing its lease: {e}");
+            }
+        }
+    };
     let mut links = Vec::with_capacity(rig_ids.len());
+    // Rigs another campaign holds: tried again as the campaign runs.
+    let mut leased = Vec::new();
     for id in &rig_ids {
         match admit(id) {
             Ok(link) => links.push(link),
+            Err(SoakError::Leased { rig_id, reason }) => {
+                tracing::warn!(rig = %rig_id, "left out for now: {reason}");
+                leased.push((rig_id, reason));
+            }
             Err(e) => {
+                release_all();
                 if let Some(h) = handle {
                     h.stop();
                     let _ = h.join();
@@ -280,14 +363,29 @@ pub fn run_journaled(
             }
         }
     }
+    if links.is_empty() {
+        release_all();
+        if let Some(h) = handle {
+            h.stop();
+            let _ = h.join();
+        }
+        let each: Vec<String> = leased.iter().map(|(id, why)| format!("`{id}`: {why}")).collect();
+        return Err(SoakError::AllLeased { refusals: each.join("; ") });
+    }
+    let leased: std::collections::BTreeSet<String> = leased.into_iter().map(|(id, _)| id).collect();
     // Let the participants' subscriptions propagate before the first episode.
     std::thread::sleep(Duration::from_millis(300));
     let joining = match &opts.rig {
         RigPlace::Here => None,
-        RigPlace::Remote(ids) => {
-            Some(fleet::Joining { admit: &admit, allowed: Some(ids.iter().cloned().collect()) })
+        RigPlace::Remote(ids) => Some(fleet::Joining {
+            admit: &admit,
+            allowed: Some(ids.iter().cloned().collect()),
+            leased,
+            retry: lease.renew_every(),
+        }),
+        RigPlace::Fleet { .. } => {
+            Some(fleet::Joining { admit: &admit, allowed: None, leased, retry: lease.renew_every() })
         }
-        RigPlace::Fleet { .. } => Some(fleet::Joining { admit: &admit, allowed: None }),
     };
 
     let mut expect: Vec<String> = opts.expect.clone();
@@ -309,6 +407,7 @@ pub fn run_journaled(
         detector_wait: opts.detector_wait,
         expect: wait_for,
         silence: RIG_SILENCE,
+        campaign_id: lease.campaign_id.clone(),
     };
     let mut p = Progress { planned: episodes.len() as u64, ..Progress::default() };
     let count = |p: &mut Progress, e: &Episode, o: &fleet::Outcome| {
@@ -331,39 +430,72 @@ pub fn run_journaled(
     let progress = &mut opts.progress;
     let (mut ran_now, mut journal_error) = (0u64, None);
     let stop_after = journal.as_deref().and_then(|j| j.stop_after);
-    let run = fleet::dispatch(&runner_s, links, episodes, prior, &ctx, opts.until, joining, |ev| {
-        let line = match ev {
-            fleet::Event::Ran { pos, outcome: o, busy, alive } => {
-                count(&mut p, &episodes[pos], o);
-                (p.rigs_busy, p.rigs) = (busy, alive);
-                progress(&p);
-                ran_now += 1;
-                journal::Line::Episode(journal::Scored {
-                    episode: pos,
-                    rig: o.rig.clone(),
-                    record: base_record(&episodes[pos], o, cfg.tick_rate_hz),
-                    first_contact_s: o.first_contact_s,
-                    heard: o.heard.clone(),
-                    line: 0,
-                })
+    let stop_renewing = std::sync::atomic::AtomicBool::new(false);
+    // The leases of the rigs in the campaign, renewed on a thread of their own: a campaign held
+    // up (its progress callback, a long detector wait) keeps its rigs.
+    let renew = || {
+        let every = lease.renew_every();
+        let mut next = Instant::now() + every;
+        while !stop_renewing.load(std::sync::atomic::Ordering::Relaxed) {
+            if Instant::now() < next {
+                std::thread::sleep(Duration::from_millis(50));
+                continue;
             }
-            fleet::Event::Lost(l) => journal::Line::Lost(l.clone()),
-            fleet::Event::Joined { join, alive } => {
-                p.rigs = alive;
-                p.joined += 1;
-                progress(&p);
-                journal::Line::Joined(join.clone())
-            }
-        };
-        if let Some(j) = journal.as_deref_mut() {
-            if let Err(e) = j.writer.write(&line) {
-                // A campaign whose journal cannot be written would not survive its process.
-                journal_error.get_or_insert(e);
-                return false;
+            next += every;
+            for id in lock(&held) {
+                let Ok(keys) = RigKeys::new(&id) else { continue };
+                if let Err(e) = claim(&runner_s, &keys, &lease, every) {
+                    tracing::warn!(rig = %id, "renewing its lease: {e}");
+                }
             }
         }
-        stop_after.is_none_or(|k| ran_now < k)
+    };
+    let run = std::thread::scope(|sc| {
+        let renewer = std::thread::Builder::new().name("soak-lease".into()).spawn_scoped(sc, renew);
+        if let Err(e) = &renewer {
+            tracing::warn!("the leases cannot be renewed: their thread could not start: {e}");
+        }
+        let r = fleet::dispatch(&runner_s, links, episodes, prior, &ctx, opts.until, joining, |ev| {
+            if let fleet::Event::Lost(l) = &ev {
+                held.lock().unwrap_or_else(|e| e.into_inner()).remove(&l.rig_id);
+            }
+            let line = match ev {
+                fleet::Event::Ran { pos, outcome: o, busy, alive } => {
+                    count(&mut p, &episodes[pos], o);
+                    (p.rigs_busy, p.rigs) = (busy, alive);
+                    progress(&p);
+                    ran_now += 1;
+                    journal::Line::Episode(journal::Scored {
+                        episode: pos,
+                        rig: o.rig.clone(),
+                        record: base_record(&episodes[pos], o, cfg.tick_rate_hz),
+                        first_contact_s: o.first_contact_s,
+                        heard: o.heard.clone(),
+                        line: 0,
+                    })
+                }
+                fleet::Event::Lost(l) => journal::Line::Lost(l.clone()),
+                fleet::Event::Joined { join, alive } => {
+                    p.rigs = alive;
+                    p.joined += 1;
+                    progress(&p);
+                    journal::Line::Joined(join.clone())
+                }
+            };
+            if let Some(j) = journal.as_deref_mut() {
+                if let Err(e) = j.writer.write(&line) {
+                    // A campaign whose journal cannot be written would not survive its process.
+                    journal_error.get_or_insert(e);
+                    return false;
+                }
+            }
+            stop_after.is_none_or(|k| ran_now < k)
+        });
+        stop_renewing.store(true, std::sync::atomic::Ordering::Relaxed);
+        r
     });
+    // Released for the next campaign (a rig's lease would expire by itself otherwise).
+    release_all();
     // A paused loop still checks the stop flag.
     if let Some(handle) = handle {
         handle.stop();
@@ -620,6 +752,12 @@ pub enum SoakError {
     Refused(String),
     #[error("rig `{rig_id}` is gone: its liveliness token went (stopped, crashed or out of reach)")]
     Gone { rig_id: String },
+    #[error("rig `{rig_id}` is held by another campaign: {reason}")]
+    Leased { rig_id: String, reason: String },
+    #[error(
+        "every rig is held by another campaign ({refusals}); wait for its leases to end or use other rigs"
+    )]
+    AllLeased { refusals: String },
     #[error("rig `{rig_id}` cannot serve this campaign: {what}")]
     Mismatch { rig_id: String, what: String },
     #[error("rig `{rig_id}` fell silent: no status for {silent_s:.1} s")]
@@ -666,12 +804,42 @@ fn wait_for_rig(s: &zenoh::Session, keys: &RigKeys, rig_id: &str, limit: Duratio
     Err(SoakError::NoRig { rig_id: rig_id.to_string(), waited_s: limit.as_secs_f64() })
 }
 
-/// One rig-control request; an error reply is an error.
-fn control(s: &zenoh::Session, keys: &RigKeys, a: pb::rig_control::Action) -> Result<pb::ControlReply> {
+/// How long a control request waits for its answer.
+const CONTROL_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// Claims or renews `lease` on the rig of `keys`.
+fn claim(
+    s: &zenoh::Session,
+    keys: &RigKeys,
+    lease: &LeaseOptions,
+    timeout: Duration,
+) -> Result<pb::ControlReply> {
+    let l = pb::Lease { holder: lease.holder.clone(), duration_s: lease.duration.as_secs_f64() };
+    control_for(s, keys, &lease.campaign_id, pb::rig_control::Action::Lease(l), timeout)
+}
+
+/// One rig-control request from campaign `campaign_id`; an error reply is an error.
+fn control(
+    s: &zenoh::Session,
+    keys: &RigKeys,
+    campaign_id: &str,
+    a: pb::rig_control::Action,
+) -> Result<pb::ControlReply> {
+    control_for(s, keys, campaign_id, a, CONTROL_TIMEOUT)
+}
+
+/// [`control`], waiting up to `timeout` for the answer.
+fn control_for(
+    s: &zenoh::Session,
+    keys: &RigKeys,
+    campaign_id: &str,
+    a: pb::rig_control::Action,
+    timeout: Duration,
+) -> Result<pb::ControlReply> {
     let r = s
         .get(keys.control())
-        .payload(pb::RigControl { action: Some(a) }.to_wire())
-        .timeout(Duration::from_secs(30))
+        .payload(pb::RigControl { action: Some(a), campaign_id: campaign_id.to_string() }.to_wire())
+        .timeout(timeout)
         .wait()
         .map_err(|e| SoakError::Zenoh { what: "a control query", reason: e.to_string() })?;
     let reply = r.recv().map_err(|_| SoakError::NoAnswer)?;

@@ -114,9 +114,28 @@ pub fn judge(target: Target, bytes: &[u8], rig: &RigView) -> Verdict {
         Target::Control => {
             use pb::rig_control::Action;
             let speed_ok = |v: f64| v.is_finite() && (0.0..=MAX_SET_SPEED_RPM).contains(&v);
-            match pb::RigControl::from_wire(bytes).ok().and_then(|r| r.action) {
+            let req = pb::RigControl::from_wire(bytes).ok();
+            // A lease's texts: non-empty, printable, not too long (the rig's checks).
+            let text_ok = |t: &str, max: usize| {
+                !t.is_empty() && t.chars().count() <= max && !t.chars().any(char::is_control)
+            };
+            let campaign_ok = req.as_ref().is_some_and(|r| text_ok(&r.campaign_id, 128));
+            match req.and_then(|r| r.action) {
                 None => Verdict::Malformed,
                 Some(Action::Query(_)) => Verdict::Answered,
+                // Claiming the rig changes who may drive it, not the physics.
+                Some(Action::Lease(l))
+                    if campaign_ok
+                        && text_ok(&l.holder, 256)
+                        && l.duration_s.is_finite()
+                        && l.duration_s > 0.0
+                        && l.duration_s <= 3600.0 =>
+                {
+                    Verdict::Answered
+                }
+                Some(Action::Lease(_)) => Verdict::Refused,
+                Some(Action::ReleaseLease(true)) if campaign_ok => Verdict::Answered,
+                Some(Action::ReleaseLease(_)) => Verdict::Refused,
                 // Only `true` acts; `false` is refused with a reason.
                 Some(Action::Reset(false) | Action::Pause(false) | Action::Resume(false)) => Verdict::Refused,
                 Some(Action::Reset(true) | Action::Pause(true) | Action::Resume(true)) => Verdict::Effective,
@@ -289,7 +308,7 @@ impl Hostile {
                     })),
                     _ => None,
                 };
-                pb::RigControl { action }.to_wire()
+                pb::RigControl { action, ..Default::default() }.to_wire()
             }
             Target::Describe => (0..self.rng.gen_range(0..32)).map(|_| self.rng.gen()).collect(),
         }
@@ -506,7 +525,9 @@ mod tests {
         assert_eq!(inject("mb:all:power_loss", None), Verdict::Effective);
         assert_eq!(inject("mb:all:power_loss", Some(f64::NAN)), Verdict::Refused);
         assert_eq!(inject("mb:sideways:trip", None), Verdict::Refused);
-        let control = |a| judge(Target::Control, &pb::RigControl { action: Some(a) }.to_wire(), &r);
+        let control = |a| {
+            judge(Target::Control, &pb::RigControl { action: Some(a), ..Default::default() }.to_wire(), &r)
+        };
         use pb::rig_control::Action as C;
         assert_eq!(control(C::Query(true)), Verdict::Answered);
         assert_eq!(control(C::Pause(false)), Verdict::Refused);
@@ -514,7 +535,7 @@ mod tests {
         assert_eq!(control(C::SetSpeedRevPerMin(30_000.0)), Verdict::Effective);
         assert_eq!(control(C::TakeOver("a/b".into())), Verdict::Refused);
         assert_eq!(
-            judge(Target::Control, &pb::RigControl { action: None }.to_wire(), &r),
+            judge(Target::Control, &pb::RigControl { action: None, ..Default::default() }.to_wire(), &r),
             Verdict::Malformed
         );
     }

@@ -46,7 +46,7 @@ mod udp;
 pub use crate::rig::state_digest;
 pub use options::{apply_rt, OnControllerLost, RtOptions, ServiceOptions};
 pub use report::{Orbit, ServiceReport};
-pub use requests::{describe, COORDINATES, MAX_SET_SPEED_RPM};
+pub use requests::{describe, COORDINATES, MAX_LEASE_S, MAX_SET_SPEED_RPM};
 
 use inbox::{on_command, on_presence, request_queryable};
 use outbox::outbox;
@@ -265,6 +265,7 @@ pub fn start(
                 absent_since: None,
                 controller_absences: 0,
                 controller_absent_s: 0.0,
+                lease: Default::default(),
             };
             let mut rig = rig;
             let r = runner::run(&mut rig, &mut port, &clock, run);

@@ -53,6 +53,8 @@ pub(super) struct ZenohPort {
     pub(super) absent_since: Option<(std::time::Instant, u64)>,
     pub(super) controller_absences: u64,
     pub(super) controller_absent_s: f64,
+    /// The campaign holding the rig, if one does.
+    pub(super) lease: super::requests::LeaseBook,
 }
 
 /// The port's events: said into `pending` (by the rig, the loop and the port), published in
@@ -407,7 +409,13 @@ impl Port for ZenohPort {
             foreign_controller_seen: foreign > 0,
             outbox_depth: self.shared.outbox_depth.load(Ordering::Relaxed),
             answer_queue_depth: self.shared.answer_depth.load(Ordering::Relaxed),
+            lease_holder: String::new(),
+            lease_expires_in_s: 0.0,
         };
+        let mut m = m;
+        if let Some((holder, left_s)) = self.lease.current(self.clock.now_ns()) {
+            (m.lease_holder, m.lease_expires_in_s) = (holder.to_string(), left_s);
+        }
         self.send(Out::Status(m.to_wire()));
     }
 }

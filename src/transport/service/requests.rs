@@ -96,7 +96,26 @@ impl ZenohPort {
                 self.control_requests += 1;
                 let mut reply = pb::ControlReply::default();
                 use pb::rig_control::Action;
+                let now_ns = crate::rig::clock::Clock::now_ns(&self.clock);
+                // What drives the rig is refused to all but the lease's campaign; the lease
+                // itself is judged by the book.
+                let guarded = !matches!(
+                    req.action,
+                    Some(Action::Query(_) | Action::Lease(_) | Action::ReleaseLease(_))
+                );
+                let refusal = if guarded { self.lease.admits(&req.campaign_id, now_ns).err() } else { None };
                 match req.action {
+                    _ if refusal.is_some() => reply.error = refusal.unwrap_or_default(),
+                    Some(Action::Lease(l)) => {
+                        if let Err(e) = self.lease.claim(&req.campaign_id, &l.holder, l.duration_s, now_ns) {
+                            reply.error = e;
+                        }
+                    }
+                    Some(Action::ReleaseLease(true)) => {
+                        if let Err(e) = self.lease.release(&req.campaign_id, now_ns) {
+                            reply.error = e;
+                        }
+                    }
                     Some(Action::Reset(true)) => {
                         let cfg = self.cfg.clone();
                         if let Err(e) = self.reset(rig, ctl, &cfg) {
@@ -159,9 +178,113 @@ impl ZenohPort {
                 reply.state_digest = rig.state_digest();
                 reply.epoch = self.epoch;
                 reply.controller_id = self.opts.controller_id.clone();
+                if let Some((holder, left_s)) = self.lease.current(now_ns) {
+                    (reply.lease_holder, reply.lease_expires_in_s) = (holder.to_string(), left_s);
+                }
                 self.send(Out::Reply(q, reply.to_wire()));
             }
         }
+        Ok(())
+    }
+}
+
+/// Longest lease a campaign may ask for [s]: a campaign that dies holds the rig this long at most.
+pub const MAX_LEASE_S: f64 = 3600.0;
+/// Longest campaign id and holder a lease may carry [chars].
+const MAX_CAMPAIGN_ID_CHARS: usize = 128;
+const MAX_HOLDER_CHARS: usize = 256;
+
+/// A campaign's claim on the rig (see `Lease` in the contract).
+#[derive(Debug, Clone, PartialEq)]
+struct Lease {
+    campaign_id: String,
+    holder: String,
+    /// On the rig's clock [ns].
+    expires_ns: u64,
+}
+
+/// Who holds the rig, judged on the rig's own clock (`now_ns`, monotonic): a lease past its
+/// expiry is no lease. Touched only when a control request is served, never per tick.
+#[derive(Debug, Default)]
+pub(super) struct LeaseBook {
+    lease: Option<Lease>,
+}
+
+/// Why `text` cannot serve as a lease's `what`, if it cannot: empty, too long, or holding
+/// control characters.
+fn check_text(what: &str, text: &str, max: usize) -> Result<(), String> {
+    if text.is_empty() {
+        return Err(format!("{what} must not be empty"));
+    }
+    let n = text.chars().count();
+    if n > max {
+        return Err(format!("{what} has {n} characters, at most {max} are taken"));
+    }
+    if text.chars().any(char::is_control) {
+        return Err(format!("{what} must hold printable characters only"));
+    }
+    Ok(())
+}
+
+impl LeaseBook {
+    /// The lease in force at `now_ns`, if one is.
+    fn in_force(&self, now_ns: u64) -> Option<&Lease> {
+        self.lease.as_ref().filter(|l| now_ns < l.expires_ns)
+    }
+
+    /// Who holds the rig at `now_ns`, and for how long still [s].
+    pub(super) fn current(&self, now_ns: u64) -> Option<(&str, f64)> {
+        self.in_force(now_ns).map(|l| (l.holder.as_str(), (l.expires_ns - now_ns) as f64 / 1e9))
+    }
+
+    /// The refusal a request from campaign `campaign_id` meets while another holds the lease.
+    fn held_by(l: &Lease, now_ns: u64) -> String {
+        let left = (l.expires_ns - now_ns) as f64 / 1e9;
+        let at = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64() + left);
+        format!(
+            "the rig is leased to `{}`, another campaign: its lease expires in {left:.1} s (at Unix \
+             time {at:.0} s) unless renewed",
+            l.holder
+        )
+    }
+
+    /// Whether a request that drives the rig, from campaign `campaign_id` (empty: none), is
+    /// taken: always when no lease is in force, else only from the lease's campaign.
+    pub(super) fn admits(&self, campaign_id: &str, now_ns: u64) -> Result<(), String> {
+        match self.in_force(now_ns) {
+            Some(l) if l.campaign_id != campaign_id => Err(Self::held_by(l, now_ns)),
+            _ => Ok(()),
+        }
+    }
+
+    /// Claims or renews the lease for `campaign_id` for `duration_s` from `now_ns`.
+    pub(super) fn claim(
+        &mut self,
+        campaign_id: &str,
+        holder: &str,
+        duration_s: f64,
+        now_ns: u64,
+    ) -> Result<(), String> {
+        check_text("lease: campaign_id", campaign_id, MAX_CAMPAIGN_ID_CHARS)?;
+        check_text("lease.holder", holder, MAX_HOLDER_CHARS)?;
+        if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= MAX_LEASE_S) {
+            return Err(format!(
+                "lease.duration_s = {duration_s}: must be more than 0 and at most {MAX_LEASE_S} s"
+            ));
+        }
+        self.admits(campaign_id, now_ns)?;
+        let expires_ns = now_ns.saturating_add((duration_s * 1e9) as u64);
+        self.lease = Some(Lease { campaign_id: campaign_id.into(), holder: holder.into(), expires_ns });
+        Ok(())
+    }
+
+    /// Gives up the lease `campaign_id` holds; nothing to give up is no error.
+    pub(super) fn release(&mut self, campaign_id: &str, now_ns: u64) -> Result<(), String> {
+        check_text("release_lease: campaign_id", campaign_id, MAX_CAMPAIGN_ID_CHARS)?;
+        self.admits(campaign_id, now_ns)?;
+        self.lease = None;
         Ok(())
     }
 }
@@ -311,5 +434,58 @@ pub fn describe(
         catcher_plane_z_m: params.rotor.catcher_planes_m().to_vec(),
         levitated_mass_kg: mass,
         weight_n: mass * params.scenario.gravity_m_s2,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::LeaseBook;
+
+    const S: u64 = 1_000_000_000;
+
+    #[test]
+    fn a_lease_refuses_other_campaigns_until_it_expires_on_the_rigs_clock_or_is_released() {
+        let mut b = LeaseBook::default();
+        assert!(b.admits("", 0).is_ok(), "no lease: anyone drives");
+        b.claim("c-1", "soak on a (pid 1)", 30.0, 10 * S).unwrap();
+        assert_eq!(b.current(10 * S), Some(("soak on a (pid 1)", 30.0)));
+        assert!(b.admits("c-1", 20 * S).is_ok());
+        for other in ["", "c-2"] {
+            let e = b.admits(other, 20 * S).unwrap_err();
+            assert!(e.contains("leased to `soak on a (pid 1)`") && e.contains("expires in 20.0 s"), "{e}");
+        }
+        let e = b.claim("c-2", "soak on b (pid 2)", 30.0, 20 * S).unwrap_err();
+        assert!(e.contains("soak on a (pid 1)"), "{e}");
+        assert!(b.release("c-2", 20 * S).is_err(), "only the holder releases");
+        // Renewed from 30 s on, it holds to 60 s; at 60 s it is gone.
+        b.claim("c-1", "soak on a (pid 1)", 30.0, 30 * S).unwrap();
+        assert!(b.admits("c-2", 59 * S).is_err());
+        assert!(b.admits("c-2", 60 * S).is_ok() && b.current(60 * S).is_none(), "expired");
+        b.claim("c-2", "soak on b (pid 2)", 5.0, 60 * S).unwrap();
+        b.release("c-2", 61 * S).unwrap();
+        assert!(b.current(61 * S).is_none() && b.admits("c-1", 61 * S).is_ok());
+        b.release("c-1", 61 * S).unwrap();
+    }
+
+    #[test]
+    fn a_malformed_lease_is_refused_naming_what_is_wrong() {
+        let mut b = LeaseBook::default();
+        let cases: [(&str, &str, f64, &str); 8] = [
+            ("", "h", 1.0, "campaign_id must not be empty"),
+            (&"x".repeat(129), "h", 1.0, "at most 128"),
+            ("c", "", 1.0, "holder must not be empty"),
+            ("c", "a\nb", 1.0, "printable"),
+            ("c", "h", f64::NAN, "duration_s = NaN"),
+            ("c", "h", 0.0, "more than 0"),
+            ("c", "h", -1.0, "more than 0"),
+            ("c", "h", 1e9, "at most 3600"),
+        ];
+        for (id, holder, d, said) in cases {
+            let e = b.claim(id, holder, d, 0).unwrap_err();
+            assert!(e.contains(said), "({id:.10}, {holder}, {d}): {e}");
+        }
+        assert!(b.current(0).is_none(), "nothing claimed");
+        assert!(b.claim("c", "h", f64::INFINITY, 0).is_err());
+        b.claim("c", "h", 3600.0, u64::MAX - 1).unwrap();
     }
 }

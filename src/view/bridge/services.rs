@@ -207,7 +207,7 @@ pub fn control_from_json(bytes: &[u8]) -> Result<pb::RigControl, String> {
             ))
         }
     };
-    Ok(pb::RigControl { action: Some(action) })
+    Ok(pb::RigControl { action: Some(action), ..Default::default() })
 }
 
 fn fault_reply_json(r: &pb::FaultReply) -> Value {
