@@ -140,6 +140,10 @@ pub fn soak_job(src: &RigSource, z: &ZenohArgs, a: SoakArgs<'_>) -> Result<SoakR
     }
     let mut lease = soak::LeaseOptions::new(&format!("{}, out {}", soak::default_holder(), a.out.display()));
     lease.duration = Duration::from_secs_f64(lease_s);
+    if let Some(h) = head.filter(|h| !h.campaign_id.is_empty()) {
+        // The same campaign: the leases its killed run holds are taken over, not waited out.
+        lease.campaign_id = h.campaign_id.clone();
+    }
     std::fs::create_dir_all(a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let schedule = c.schedule();
     let header = Header::new(&HeaderInput {
@@ -152,6 +156,7 @@ pub fn soak_job(src: &RigSource, z: &ZenohArgs, a: SoakArgs<'_>) -> Result<SoakR
         mode,
         rig_config: src.config.as_deref(),
         rig_set: &src.set,
+        campaign_id: &lease.campaign_id,
     })?;
     let mut journaling = match &earlier {
         None => Journaling {

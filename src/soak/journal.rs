@@ -75,6 +75,10 @@ pub struct Header {
     pub rig_config: Option<String>,
     /// The first run's `--set` overrides, for messages.
     pub rig_set: Vec<String>,
+    /// The id the campaign's leases carry (`LeaseOptions::campaign_id`): a resume claims its rigs
+    /// under it, so the leases its killed run left are its own, not another campaign's.
+    #[serde(default)]
+    pub campaign_id: String,
 }
 
 /// What a header is made from.
@@ -88,6 +92,7 @@ pub struct HeaderInput<'a> {
     pub mode: LoopMode,
     pub rig_config: Option<&'a Path>,
     pub rig_set: &'a [String],
+    pub campaign_id: &'a str,
 }
 
 /// FNV-1a (64 bit) of `bytes`, as 16 hex digits: stable across builds and platforms.
@@ -128,6 +133,7 @@ impl Header {
             campaign,
             rig_config: i.rig_config.map(|p| p.display().to_string()),
             rig_set: i.rig_set.to_vec(),
+            campaign_id: i.campaign_id.to_string(),
         })
     }
 
