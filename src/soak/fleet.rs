@@ -262,6 +262,13 @@ pub struct RigLoss {
     pub rejoined_at_episode: Option<u32>,
 }
 
+impl RigLoss {
+    /// Rig `rig_id` lost at `episode` for `reason`, its episode not yet run again.
+    fn new(rig_id: &str, episode: u32, reason: String) -> RigLoss {
+        RigLoss { rig_id: rig_id.to_string(), episode, reason, rerun_on: None, rejoined_at_episode: None }
+    }
+}
+
 /// A rig taken into the campaign after its start: one dropped that came back, or (with a
 /// fleet) one that appeared.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -423,13 +430,7 @@ pub(super) fn dispatch(
                 Err(e) => {
                     jobs.push(None);
                     let reason = format!("its worker thread could not start: {e}");
-                    let loss = RigLoss {
-                        rig_id: ids[r].clone(),
-                        episode: 0,
-                        reason,
-                        rerun_on: None,
-                        rejoined_at_episode: None,
-                    };
+                    let loss = RigLoss::new(&ids[r], 0, reason);
                     on_event(Event::Lost(&loss));
                     losses.push(loss);
                 }
@@ -471,13 +472,7 @@ pub(super) fn dispatch(
                         jobs[r] = None;
                         let reason = "its worker thread ended".to_string();
                         let episode = episodes[pos].index;
-                        let loss = RigLoss {
-                            rig_id: ids[r].clone(),
-                            episode,
-                            reason,
-                            rerun_on: None,
-                            rejoined_at_episode: None,
-                        };
+                        let loss = RigLoss::new(&ids[r], episode, reason);
                         stopping |= !on_event(Event::Lost(&loss));
                         losses.push(loss);
                     }
@@ -528,13 +523,7 @@ pub(super) fn dispatch(
                     tracing::warn!(rig = %ids[rig], episode = episodes[pos].index, "rig dropped: {e}");
                     let episode = episodes[pos].index;
                     let reason = e.to_string();
-                    let loss = RigLoss {
-                        rig_id: ids[rig].clone(),
-                        episode,
-                        reason,
-                        rerun_on: None,
-                        rejoined_at_episode: None,
-                    };
+                    let loss = RigLoss::new(&ids[rig], episode, reason);
                     stopping |= !on_event(Event::Lost(&loss));
                     losses.push(loss);
                     // It, or another, may be back already: its token's return may have come
