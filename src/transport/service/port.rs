@@ -373,6 +373,10 @@ impl Port for ZenohPort {
     fn status(&mut self, rig: &Rig, st: &LoopStatus, w: &Window) {
         let [wall, cpu, rtt] = [&w.tet_wall, &w.tet_cpu, &w.round_trip].map(Percentiles::of);
         let [rejected, foreign, stale, _, dropped] = self.counts(st);
+        let (lease_holder, lease_expires_in_s) = self
+            .lease
+            .current(self.clock.now_ns())
+            .map_or((String::new(), 0.0), |(holder, left_s)| (holder.to_string(), left_s));
         let m = pb::RigStatus {
             header: self.header(rig.ticks(), rig.time_s()),
             overruns: st.overruns,
@@ -409,13 +413,9 @@ impl Port for ZenohPort {
             foreign_controller_seen: foreign > 0,
             outbox_depth: self.shared.outbox_depth.load(Ordering::Relaxed),
             answer_queue_depth: self.shared.answer_depth.load(Ordering::Relaxed),
-            lease_holder: String::new(),
-            lease_expires_in_s: 0.0,
+            lease_holder,
+            lease_expires_in_s,
         };
-        let mut m = m;
-        if let Some((holder, left_s)) = self.lease.current(self.clock.now_ns()) {
-            (m.lease_holder, m.lease_expires_in_s) = (holder.to_string(), left_s);
-        }
         self.send(Out::Status(m.to_wire()));
     }
 }
