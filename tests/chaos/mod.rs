@@ -12,7 +12,13 @@ use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
 
-pub const BIN: &str = env!("CARGO_BIN_EXE_flywheel-hil");
+/// The `flywheel-hil` the campaign's processes run: `FLYWHEEL_HIL_BIN` when set (a copy of a
+/// build, so that a long run is not changed under it by the next build), else the one Cargo built.
+fn bin() -> PathBuf {
+    std::env::var_os("FLYWHEEL_HIL_BIN")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_flywheel-hil")))
+}
 
 /// Fields of `soak.json` that belong to the run, not to the scores (`docs/fleet.md`).
 const RUN_FIELDS: [&str; 6] =
@@ -21,7 +27,7 @@ const RUN_FIELDS: [&str; 6] =
 fn spawn(args: &[String], log: &Path) -> Child {
     let out = std::fs::File::create(log).expect("log file");
     let err = out.try_clone().expect("log file");
-    Command::new(BIN)
+    Command::new(bin())
         .args(args)
         .stdout(Stdio::from(out))
         .stderr(Stdio::from(err))
@@ -179,7 +185,7 @@ pub fn run(o: &Options) -> Report {
     // The calm campaign: one rig in the soak's own process.
     let calm = dir.join("calm");
     let t0 = Instant::now();
-    let st = Command::new(BIN)
+    let st = Command::new(bin())
         .args(["soak", "--episodes", &episodes.to_string(), "--seed", &seed.to_string(), "--out"])
         .arg(&calm)
         .stdout(Stdio::null())
