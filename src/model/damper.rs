@@ -65,10 +65,19 @@ impl ShortBearingSfd {
 /// re-factorise (32 × 10, `cargo bench --bench sfd`), and a drop makes ≈ 300,000 right-hand-side
 /// evaluations a simulated half second (five an integration step). Between solves the film
 /// force is F₀ + B (v − v₀), with B = ∂F/∂v at the last solve and its cavitated set held (exact
-/// while the set does not change, because the Reynolds equation is linear in ḣ). The solve is
-/// repeated at least every `interval_s` and
-/// whenever the journal has moved `displacement_m` since the last one; the repeat happens at a
-/// step boundary, so each integration step sees one smooth right-hand side.
+/// while the set does not change, because the Reynolds equation is linear in ḣ).
+///
+/// The damper is axisymmetric (its supply is the two film ends, the same all round), so its film
+/// turns with the journal: F(R x, R v) = R F(x, v) for any rotation R about the damper's axis,
+/// and the FE mesh follows the attitude so that the discrete film has the same symmetry. The held
+/// film is therefore carried round with the journal: at a position turned by R from the solve's,
+/// the force is R [F₀ + B (Rᵀ v − v₀)]. On a circular whirl at steady speed that is the exact
+/// film without a new solve; what changes it is a change of |e| or of the velocity seen from the
+/// journal. The solve is repeated at least every `interval_s` (the bound on the held cavitated set
+/// while the squeeze velocity turns) and whenever |e| has changed by `displacement_m` since the
+/// last one (the displacement itself when the journal was held within `displacement_m` of the
+/// centre, where its attitude means nothing); the repeat happens at a step boundary, so each
+/// integration step sees one smooth right-hand side.
 pub struct FeFilms {
     pub fe: [crate::model::sfd_fe::FeSfd; 2],
     /// When present, refreshes interpolate this table of the same film instead of solving
@@ -90,6 +99,10 @@ struct HeldFilm {
     v: [f64; 2],
     f0: [f64; 2],
     b: [[f64; 2]; 2],
+    /// |x| at the solve.
+    e_m: f64,
+    /// Whether the held film is carried round with the journal (held away from the centre).
+    turns: bool,
 }
 
 impl FeFilms {
@@ -118,7 +131,15 @@ impl FeFilms {
     /// bearings untouched) has nothing to bound, so it is not re-solved until it moves.
     pub fn due(&self, j: usize, t_s: f64, x: [f64; 2], v: [f64; 2]) -> bool {
         let h = &self.held[j];
-        if !h.valid || planar_norm(x[0] - h.x[0], x[1] - h.x[1]) > self.displacement_m {
+        if !h.valid {
+            return true;
+        }
+        let moved = if h.e_m > self.displacement_m {
+            (planar_norm(x[0], x[1]) - h.e_m).abs()
+        } else {
+            planar_norm(x[0] - h.x[0], x[1] - h.x[1])
+        };
+        if moved > self.displacement_m {
             return true;
         }
         let rest = |v: [f64; 2]| planar_norm(v[0], v[1]) < self.rest_velocity_m_s;
@@ -136,11 +157,17 @@ impl FeFilms {
             }
         };
         self.solves += 1;
-        self.held[j] = HeldFilm { valid: true, t_s, x, v, f0, b };
+        let e_m = planar_norm(x[0], x[1]);
+        // Turned with the journal only away from the centre (the displacement criterion of
+        // `due` then also measures |e|).
+        let turns = e_m > self.displacement_m;
+        self.held[j] = HeldFilm { valid: true, t_s, x, v, f0, b, e_m, turns };
     }
 
     /// ∂F/∂v of film j's held linearisation [N s/m], if one is held: the linear part an IMEX
-    /// integrator may treat implicitly (constant until the next refresh).
+    /// integrator may treat implicitly (constant until the next refresh). It is the film's
+    /// derivative at the solve's attitude; carried round with the journal the film's is R B Rᵀ,
+    /// and the difference is left to the explicit part.
     pub fn held_velocity_jacobian(&self, j: usize) -> Option<[[f64; 2]; 2]> {
         self.held[j].valid.then_some(self.held[j].b)
     }
@@ -149,10 +176,20 @@ impl FeFilms {
     #[inline]
     pub fn force(&self, j: usize, x: [f64; 2], v: [f64; 2]) -> FilmForce {
         let h = &self.held[j];
-        let dv = [v[0] - h.v[0], v[1] - h.v[1]];
-        let fx = h.f0[0] + h.b[0][0] * dv[0] + h.b[0][1] * dv[1];
-        let fy = h.f0[1] + h.b[1][0] * dv[0] + h.b[1][1] * dv[1];
         let e = planar_norm(x[0], x[1]);
+        // The rotation R from the held attitude to this one (cos, sin), identity when either is
+        // undefined.
+        let (c, s) = if h.turns && e > 0.0 {
+            let k = 1.0 / (e * h.e_m);
+            ((h.x[0] * x[0] + h.x[1] * x[1]) * k, (h.x[0] * x[1] - h.x[1] * x[0]) * k)
+        } else {
+            (1.0, 0.0)
+        };
+        // Rᵀ v − v₀, the held film's F₀ + B (…), turned back by R.
+        let dv = [c * v[0] + s * v[1] - h.v[0], -s * v[0] + c * v[1] - h.v[1]];
+        let gx = h.f0[0] + h.b[0][0] * dv[0] + h.b[0][1] * dv[1];
+        let gy = h.f0[1] + h.b[1][0] * dv[0] + h.b[1][1] * dv[1];
+        let (fx, fy) = (c * gx - s * gy, s * gx + c * gy);
         let (rx, ry) = if e > 0.0 { (x[0] / e, x[1] / e) } else { (1.0, 0.0) };
         FilmForce {
             fx_n: fx,
@@ -195,6 +232,39 @@ mod tests {
             }
         }
         (fx, fy)
+    }
+
+    /// The held FE film carried round a circular whirl: a quarter turn later, at the same |e| and
+    /// the same velocity seen from the journal, it is not due and gives the fresh film's force at
+    /// the new attitude (the mesh turns with the journal, so to round-off); a change of |e| makes
+    /// it due.
+    #[test]
+    fn held_fe_film_turns_with_the_journal() {
+        use crate::model::sfd_fe::{FeSfd, Mesh, SfdGeometry};
+        let geom = SfdGeometry::paper_table2();
+        let c = geom.clearance_m;
+        let fe = || FeSfd::new(geom, Mesh::default(), 0.0).unwrap();
+        let mut films = FeFilms::new([fe(), fe()], 2.0e-4, 0.01 * c, 1e-6);
+        let (e, w, mu) = (0.5 * c, -2.0 * PI * 52.0, 0.0305);
+        let at = |phi: f64| {
+            let x = [e * phi.cos(), e * phi.sin()];
+            (x, [-w * x[1], w * x[0]])
+        };
+        let (x0, v0) = at(0.4);
+        films.refresh(0, 0.0, x0, v0, mu);
+        let (x1, v1) = at(0.4 + std::f64::consts::FRAC_PI_2);
+        assert!(!films.due(0, 1e-5, x1, v1), "a turn at constant |e| needs no solve");
+        let held = films.force(0, x1, v1);
+        let fresh = fe().force_fresh(x1[0], x1[1], v1[0], v1[1], mu);
+        let scale = fresh.fx_n.hypot(fresh.fy_n);
+        assert!(scale > 10.0, "the film must carry load: {scale} N");
+        assert!((held.fx_n - fresh.fx_n).abs() < 1e-9 * scale, "{held:?} vs {fresh:?}");
+        assert!((held.fy_n - fresh.fy_n).abs() < 1e-9 * scale, "{held:?} vs {fresh:?}");
+        // Not carried, the held force would point a quarter turn away.
+        let f0 = fe().force_fresh(x0[0], x0[1], v0[0], v0[1], mu);
+        assert!((f0.fx_n - fresh.fx_n).hypot(f0.fy_n - fresh.fy_n) > scale);
+        let outward = [x1[0] * 1.03, x1[1] * 1.03];
+        assert!(films.due(0, 1e-5, outward, v1), "|e| moved by 1.5% of c");
     }
 
     #[test]
