@@ -41,3 +41,33 @@ fn fe_damper_economies_change_i3_pis_by_less_than_one_percent() {
         assert!((t - f).abs() <= bt * f.abs(), "{k}: tabulated {t} vs fresh {f}");
     }
 }
+
+#[test]
+fn fe_damper_economies_keep_the_i5_whirl() {
+    let p = config::load(None, &[]).unwrap();
+    let econ = case_pis(&p, "I-5", None).unwrap();
+    let reference = config::load(
+        None,
+        &[
+            "sfd.fe_update_interval_s=0".into(),
+            "sfd.fe_update_displacement_fraction=0".into(),
+            "sfd.fe_refactor_fraction=0".into(),
+            "sfd.fe_rest_velocity_m_s=0".into(),
+        ],
+    )
+    .unwrap();
+    let fresh = case_pis(&reference, "I-5", None).unwrap();
+    eprintln!("I-5 fresh {fresh:?}\nI-5 economised {econ:?}");
+    let near = |e: f64, f: f64, what: &str| {
+        assert!((e - f).abs() <= 0.10 * f.abs(), "{what}: economised {e} vs fresh {f}")
+    };
+    near(econ.peak_normal_force_n, fresh.peak_normal_force_n, "peak normal force");
+    near(econ.peak_impulse_n_s, fresh.peak_impulse_n_s, "peak impulse");
+    near(econ.final_whirl_rev_per_min, fresh.final_whirl_rev_per_min, "final whirl");
+    assert!(
+        (econ.min_mb_air_gap_mm - fresh.min_mb_air_gap_mm).abs() <= 0.01,
+        "MB air gap: economised {} vs fresh {} mm",
+        econ.min_mb_air_gap_mm,
+        fresh.min_mb_air_gap_mm
+    );
+}

@@ -234,7 +234,7 @@ pub struct FeSfd {
     last_sin_phi: f64,
     /// |e| of the last call, which `prepare` reads for the direction of motion.
     last_e_m: f64,
-    /// Level of the cached matrix (EccentricityChange: its |e| is level · fraction · c).
+    /// Level of the cached matrix (its |e| is `level_e_m(level)`).
     level: i64,
     /// Whether `prepare` has been called: from then on a matrix update also requests the next
     /// level at once.
@@ -380,7 +380,7 @@ impl FeSfd {
     /// that reaches that level then takes it instead of factorising inside the call; the set as
     /// it is by then is reached through the low-rank layer ([`LowRank`]). Deterministic: the same
     /// calls give the same factor, whenever they are made. A no-op without levels (the criterion
-    /// is not [`RefactorCriterion::EccentricityChange`]), under [`CavitationRule::ClipNegative`],
+    /// is the paper's [`RefactorCriterion::JournalDisplacement`]), under [`CavitationRule::ClipNegative`],
     /// or before the first call.
     ///
     /// With [`FeSfd::prepare_worker`] running, its thread builds the factor whole and the budget

@@ -135,19 +135,34 @@ fn worker_loop(slot: Arc<(Mutex<JobSlot>, Condvar)>, md: Arc<MeshData>) {
 }
 
 impl FeSfd {
-    /// Under [`RefactorCriterion::EccentricityChange`] the matrix is assembled at a level of |e|,
-    /// a whole number of steps `fraction · c` (the level nearest |e| when an update falls due;
-    /// the update still falls due when |e| is more than one step from the held level, so the
-    /// matrix is never staler than under the plain rule). Levels are what lets [`FeSfd::prepare`]
-    /// know the next matrix before it is needed. None under the other criteria.
+    /// The matrix is assembled at a level of |e|, a whole number of steps `fraction` of a level
+    /// coordinate u(|e|) (the level nearest when an update falls due; the update still falls due
+    /// when |e| has moved more than one step from the held level, so the matrix is never staler
+    /// than under the plain rule). Under [`RefactorCriterion::EccentricityChange`] u = |e|/c, so
+    /// the levels are `fraction · c` apart; under [`RefactorCriterion::MinFilmRelative`]
+    /// u = −ln(1 − |e|/c), so that each step changes the minimum film c − |e| by the same
+    /// fraction (≈ `fraction · h_min` apart, closer together where the stale matrix errs most).
+    /// Levels are what lets [`FeSfd::prepare`] know the next matrix before it is needed. None
+    /// under the paper's displacement rule.
     pub(super) fn level_of(&self, e_m: f64) -> Option<i64> {
-        let step = self.opts.refactor_fraction * self.geom.clearance_m;
-        (self.opts.refactor_criterion == RefactorCriterion::EccentricityChange && step > 0.0)
-            .then(|| (e_m / step).round() as i64)
+        let f = self.opts.refactor_fraction;
+        if f <= 0.0 {
+            return None;
+        }
+        let eps = (e_m / self.geom.clearance_m).min(MAX_FILM_ECCENTRICITY_RATIO);
+        match self.opts.refactor_criterion {
+            RefactorCriterion::EccentricityChange => Some((eps / f).round() as i64),
+            RefactorCriterion::MinFilmRelative => Some((-(1.0 - eps).ln() / f).round() as i64),
+            RefactorCriterion::JournalDisplacement => None,
+        }
     }
 
     pub(super) fn level_e_m(&self, level: i64) -> f64 {
-        level as f64 * self.opts.refactor_fraction * self.geom.clearance_m
+        let (f, c) = (self.opts.refactor_fraction, self.geom.clearance_m);
+        match self.opts.refactor_criterion {
+            RefactorCriterion::MinFilmRelative => c * (1.0 - (-(level as f64) * f).exp()),
+            _ => level as f64 * f * c,
+        }
     }
 
     /// The next level in the direction of motion, requested (or started) if it is not yet, then
@@ -316,13 +331,17 @@ mod tests {
     /// the forces of the one that does not to round-off, the same bits on a second run.
     #[test]
     fn prepared_factors_are_adopted_and_change_only_round_off() {
+        for (fraction, criterion) in
+            [(0.01, RefactorCriterion::EccentricityChange), (0.02, RefactorCriterion::MinFilmRelative)]
+        {
+            prepared_factors_change_only_round_off(fraction, criterion);
+        }
+    }
+
+    fn prepared_factors_change_only_round_off(refactor_fraction: f64, refactor_criterion: RefactorCriterion) {
         let geom = SfdGeometry::paper_table2();
         let c = geom.clearance_m;
-        let opts = FeSfdOptions {
-            refactor_fraction: 0.01,
-            refactor_criterion: RefactorCriterion::EccentricityChange,
-            ..FeSfdOptions::default()
-        };
+        let opts = FeSfdOptions { refactor_fraction, refactor_criterion, ..FeSfdOptions::default() };
         let run = |budget: usize| {
             let mut fe = FeSfd::with_options(geom, opts).unwrap();
             let mut out = Vec::new();
