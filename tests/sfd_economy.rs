@@ -1,19 +1,21 @@
 //! The finite-element damper's economies (re-factorisation after 2% of the minimum film, the
-//! film held as its velocity linearisation, carried round with the journal, for up to 200 µs or
-//! 1% of the clearance in |e|, a journal at rest not re-solved until it moves) must not move case
+//! film held as its velocity linearisation, carried round with the journal, until the velocity
+//! seen from the journal has changed by 30%, |e| by 1% of the clearance, or 1 ms has passed; a
+//! journal at rest not re-solved until it moves) must not move case
 //! I-3's performance indices by more than 1.5% against a fresh matrix and a fresh solve at every
 //! accepted integration step, nor the tabulated film (`finite_element_table`, the rig's). Measured
-//! with the bundled rig: economised at most −0.96% (drag heat), tabulated −1.17% (drag heat). The
+//! with the bundled rig: economised at most −0.55% (drag heat), tabulated −0.80% (drag heat). The
 //! final whirl rate, a mean over the run's last 30 ms of an erratic orbit, is held to 5%.
 //!
 //! I-5's whirl spends its run at ε 0.8–0.9, where a stale matrix errs most, before its journals
 //! reach the housings; what follows is a whirl on the housings whose history any change alters
-//! (impulse and final whirl rate move by a third between the two films). So the economised film
-//! must give the fresh film's first impacts (peak normal force within 10%; measured +5.5%) and the
+//! (an earlier economy moved its impulse and final whirl rate by a third). So the economised film
+//! must give the fresh film's first impacts (peak normal force within 10%; measured −3.6%) and the
 //! same outcome: both in the high-speed backward whirl of Case I's band (≥ 10 kN, on the stators,
 //! ≤ −4000 rev/min at the end). Measured: fresh 16.0 kN, −0.013 mm, −5,313 rev/min; economised
-//! 16.9 kN, −0.040 mm, −7,151 rev/min. The re-factorisation by the change of |e| (1% of c) gave
-//! I-5 +20% on the peak force (with the housing stop at 5e9 N/m).
+//! 15.4 kN, −0.020 mm, −5,340 rev/min. The re-factorisation by the change of |e| (1% of c) gave
+//! I-5 +20% on the peak force (with the housing stop at 5e9 N/m), the 200-µs interval in place of
+//! the velocity criterion +5.5% and a final whirl a third faster.
 
 use flywheel_hil::app::drop::case_pis;
 use flywheel_hil::config;

@@ -86,6 +86,7 @@ pub struct FeFilms {
     held: [HeldFilm; 2],
     interval_s: f64,
     displacement_m: f64,
+    velocity_fraction: f64,
     rest_velocity_m_s: f64,
     /// Film solves done (one per refresh, plus two back-substitutions for B), for benchmarks.
     pub solves: u64,
@@ -105,13 +106,31 @@ struct HeldFilm {
     turns: bool,
 }
 
+impl HeldFilm {
+    /// The rotation R from the held attitude to the one at x (cos, sin), identity when either is
+    /// undefined.
+    #[inline]
+    fn turn_to(&self, x: [f64; 2]) -> (f64, f64) {
+        let e = planar_norm(x[0], x[1]);
+        if self.turns && e > 0.0 {
+            let k = 1.0 / (e * self.e_m);
+            ((self.x[0] * x[0] + self.x[1] * x[1]) * k, (self.x[0] * x[1] - self.x[1] * x[0]) * k)
+        } else {
+            (1.0, 0.0)
+        }
+    }
+}
+
 impl FeFilms {
+    /// `velocity_fraction`: a change of the journal's velocity, seen from its attitude, by this
+    /// fraction of its speed at the last solve makes a solve due (0: only the interval).
     /// `rest_velocity_m_s`: a journal slower than this, held at a solve where it was also slower,
-    /// is at rest and its held film exact, so the interval does not apply to it.
+    /// is at rest and its held film exact, so neither the interval nor the velocity applies to it.
     pub fn new(
         fe: [crate::model::sfd_fe::FeSfd; 2],
         interval_s: f64,
         displacement_m: f64,
+        velocity_fraction: f64,
         rest_velocity_m_s: f64,
     ) -> Self {
         Self {
@@ -120,15 +139,19 @@ impl FeFilms {
             held: [HeldFilm::default(); 2],
             interval_s,
             displacement_m,
+            velocity_fraction,
             rest_velocity_m_s,
             solves: 0,
         }
     }
 
     /// Whether film j's held linearisation is due for a new solve at journal position x and
-    /// velocity v. The interval bounds the error of the held cavitated set while the squeeze
-    /// velocity turns; a journal at rest then and now (a levitated rotor leaves the catcher
-    /// bearings untouched) has nothing to bound, so it is not re-solved until it moves.
+    /// velocity v. The held film is exact while |e| and its cavitated set stay; the set follows
+    /// the squeeze velocity seen from the journal, so a solve falls due when that velocity has
+    /// turned or changed by `velocity_fraction` of the held speed, when |e| has moved by
+    /// `displacement_m`, and at the latest after `interval_s`. A journal at rest then and now (a
+    /// levitated rotor leaves the catcher bearings untouched) has nothing to bound, so it is not
+    /// re-solved until it moves.
     pub fn due(&self, j: usize, t_s: f64, x: [f64; 2], v: [f64; 2]) -> bool {
         let h = &self.held[j];
         if !h.valid {
@@ -143,7 +166,19 @@ impl FeFilms {
             return true;
         }
         let rest = |v: [f64; 2]| planar_norm(v[0], v[1]) < self.rest_velocity_m_s;
-        t_s - h.t_s >= self.interval_s && !(rest(v) && rest(h.v))
+        if rest(v) && rest(h.v) {
+            return false;
+        }
+        if t_s - h.t_s >= self.interval_s {
+            return true;
+        }
+        if self.velocity_fraction <= 0.0 {
+            return false;
+        }
+        let (c, s) = h.turn_to(x);
+        let dv = [c * v[0] + s * v[1] - h.v[0], -s * v[0] + c * v[1] - h.v[1]];
+        planar_norm(dv[0], dv[1])
+            > self.velocity_fraction * planar_norm(h.v[0], h.v[1]).max(self.rest_velocity_m_s)
     }
 
     /// Solves film j at (x, v) and its velocity derivative (with the cavitated set held); holds
@@ -177,14 +212,7 @@ impl FeFilms {
     pub fn force(&self, j: usize, x: [f64; 2], v: [f64; 2]) -> FilmForce {
         let h = &self.held[j];
         let e = planar_norm(x[0], x[1]);
-        // The rotation R from the held attitude to this one (cos, sin), identity when either is
-        // undefined.
-        let (c, s) = if h.turns && e > 0.0 {
-            let k = 1.0 / (e * h.e_m);
-            ((h.x[0] * x[0] + h.x[1] * x[1]) * k, (h.x[0] * x[1] - h.x[1] * x[0]) * k)
-        } else {
-            (1.0, 0.0)
-        };
+        let (c, s) = h.turn_to(x);
         // Rᵀ v − v₀, the held film's F₀ + B (…), turned back by R.
         let dv = [c * v[0] + s * v[1] - h.v[0], -s * v[0] + c * v[1] - h.v[1]];
         let gx = h.f0[0] + h.b[0][0] * dv[0] + h.b[0][1] * dv[1];
@@ -244,7 +272,7 @@ mod tests {
         let geom = SfdGeometry::paper_table2();
         let c = geom.clearance_m;
         let fe = || FeSfd::new(geom, Mesh::default(), 0.0).unwrap();
-        let mut films = FeFilms::new([fe(), fe()], 2.0e-4, 0.01 * c, 1e-6);
+        let mut films = FeFilms::new([fe(), fe()], 1.0e-3, 0.01 * c, 0.3, 1e-6);
         let (e, w, mu) = (0.5 * c, -2.0 * PI * 52.0, 0.0305);
         let at = |phi: f64| {
             let x = [e * phi.cos(), e * phi.sin()];

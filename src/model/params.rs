@@ -314,6 +314,9 @@ pub struct SfdParams {
     /// `finite_element`: … and whenever the journal has moved this fraction of the clearance
     /// since the last solve.
     pub fe_update_displacement_fraction: f64,
+    /// `finite_element`: … and whenever the journal's velocity seen from its attitude has changed
+    /// by this fraction of its speed at the last solve (0: not used).
+    pub fe_update_velocity_fraction: f64,
     /// `finite_element`: a journal slower than this [m/s] at the last solve and now is at rest:
     /// the interval does not apply to it (its held film is exact until it moves).
     pub fe_rest_velocity_m_s: f64,
@@ -539,6 +542,13 @@ impl SfdParams {
             0.0,
             0.5,
             "must be in [0, 0.5]",
+        )?;
+        c.within(
+            "fe_update_velocity_fraction",
+            s.fe_update_velocity_fraction,
+            0.0,
+            10.0,
+            "must be in [0, 10]",
         )?;
         c.within("fe_rest_velocity_m_s", s.fe_rest_velocity_m_s, 0.0, 1e-3, "must be in [0, 1e-3] m/s")?;
         c.within(

@@ -253,6 +253,7 @@ impl FlywheelModel {
                     [one()?, one()?],
                     sf.fe_update_interval_s,
                     sf.fe_update_displacement_fraction * sf.clearance_m,
+                    sf.fe_update_velocity_fraction,
                     sf.fe_rest_velocity_m_s,
                 );
                 if sf.model == DamperModelKind::FiniteElementTable {
