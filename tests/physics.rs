@@ -410,8 +410,8 @@ fn friction_above_a_level_drives_the_high_speed_backward_whirl() {
 /// drag through the rolling contacts keeps the backward whirl going to the end of the run, and the
 /// rotor reaches the magnetic bearings' stators. I-4's friction (μd 0.25) does not get there. Thin
 /// oil (5 cP) lets I-3's friction (μd 0.2) do it too. Measured (ε the lower of the two dampers'
-/// largest): I-5 16.9 kN, PI 3 −0.040 mm, −7,150 rev/min at the end, ε 1.33 (the journals 34 µm
-/// into the housing's 5e8 N/m stop); I-4 4.3 kN, +0.130 mm, ε 0.79; I-3 at 5 cP 28.3 kN, −0.161 mm,
+/// largest): I-5 15.4 kN, PI 3 −0.020 mm, −5,340 rev/min at the end, ε 1.33 (the journals 42 µm
+/// into the housing's 5e8 N/m stop); I-4 4.2 kN, +0.134 mm, ε 0.79; I-3 at 5 cP 28.5 kN, −0.162 mm,
 /// −11,200 rev/min, ε 1.37; I-3 0.82 kN, ε 0.50.
 #[test]
 fn high_friction_and_thin_damper_oil_start_the_backward_whirl() {

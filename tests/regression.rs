@@ -57,7 +57,7 @@ fn literature_case_i3() {
     let b = get("dt_ball_c");
     assert!(b > 29.3 / 1.6 && b < 29.3 * 1.6, "dt_ball_c: {b} vs paper 29.3 (within a factor 1.6)");
     // A backward whirl at the end, of the paper's order: the model's bottom race is still slipping
-    // at 0.5 s (35,400 of its 38,800 rev/min rolling speed), and the whirl with it (−3,160 rev/min
+    // at 0.5 s (35,900 of its 38,800 rev/min rolling speed), and the whirl with it (−3,170 rev/min
     // against the paper's −1365).
     let w = get("final_whirl_rev_per_min");
     assert!(w < 0.0, "final whirl must be backward, got {w}");
