@@ -82,10 +82,11 @@ fn invalid_variants_name_the_key() {
         ("jacobian_max_age = 64", "jacobian_max_age = 0", "integrator.jacobian_max_age"),
         ("fixed_step_s = 0.0", "fixed_step_s = -1e-5", "integrator.fixed_step_s"),
         ("fixed_step_s = 0.0", "fixed_step_s = 1e-14", "integrator.fixed_step_s"),
+        ("fe_refactor_criterion = \"min_film_relative\"", "fe_refactor_criterion = \"sideways\"", "sideways"),
         (
-            "fe_refactor_criterion = \"eccentricity_change\"",
-            "fe_refactor_criterion = \"sideways\"",
-            "sideways",
+            "fe_update_velocity_fraction = 0.3",
+            "fe_update_velocity_fraction = -0.3",
+            "fe_update_velocity_fraction",
         ),
     ];
     for (find, replace, key) in cases {
