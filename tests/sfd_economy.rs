@@ -20,12 +20,9 @@
 use flywheel_hil::app::drop::case_pis;
 use flywheel_hil::config;
 
-#[test]
-fn fe_damper_economies_change_i3_pis_by_less_than_one_percent() {
-    let p = config::load(None, &[]).unwrap();
-    assert_eq!(p.sfd.model, flywheel_hil::model::params::DamperModelKind::FiniteElement);
-    let econ = serde_json::to_value(case_pis(&p, "I-3", None).unwrap()).unwrap();
-    let reference = config::load(
+/// The bundled rig with a new matrix and a solve at every integration step: no economy.
+fn fresh_film() -> flywheel_hil::rig_params::RigParams {
+    config::load(
         None,
         &[
             "sfd.fe_update_interval_s=0".into(),
@@ -34,7 +31,15 @@ fn fe_damper_economies_change_i3_pis_by_less_than_one_percent() {
             "sfd.fe_rest_velocity_m_s=0".into(),
         ],
     )
-    .unwrap();
+    .unwrap()
+}
+
+#[test]
+fn fe_damper_economies_change_i3_pis_by_less_than_one_percent() {
+    let p = config::load(None, &[]).unwrap();
+    assert_eq!(p.sfd.model, flywheel_hil::model::params::DamperModelKind::FiniteElement);
+    let econ = serde_json::to_value(case_pis(&p, "I-3", None).unwrap()).unwrap();
+    let reference = fresh_film();
     let fresh = serde_json::to_value(case_pis(&reference, "I-3", None).unwrap()).unwrap();
     let tabulated = config::load(None, &["sfd.model=\"finite_element_table\"".into()]).unwrap();
     let table = serde_json::to_value(case_pis(&tabulated, "I-3", None).unwrap()).unwrap();
@@ -56,16 +61,7 @@ fn fe_damper_economies_change_i3_pis_by_less_than_one_percent() {
 fn fe_damper_economies_keep_the_i5_whirl() {
     let p = config::load(None, &[]).unwrap();
     let econ = case_pis(&p, "I-5", None).unwrap();
-    let reference = config::load(
-        None,
-        &[
-            "sfd.fe_update_interval_s=0".into(),
-            "sfd.fe_update_displacement_fraction=0".into(),
-            "sfd.fe_refactor_fraction=0".into(),
-            "sfd.fe_rest_velocity_m_s=0".into(),
-        ],
-    )
-    .unwrap();
+    let reference = fresh_film();
     let fresh = case_pis(&reference, "I-5", None).unwrap();
     eprintln!("I-5 fresh {fresh:?}\nI-5 economised {econ:?}");
     let (e, f) = (econ.peak_normal_force_n, fresh.peak_normal_force_n);
