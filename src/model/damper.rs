@@ -73,11 +73,11 @@ impl ShortBearingSfd {
 /// film is therefore carried round with the journal: at a position turned by R from the solve's,
 /// the force is R [F₀ + B (Rᵀ v − v₀)]. On a circular whirl at steady speed that is the exact
 /// film without a new solve; what changes it is a change of |e| or of the velocity seen from the
-/// journal. The solve is repeated at least every `interval_s` (the bound on the held cavitated set
-/// while the squeeze velocity turns) and whenever |e| has changed by `displacement_m` since the
-/// last one (the displacement itself when the journal was held within `displacement_m` of the
-/// centre, where its attitude means nothing); the repeat happens at a step boundary, so each
-/// integration step sees one smooth right-hand side.
+/// journal. The solve is repeated when that velocity has changed by `velocity_fraction` of the
+/// held speed (what moves the held cavitated set), whenever |e| has changed by `displacement_m`
+/// since the last one (the displacement itself when the journal was held within `displacement_m`
+/// of the centre, where its attitude means nothing), and at least every `interval_s`; the repeat
+/// happens at a step boundary, so each integration step sees one smooth right-hand side.
 pub struct FeFilms {
     pub fe: [crate::model::sfd_fe::FeSfd; 2],
     /// When present, refreshes interpolate this table of the same film instead of solving
