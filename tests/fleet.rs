@@ -66,6 +66,24 @@ fn serve_waiting(ep: &str, id: &str, arm_timeout_s: &str) -> Proc {
     Proc(c)
 }
 
+/// A router on a fresh loopback endpoint, one rig `id` behind it waiting for work (30 s arm
+/// timeout), and a client session that has seen the rig's token: the lease tests' start.
+struct OneRig {
+    ep: String,
+    _router: zenoh::Session,
+    _rig: Proc,
+    s: zenoh::Session,
+}
+
+fn one_waiting_rig(id: &str) -> OneRig {
+    let ep = endpoint();
+    let _router = flywheel_hil::app::fleet::router(&ep).unwrap();
+    let _rig = serve_waiting(&ep, id, "30");
+    let s = client(&ep);
+    token(&s, id, true);
+    OneRig { ep, _router, _rig, s }
+}
+
 /// Waits until `n` statuses of `rig` in a row say it is not armed (no tick runs, no controller
 /// drives it): status goes out ten times a second of the rig's own clock while it waits, so `n`
 /// of them span n / 10 s of it, whatever this process's scheduling. Bounded.
@@ -548,11 +566,7 @@ fn status_until(
 fn a_leased_rig_refuses_other_campaigns_naming_the_holder_until_released_or_expired() {
     use flywheel_hil::transport::codec::Wire;
     use flywheel_hil::transport::pb::{self, rig_control::Action};
-    let ep = endpoint();
-    let _router = flywheel_hil::app::fleet::router(&ep).unwrap();
-    let _rig = serve_waiting(&ep, "lease-r", "30");
-    let s = client(&ep);
-    token(&s, "lease-r", true);
+    let OneRig { s, .. } = &one_waiting_rig("lease-r");
     let keys = flywheel_hil::transport::keys::RigKeys::new("lease-r").unwrap();
     let ask_bytes = |bytes: Vec<u8>| {
         let b = node::ask(&s, &keys.control(), Some(bytes), Duration::from_secs(30)).unwrap();
@@ -620,10 +634,7 @@ fn a_leased_rig_refuses_other_campaigns_naming_the_holder_until_released_or_expi
 /// released its lease) a third runs on the rig, with the first's scores.
 #[test]
 fn a_second_campaign_is_refused_a_leased_rig_naming_its_holder_and_gets_it_once_the_first_ends() {
-    let ep = endpoint();
-    let _router = flywheel_hil::app::fleet::router(&ep).unwrap();
-    let _rig = serve_waiting(&ep, "own-1", "30");
-    let s = client(&ep);
+    let OneRig { s, .. } = &one_waiting_rig("own-1");
     let eps = small(29, 4);
     let (at_tx, at_rx) = std::sync::mpsc::channel::<()>();
     let (go_tx, go_rx) = std::sync::mpsc::channel::<()>();
@@ -680,11 +691,7 @@ fn a_second_campaign_is_refused_a_leased_rig_naming_its_holder_and_gets_it_once_
 /// and runs.
 #[test]
 fn a_killed_campaign_s_lease_runs_out_and_its_rig_can_be_claimed() {
-    let ep = endpoint();
-    let _router = flywheel_hil::app::fleet::router(&ep).unwrap();
-    let _rig = serve_waiting(&ep, "orphan-1", "30");
-    let s = client(&ep);
-    token(&s, "orphan-1", true);
+    let OneRig { ep, s, .. } = &one_waiting_rig("orphan-1");
     let out = tempfile::tempdir().unwrap();
     let soak = Command::new(BIN)
         .args([
