@@ -569,7 +569,7 @@ fn a_leased_rig_refuses_other_campaigns_naming_the_holder_until_released_or_expi
     let OneRig { s, .. } = &one_waiting_rig("lease-r");
     let keys = flywheel_hil::transport::keys::RigKeys::new("lease-r").unwrap();
     let ask_bytes = |bytes: Vec<u8>| {
-        let b = node::ask(&s, &keys.control(), Some(bytes), Duration::from_secs(30)).unwrap();
+        let b = node::ask(s, &keys.control(), Some(bytes), Duration::from_secs(30)).unwrap();
         pb::ControlReply::from_wire(b.as_slice()).unwrap()
     };
     let ask = |campaign: &str, a: Action| {
@@ -580,7 +580,7 @@ fn a_leased_rig_refuses_other_campaigns_naming_the_holder_until_released_or_expi
     assert!(r.error.is_empty(), "{}", r.error);
     assert_eq!(r.lease_holder, "first campaign");
     assert!(r.lease_expires_in_s > 0.0 && r.lease_expires_in_s <= 300.0, "{}", r.lease_expires_in_s);
-    status_until(&s, "lease-r", "the lease", |st| {
+    status_until(s, "lease-r", "the lease", |st| {
         st.lease_holder == "first campaign" && st.lease_expires_in_s > 0.0
     });
     let others = [
@@ -624,7 +624,7 @@ fn a_leased_rig_refuses_other_campaigns_naming_the_holder_until_released_or_expi
     assert!(r.error.is_empty() && r.lease_holder.is_empty(), "{r:?}");
     // A short lease runs out by the rig's own clock; then another campaign claims the rig.
     assert!(ask("camp-b", lease("short campaign", 0.5)).error.is_empty());
-    status_until(&s, "lease-r", "no lease", |st| st.lease_holder.is_empty());
+    status_until(s, "lease-r", "no lease", |st| st.lease_holder.is_empty());
     let r = ask("camp-a", lease("first campaign", 5.0));
     assert!(r.error.is_empty() && r.lease_holder == "first campaign", "{r:?}");
 }
@@ -666,7 +666,7 @@ fn a_second_campaign_is_refused_a_leased_rig_naming_its_holder_and_gets_it_once_
     let none = || Box::new(|_: &Progress| {}) as Box<dyn FnMut(&Progress)>;
     let second = LeaseOptions::new("second campaign");
     let err =
-        campaign_leased(&s, named(&["own-1"]), &eps, DetectorChoice::Reference, &[], none(), None, second);
+        campaign_leased(s, named(&["own-1"]), &eps, DetectorChoice::Reference, &[], none(), None, second);
     let Err(e @ SoakError::AllLeased { .. }) = err else { panic!("expected every rig leased: {err:?}") };
     let said = e.to_string();
     eprintln!("{said}");
@@ -681,7 +681,7 @@ fn a_second_campaign_is_refused_a_leased_rig_naming_its_holder_and_gets_it_once_
     assert_eq!(one.episodes, 4);
     let third = LeaseOptions::new("third campaign");
     let again =
-        campaign_leased(&s, named(&["own-1"]), &eps, DetectorChoice::Reference, &[], none(), None, third)
+        campaign_leased(s, named(&["own-1"]), &eps, DetectorChoice::Reference, &[], none(), None, third)
             .unwrap();
     assert_same_scores(&one, &again);
 }
@@ -700,7 +700,7 @@ fn a_killed_campaign_s_lease_runs_out_and_its_rig_can_be_claimed() {
             "orphan-1",
             "--client",
             "--connect",
-            &ep,
+            ep,
             "--episodes",
             "400",
             "--lease",
@@ -714,13 +714,13 @@ fn a_killed_campaign_s_lease_runs_out_and_its_rig_can_be_claimed() {
         .unwrap();
     let soak = Proc(soak);
     let holder = format!("out {}", out.path().display());
-    status_until(&s, "orphan-1", "the soak's lease", |st| {
+    status_until(s, "orphan-1", "the soak's lease", |st| {
         st.lease_holder.starts_with("soak on ") && st.lease_holder.ends_with(&holder)
     });
     drop(soak);
-    status_until(&s, "orphan-1", "no lease", |st| st.lease_holder.is_empty());
+    status_until(s, "orphan-1", "no lease", |st| st.lease_holder.is_empty());
     let none = Box::new(|_: &Progress| {}) as Box<dyn FnMut(&Progress)>;
-    let r = campaign(&s, named(&["orphan-1"]), &small(31, 2), DetectorChoice::Reference, &[], none, None)
-        .unwrap();
+    let r =
+        campaign(s, named(&["orphan-1"]), &small(31, 2), DetectorChoice::Reference, &[], none, None).unwrap();
     assert_eq!(r.episodes, 2);
 }
