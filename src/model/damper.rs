@@ -107,11 +107,10 @@ struct HeldFilm {
 }
 
 impl HeldFilm {
-    /// The rotation R from the held attitude to the one at x (cos, sin), identity when either is
-    /// undefined.
+    /// The rotation R from the held attitude to the one at x, |x| = e (cos, sin), identity when
+    /// either is undefined.
     #[inline]
-    fn turn_to(&self, x: [f64; 2]) -> (f64, f64) {
-        let e = planar_norm(x[0], x[1]);
+    fn turn_to(&self, x: [f64; 2], e: f64) -> (f64, f64) {
         if self.turns && e > 0.0 {
             let k = 1.0 / (e * self.e_m);
             ((self.x[0] * x[0] + self.x[1] * x[1]) * k, (self.x[0] * x[1] - self.x[1] * x[0]) * k)
@@ -157,8 +156,9 @@ impl FeFilms {
         if !h.valid {
             return true;
         }
+        let e = planar_norm(x[0], x[1]);
         let moved = if h.e_m > self.displacement_m {
-            (planar_norm(x[0], x[1]) - h.e_m).abs()
+            (e - h.e_m).abs()
         } else {
             planar_norm(x[0] - h.x[0], x[1] - h.x[1])
         };
@@ -175,7 +175,7 @@ impl FeFilms {
         if self.velocity_fraction <= 0.0 {
             return false;
         }
-        let (c, s) = h.turn_to(x);
+        let (c, s) = h.turn_to(x, e);
         let dv = [c * v[0] + s * v[1] - h.v[0], -s * v[0] + c * v[1] - h.v[1]];
         planar_norm(dv[0], dv[1])
             > self.velocity_fraction * planar_norm(h.v[0], h.v[1]).max(self.rest_velocity_m_s)
@@ -212,7 +212,7 @@ impl FeFilms {
     pub fn force(&self, j: usize, x: [f64; 2], v: [f64; 2]) -> FilmForce {
         let h = &self.held[j];
         let e = planar_norm(x[0], x[1]);
-        let (c, s) = h.turn_to(x);
+        let (c, s) = h.turn_to(x, e);
         // Rᵀ v − v₀, the held film's F₀ + B (…), turned back by R.
         let dv = [c * v[0] + s * v[1] - h.v[0], -s * v[0] + c * v[1] - h.v[1]];
         let gx = h.f0[0] + h.b[0][0] * dv[0] + h.b[0][1] * dv[1];
