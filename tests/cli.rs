@@ -357,3 +357,38 @@ fn linearize_writes_the_plant_and_its_campbell_diagram() {
         String::from_utf8_lossy(&bad.stderr)
     );
 }
+
+/// `tools/case_i_search.py`: each drop's JSON carries the PIs of Case I's five rows, and its band
+/// uses are those PIs against the paper's values (1 at a band's edge); `--front` reads them back.
+#[test]
+fn case_i_search_scores_drops_against_the_papers_bands() {
+    let dir = tempfile::tempdir().unwrap();
+    let tool = concat!(env!("CARGO_MANIFEST_DIR"), "/tools/case_i_search.py");
+    let out = Command::new("python3")
+        .args([tool, "--drops", "2", "--seed", "5", "--bin", env!("CARGO_BIN_EXE_flywheel-hil")])
+        .output()
+        .expect("python3 runs the Case I search");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    let drops: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(drops.len(), 2);
+    for d in &drops {
+        let pis = &d["pis"];
+        for case in ["I-1", "I-2", "I-3", "I-4", "I-5"] {
+            assert!(pis[case]["peak_normal_force_n"].as_f64().unwrap() > 0.0, "{case}");
+        }
+        let b = &d["bands"];
+        let pi2 = pis["I-3"]["peak_impulse_n_s"].as_f64().unwrap();
+        let want = (pi2 / 160.8 - 1.0).abs() / 0.25;
+        assert!((b["I-3 peak_impulse_n_s"].as_f64().unwrap() - want).abs() < 1e-12);
+        let gap = pis["I-1"]["min_mb_air_gap_mm"].as_f64().unwrap();
+        assert!((b["I-1 PI3"].as_f64().unwrap() - (gap - 0.1904).abs() / 0.03).abs() < 1e-12);
+        let tb = pis["I-3"]["dt_ball_c"].as_f64().unwrap();
+        assert!((b["I-3 dt_ball_c"].as_f64().unwrap() - (tb / 29.3).ln().abs() / 1.5f64.ln()).abs() < 1e-12);
+    }
+    let path = dir.path().join("drops.jsonl");
+    std::fs::write(&path, &text).unwrap();
+    let front = Command::new("python3").args([tool, "--front"]).arg(&path).output().unwrap();
+    assert!(front.status.success());
+    assert!(String::from_utf8_lossy(&front.stdout).starts_with("2 drops, "));
+}
