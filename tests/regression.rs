@@ -42,7 +42,7 @@ fn literature_case_i3() {
         assert!((v - paper).abs() <= tol * paper.abs(), "{k}: {v} vs paper {paper} (±{:.0}%)", tol * 100.0);
     };
     // Case I's unstated values were identified on PIs 1–4 of I-1…I-5 jointly (config/rig.toml
-    // [flywheel.hub]); I-3's PI 1 sits at −14% there.
+    // [flywheel.hub]); I-3's PI 1 sits at −18% there.
     close("peak_normal_force_n", 997.9, 0.25);
     close("min_mb_air_gap_mm", 0.1837, 0.20);
     close("max_rub_power_w", 11_334.0, 0.35);
